@@ -1,0 +1,198 @@
+"""The OpenMM system of Eq. (sim) and a thin wrapper to drive it.
+
+Springs are ``HarmonicBondForce`` terms; OpenMM writes ``k/2 (r - r0)^2``, so
+the paper's ``V (r - a)^2`` becomes ``k = 2 V``.  The normal-alignment bending
+term is a ``CustomCompoundBondForce`` (4 particles for ``bending="neighbor"``,
+3 for ``"bond"``) written as ``J (1 - t_i . t_{i+1})``: the constant ``J`` per
+term keeps the group's energy near zero for precision and is subtracted again
+(:attr:`OpenMMRings.bending_offset`) so that reported energies follow the
+paper's convention ``-J n_{i+1} . n_i``.
+
+Each term has its own force group, in the order of
+:data:`mdwrinkle.reference.TERMS`.  Units: OpenMM's nm and kJ/mol carry the
+paper's dimensionless lengths and energies one to one; masses are 1 (they do
+not enter an energy minimization).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import openmm
+from openmm import unit
+
+from mdwrinkle.errors import ParameterError
+from mdwrinkle.geometry import to_xyz
+from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.reference import TERMS
+
+#: Force group of each term of Eq. (sim).
+FORCE_GROUPS = {term: group for group, term in enumerate(TERMS)}
+
+#: For each bending definition: particle offsets (relative to i) of one term
+#: and, as 1-based indices into them, the two chords whose unit vectors are
+#: t_i and t_{i+1} (see mdwrinkle.reference.CHORD_OFFSETS).
+BENDING_TERMS = {
+    "neighbor": {"offsets": (-1, 0, 1, 2), "chords": ((1, 3), (2, 4))},
+    "bond": {"offsets": (0, 1, 2), "chords": ((1, 2), (2, 3))},
+}
+
+
+def bending_expression(bending: str) -> str:
+    """Energy expression of one bending term, ``J (1 - t_i . t_{i+1})`` (Eq. sim)."""
+    (a, b), (c, d) = BENDING_TERMS[bending]["chords"]
+    return (
+        "J*(1 - (ux*vx + uy*vy)/sqrt((ux*ux + uy*uy)*(vx*vx + vy*vy)));"
+        f"ux = x{b} - x{a}; uy = y{b} - y{a}; vx = x{d} - x{c}; vy = y{d} - y{c}"
+    )
+
+
+def available_platforms() -> list[str]:
+    """Names of the OpenMM platforms installed here."""
+    return [openmm.Platform.getPlatform(i).getName() for i in range(openmm.Platform.getNumPlatforms())]
+
+
+def get_platform(name: str) -> openmm.Platform:
+    """The OpenMM platform called ``name``; a clear error lists the ones that exist."""
+    names = available_platforms()
+    if name not in names:
+        raise ParameterError(f"protocol.platform: no OpenMM platform {name!r}; available: {', '.join(names)}")
+    return openmm.Platform.getPlatformByName(name)
+
+
+@dataclass(frozen=True)
+class RingSystem:
+    """An ``openmm.System`` for Eq. (sim) with handles on its forces."""
+
+    system: openmm.System
+    inner_springs: openmm.HarmonicBondForce
+    bending: openmm.CustomCompoundBondForce
+    model: ModelParameters
+
+
+def build_system(model: ModelParameters, a2: float | None = None) -> RingSystem:
+    """Build the OpenMM system of Eq. (sim).
+
+    Parameters
+    ----------
+    model : ModelParameters
+    a2 : float, optional
+        Rest length of the inner springs; defaults to ``model.a2_0``.
+
+    Notes
+    -----
+    Particles ``0..N-1`` are the outer chain, ``N..2N-1`` the inner chain.
+    """
+    n = model.N
+    a2 = model.a2_0 if a2 is None else a2
+    system = openmm.System()
+    for _ in range(2 * n):
+        system.addParticle(1.0)
+
+    def chain_springs(first: int, rest: float, v: float) -> openmm.HarmonicBondForce:
+        force = openmm.HarmonicBondForce()
+        for i in range(n):
+            force.addBond(first + i, first + (i + 1) % n, rest, 2.0 * v)
+        return force
+
+    outer = chain_springs(0, model.a1, model.V1)
+    inner = chain_springs(n, a2, model.V2)
+    rungs = openmm.HarmonicBondForce()
+    for i in range(n):
+        rungs.addBond(i, n + i, model.a3, 2.0 * model.V3)
+
+    spec = BENDING_TERMS[model.bending]
+    bending = openmm.CustomCompoundBondForce(len(spec["offsets"]), bending_expression(model.bending))
+    bending.addGlobalParameter("J", model.J)
+    for i in range(n):
+        bending.addBond([(i + k) % n for k in spec["offsets"]], [])
+
+    for term, force in zip(TERMS, (bending, outer, inner, rungs)):
+        force.setForceGroup(FORCE_GROUPS[term])
+        system.addForce(force)
+    return RingSystem(system=system, inner_springs=inner, bending=bending, model=model)
+
+
+class OpenMMRings:
+    """An OpenMM ``Context`` on the rings, in the plane, in the paper's units.
+
+    Positions go in and come out as ``(2N, 2)`` arrays (outer chain first).
+
+    Parameters
+    ----------
+    model : ModelParameters
+    positions : (2N, 2) array
+    a2 : float, optional
+        Initial inner rest length (default ``model.a2_0``).
+    platform : str
+        OpenMM platform name ("CPU" by default; "Reference", "CUDA", ...).
+    """
+
+    def __init__(self, model: ModelParameters, positions: np.ndarray, a2: float | None = None,
+                 platform: str = "CPU"):
+        self.model = model
+        self.rings = build_system(model, a2)
+        self.a2 = model.a2_0 if a2 is None else float(a2)
+        self.platform_name = platform
+        self._integrator = openmm.VerletIntegrator(1e-3)  # required by a Context; never stepped
+        self.context = openmm.Context(self.rings.system, self._integrator, get_platform(platform))
+        self.set_positions(positions)
+
+    @property
+    def bending_offset(self) -> float:
+        """The constant ``N J`` added inside OpenMM to the bending term."""
+        return self.model.N * self.model.J
+
+    # ------------------------------------------------------------------ state in
+    def set_positions(self, positions: np.ndarray) -> None:
+        """Set the ``(2N, 2)`` positions (z = 0)."""
+        self.context.setPositions(to_xyz(np.asarray(positions, dtype=float)))
+
+    def set_a2(self, a2: float) -> None:
+        """Change the rest length of every inner spring in the context."""
+        if not a2 > 0:
+            raise ParameterError(f"a2: got {a2!r}; accepted: a2 > 0")
+        force, n, k = self.rings.inner_springs, self.model.N, 2.0 * self.model.V2
+        for i in range(n):
+            force.setBondParameters(i, n + i, n + (i + 1) % n, a2, k)
+        force.updateParametersInContext(self.context)
+        self.a2 = float(a2)
+
+    # ------------------------------------------------------------------ state out
+    def _state(self, **what) -> openmm.State:
+        return self.context.getState(**what)
+
+    def positions(self) -> np.ndarray:
+        """Current ``(2N, 2)`` positions, double precision."""
+        xyz = self._state(getPositions=True).getPositions(asNumpy=True).value_in_unit(unit.nanometer)
+        return np.asarray(xyz)[:, :2].copy()
+
+    def forces(self) -> np.ndarray:
+        """Current ``(2N, 2)`` forces."""
+        f = self._state(getForces=True).getForces(asNumpy=True)
+        return np.asarray(f.value_in_unit(unit.kilojoule_per_mole / unit.nanometer))[:, :2].copy()
+
+    def energy_terms(self) -> dict[str, float]:
+        """Energy by term of Eq. (sim), in the paper's convention (see module docstring)."""
+        terms = {}
+        for term, group in FORCE_GROUPS.items():
+            state = self._state(getEnergy=True, groups={group})
+            terms[term] = state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole)
+        terms["bending"] -= self.bending_offset
+        return terms
+
+    def energy(self) -> float:
+        """Total energy of Eq. (sim) (paper's convention)."""
+        e = self._state(getEnergy=True).getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole)
+        return e - self.bending_offset
+
+    # ------------------------------------------------------------------ relaxing
+    def minimize(self, tolerance: float, max_iterations: int = 0) -> None:
+        """Relax with OpenMM's L-BFGS ``LocalEnergyMinimizer``.
+
+        ``tolerance`` is the RMS force (kJ/mol/nm, i.e. the paper's units) at
+        which OpenMM stops; it ignores line-search failure, so check
+        :meth:`forces` afterwards.
+        """
+        openmm.LocalEnergyMinimizer.minimize(self.context, tolerance, max_iterations)

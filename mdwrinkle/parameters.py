@@ -1,0 +1,291 @@
+"""Parameters of the model, the shrink protocol and the symmetry-breaking noise.
+
+A system is described by a TOML file with three tables, ``[model]``,
+``[protocol]`` and ``[noise]``; every key has a documented default (the field
+metadata below), so an empty file is a valid system.  Values are validated
+before any work starts: unknown keys, wrong types and out-of-range values raise
+:class:`~mdwrinkle.errors.ParameterError` with a message that names the key and
+what it accepts.
+
+Units are the paper's dimensionless ones (OpenMM carries them as nm and kJ/mol,
+one to one).  The initial rest lengths make the circular start stress-free
+(section "Second Generation Wrinkling" of the paper)::
+
+    a1   = 2 (R0 + a3) sin(pi / N)     outer chain (chain 1)
+    a2_0 = 2 R0 sin(pi / N)            inner chain (chain 2) at zero strain
+
+and the strain of the inner chain is ``s = 1 - a2 / a2_0``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+from mdwrinkle.errors import ParameterError
+
+#: Accepted values of ``model.bending``: the literal reading of the paper
+#: (normal to the line joining a particle's two neighbours, a 4-body term) and
+#: the bond-normal variant (3-body).
+BENDING_DEFINITIONS = ("neighbor", "bond")
+
+#: Accepted values of ``protocol.symmetry_breaking`` (see mdwrinkle.protocol).
+SYMMETRY_BREAKING = ("kick", "initial")
+
+
+# --------------------------------------------------------------------------- checks
+def _finite(value: float) -> bool:
+    return math.isfinite(value)
+
+
+def _check(kind: type, accepted: str, predicate=lambda v: True, choices=None):
+    """Field metadata: the Python type, a human-readable range and its test."""
+    return {"kind": kind, "accepted": accepted, "predicate": predicate, "choices": choices}
+
+
+POSITIVE = _check(float, "a finite number > 0", lambda v: _finite(v) and v > 0)
+NON_NEGATIVE = _check(float, "a finite number >= 0", lambda v: _finite(v) and v >= 0)
+UNIT_OPEN = _check(float, "a finite number with 0 < value < 1", lambda v: _finite(v) and 0 < v < 1)
+
+
+def _param(default, check, doc):
+    return field(default=default, metadata={**check, "doc": doc})
+
+
+# ------------------------------------------------------------------ the dataclasses
+@dataclass(frozen=True)
+class ModelParameters:
+    """The two-ring model of Eq. (sim).
+
+    Chain 1 is the outer chain (the stiff strip, carrying the bending term J and
+    the springs V1), chain 2 the inner chain (the shrinking membrane, springs
+    V2); the N rungs i-i carry V3.  ``V1`` and ``V2`` follow the equation's
+    pairing (V_j with chain j); the paper's text pairs them the other way round
+    ("V1 and V2 ... of the inner and outer chains, respectively"), which a
+    system file obtains by swapping the two numbers.
+    """
+
+    N: int = _param(200, _check(int, "an integer >= 4", lambda v: v >= 4), "particles per chain")
+    R0: float = _param(15.0, POSITIVE, "radius of the inner ring at the stress-free start")
+    a3: float = _param(0.3, POSITIVE, "rest length of the rungs (membrane thickness)")
+    J: float = _param(0.5, NON_NEGATIVE, "bending constant of the outer chain")
+    V1: float = _param(50.0, POSITIVE, "spring constant of the outer chain (chain 1)")
+    V2: float = _param(2.0, POSITIVE, "spring constant of the inner chain (chain 2)")
+    V3: float = _param(30.0, POSITIVE, "spring constant of the rungs")
+    bending: str = _param(
+        "neighbor",
+        _check(str, "one of 'neighbor', 'bond'", choices=BENDING_DEFINITIONS),
+        "normal of particle i: 'neighbor' = normal to r_{i+1} - r_{i-1} (4-body, the "
+        "paper's wording); 'bond' = normal of bond i (3-body)",
+    )
+
+    @property
+    def a1(self) -> float:
+        """Rest length of the outer springs, stress-free on the start circle."""
+        return 2.0 * (self.R0 + self.a3) * math.sin(math.pi / self.N)
+
+    @property
+    def a2_0(self) -> float:
+        """Rest length of the inner springs at zero strain."""
+        return 2.0 * self.R0 * math.sin(math.pi / self.N)
+
+    def a2_at(self, strain: float) -> float:
+        """Inner rest length at strain ``s = 1 - a2/a2_0``."""
+        return self.a2_0 * (1.0 - strain)
+
+
+@dataclass(frozen=True)
+class ProtocolParameters:
+    """The quasi-static shrink: a2 decreases by ``delta * a2_0`` per step."""
+
+    delta: float = _param(1e-5, UNIT_OPEN, "shrink step of a2, relative to a2_0")
+    max_strain: float = _param(0.2, UNIT_OPEN, "stop at this strain s = 1 - a2/a2_0")
+    tolerance: float = _param(
+        0.0,
+        NON_NEGATIVE,
+        "RMS residual force at which a step's minimization stops; 0 = automatic "
+        "(tolerance_factor times the force a single shrink step applies)",
+    )
+    tolerance_factor: float = _param(
+        1e-3, POSITIVE, "automatic tolerance, as a fraction of 2 V2 delta a2_0"
+    )
+    max_residual_factor: float = _param(
+        10.0,
+        POSITIVE,
+        "a step fails when its maximum residual force exceeds this many tolerances",
+    )
+    max_iterations: int = _param(
+        0, _check(int, "an integer >= 0", lambda v: v >= 0),
+        "minimizer iterations per call; 0 = until converged",
+    )
+    report_every: int = _param(
+        100, _check(int, "an integer >= 1", lambda v: v >= 1),
+        "record observables every this many steps",
+    )
+    trajectory_every: int = _param(
+        1000, _check(int, "an integer >= 1", lambda v: v >= 1),
+        "write a DCD frame every this many steps",
+    )
+    checkpoint_every: int = _param(
+        2000, _check(int, "an integer >= 1", lambda v: v >= 1),
+        "write a checkpoint every this many steps",
+    )
+    platform: str = _param(
+        "CPU", _check(str, "the name of an installed OpenMM platform"), "OpenMM platform"
+    )
+    symmetry_breaking: str = _param(
+        "kick",
+        _check(str, "one of 'kick', 'initial'", choices=SYMMETRY_BREAKING),
+        "'kick': re-apply seeded noise of the same amplitude after every step so the "
+        "run leaves an unstable circular branch at once; 'initial': noise only at "
+        "the start (the paper's round-off)",
+    )
+    stop_at_breakdown: bool = _param(
+        True, _check(bool, "true or false"), "stop when the inner chain crosses the outer chain"
+    )
+
+
+@dataclass(frozen=True)
+class NoiseParameters:
+    """Seeded in-plane perturbation that breaks the circular symmetry."""
+
+    amplitude: float = _param(1e-6, NON_NEGATIVE, "RMS in-plane displacement of each particle")
+    seed: int = _param(0, _check(int, "an integer >= 0", lambda v: v >= 0), "random seed")
+
+
+@dataclass(frozen=True)
+class SystemParameters:
+    """A whole system: model, protocol and noise (the three tables of a system file)."""
+
+    model: ModelParameters = field(default_factory=ModelParameters)
+    protocol: ProtocolParameters = field(default_factory=ProtocolParameters)
+    noise: NoiseParameters = field(default_factory=NoiseParameters)
+
+    def __post_init__(self):
+        strain_left = 1.0 - self.protocol.max_strain
+        if self.model.a2_at(self.protocol.max_strain) <= 0 or strain_left <= 0:
+            raise ParameterError(
+                "protocol.max_strain: the shrink would make a2 <= 0; accepted: 0 < max_strain < 1"
+            )
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """The parameters as nested plain dicts (the tables of a system file)."""
+        return {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
+
+    def replace(self, **changes: Mapping[str, Any]) -> "SystemParameters":
+        """A copy with some keys changed, e.g. ``replace(model={"J": 1.0})``; validated."""
+        merged = self.to_dict()
+        for section, values in changes.items():
+            if section not in SECTIONS:
+                raise ParameterError(f"{section}: unknown table; accepted: {', '.join(SECTIONS)}")
+            merged[section].update(values)
+        return system_from_dict(merged)
+
+
+SECTIONS: dict[str, type] = {
+    "model": ModelParameters,
+    "protocol": ProtocolParameters,
+    "noise": NoiseParameters,
+}
+
+
+# ------------------------------------------------------------------ building them
+def _coerce(section: str, spec: dataclasses.Field, value: Any) -> Any:
+    """Check one value against its field's metadata and return it typed."""
+    meta = spec.metadata
+    name = f"{section}.{spec.name}"
+    kind = meta["kind"]
+    accepted = meta["accepted"]
+    if kind is float:
+        ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
+        value = float(value) if ok_type else value
+    elif kind is int:
+        ok_type = isinstance(value, int) and not isinstance(value, bool)
+    else:
+        ok_type = isinstance(value, kind)
+    if not ok_type:
+        raise ParameterError(
+            f"{name}: expected {kind.__name__}, got {type(value).__name__} {value!r}; "
+            f"accepted: {accepted}"
+        )
+    choices = meta["choices"]
+    if choices is not None and value not in choices:
+        raise ParameterError(f"{name}: got {value!r}; accepted: {accepted}")
+    if not meta["predicate"](value):
+        raise ParameterError(f"{name}: got {value!r}; accepted: {accepted}")
+    return value
+
+
+def section_from_dict(section: str, values: Mapping[str, Any]):
+    """Build one table's dataclass from a mapping, validating every key."""
+    cls = SECTIONS[section]
+    if not isinstance(values, Mapping):
+        raise ParameterError(f"{section}: expected a table, got {type(values).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(fields))
+    if unknown:
+        raise ParameterError(
+            f"{section}.{unknown[0]}: unknown key; accepted keys: {', '.join(fields)}"
+        )
+    return cls(**{k: _coerce(section, fields[k], v) for k, v in values.items()})
+
+
+def system_from_dict(data: Mapping[str, Any]) -> SystemParameters:
+    """Build and validate a :class:`SystemParameters` from nested mappings."""
+    unknown = sorted(set(data) - set(SECTIONS))
+    if unknown:
+        raise ParameterError(f"{unknown[0]}: unknown table; accepted: {', '.join(SECTIONS)}")
+    return SystemParameters(
+        **{name: section_from_dict(name, data.get(name, {})) for name in SECTIONS}
+    )
+
+
+def load_system(path: str | Path) -> SystemParameters:
+    """Read a system file (TOML) and validate it.
+
+    Raises
+    ------
+    ParameterError
+        If the file is missing, is not valid TOML, or holds a bad key or value.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as handle:
+            data = tomllib.load(handle)
+    except FileNotFoundError:
+        raise ParameterError(f"{path}: no such system file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: not valid TOML ({exc})") from None
+    try:
+        return system_from_dict(data)
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}") from None
+
+
+#: Folder of the parameter sets that ship with the project.
+SYSTEMS_DIR = Path(__file__).resolve().parent.parent / "systems"
+
+#: The system ``mdwrinkle run`` uses when none is given.
+DEFAULT_SYSTEM = SYSTEMS_DIR / "default.toml"
+
+
+def describe_parameters() -> str:
+    """A plain-text table of every key, its default, accepted values and meaning."""
+    lines = []
+    for section, cls in SECTIONS.items():
+        lines.append(f"[{section}]")
+        for f in dataclasses.fields(cls):
+            lines.append(
+                f"  {f.name:<20} default {f.default!r:<12} {f.metadata['accepted']}: "
+                f"{f.metadata['doc']}"
+            )
+    return "\n".join(lines)

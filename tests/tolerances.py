@@ -1,0 +1,38 @@
+"""Every tolerance of the parity tests, and why it is what it is.
+
+All computations compared here are in double precision (NumPy; OpenMM's
+Reference platform; OpenMM's CPU platform, which runs HarmonicBondForce and
+CustomCompoundBondForce through its double-precision reference kernels).
+They differ only in the order of floating-point operations, so they agree to
+a few ulps per term times the number of terms; the tolerances below leave
+about three orders of magnitude of margin over the largest deviation seen,
+and stay eight or more orders below any modelling error they are meant to
+catch (a factor 2 in k, a wrong neighbour index, a sign error are O(1)
+relative errors at the large perturbations).
+"""
+
+#: Energy by term, OpenMM vs reference: relative to the scale
+#: ``sum |term| + N`` (the N absorbs the constant N J that OpenMM carries in
+#: the bending group and subtracts again; its round-off is ~N * 1e-16).
+#: Seen: <= 1e-15 relative.
+ENERGY_RTOL = 1e-11
+
+#: Forces, OpenMM vs reference: max |dF| relative to ``max |F| + 1``
+#: (the +1 keeps the check meaningful at the perfect ring, where F = 0).
+#: Seen: ~1e-15.
+FORCE_RTOL = 1e-10
+
+#: Reference forces vs central finite differences of the reference energy,
+#: step ``FD_STEP``: truncation ~ h^2 |F''| ~ 1e-12 * V, round-off
+#: ~ eps |E| / h ~ 1e-16 * 1e2 / 1e-6 = 1e-8; so 1e-6 relative to max |F| + 1.
+FD_STEP = 1e-6
+FD_RTOL = 1e-6
+
+#: The perfect ring: stretching energies vanish up to (N eps a)^2 V ~ 1e-27;
+#: the bending energy -N J cos(2 pi / N) up to N eps.
+PERFECT_RING_STRETCH_ATOL = 1e-20
+PERFECT_RING_BENDING_RTOL = 1e-12
+
+#: Forces at the perfect ring are round-off: 2 V |dL| with |dL| ~ eps R0 ~ 3e-14
+#: for R0 = 150, times the few terms per particle, i.e. ~1e-11 at N = 1000.
+PERFECT_RING_FORCE_ATOL = 1e-9
