@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mdwrinkle.parameters import ModelParameters, NoiseParameters
+from mdwrinkle.parameters import ModelParameters
 
 
 def ring(radius: float, n: int, phase: float = 0.0) -> np.ndarray:
@@ -27,15 +27,16 @@ def initial_positions(model: ModelParameters) -> np.ndarray:
     return np.vstack((ring(model.R0 + model.a3, model.N), ring(model.R0, model.N)))
 
 
-def seeded_noise(shape: tuple[int, ...], noise: NoiseParameters, draw: int = 0) -> np.ndarray:
-    """Gaussian in-plane displacements of RMS ``noise.amplitude`` per particle.
+def seeded_noise(n_particles: int, amplitude: float, seed: int, draw: int = 0) -> np.ndarray:
+    """Gaussian in-plane displacements, shape ``(n_particles, 2)``, of RMS ``amplitude`` per particle.
 
     ``draw`` selects an independent stream for the same seed (the protocol uses
-    one per kick), so a run is reproducible step by step.
+    draw 0 for the initial noise and the step number for each kick), so a run
+    is reproducible step by step, also across a resume.
     """
-    rng = np.random.default_rng([noise.seed, draw])
+    rng = np.random.default_rng([seed, draw])
     # each particle's 2D displacement has mean square amplitude**2
-    return rng.normal(scale=noise.amplitude / np.sqrt(2.0), size=shape)
+    return rng.normal(scale=amplitude / np.sqrt(2.0), size=(n_particles, 2))
 
 
 def split_chains(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -145,12 +145,16 @@ class ProtocolParameters:
     symmetry_breaking: str = _param(
         "kick",
         _check(str, "one of 'kick', 'initial'", choices=SYMMETRY_BREAKING),
-        "'kick': re-apply seeded noise of the same amplitude after every step so the "
-        "run leaves an unstable circular branch at once; 'initial': noise only at "
-        "the start (the paper's round-off)",
+        "'kick': add a seeded random kick (noise.kick_amplitude) every noise.kick_interval "
+        "of strain, so the run leaves an unstable branch promptly; 'initial': noise only "
+        "at the start (the paper's round-off)",
     )
     stop_at_breakdown: bool = _param(
         True, _check(bool, "true or false"), "stop when the inner chain crosses the outer chain"
+    )
+    onset_fraction: float = _param(
+        0.01, POSITIVE,
+        "first-generation onset: dominant shape mode amplitude above this fraction of a3",
     )
 
 
@@ -160,6 +164,13 @@ class NoiseParameters:
 
     amplitude: float = _param(1e-6, NON_NEGATIVE, "RMS in-plane displacement of each particle")
     seed: int = _param(0, _check(int, "an integer >= 0", lambda v: v >= 0), "random seed")
+    kick_amplitude: float = _param(
+        1e-4, NON_NEGATIVE,
+        "RMS displacement per particle of each symmetry-breaking kick (symmetry_breaking = 'kick')",
+    )
+    kick_interval: float = _param(
+        1e-3, POSITIVE, "strain between two kicks (at least one step)"
+    )
 
 
 @dataclass(frozen=True)
