@@ -113,10 +113,10 @@ class ProtocolParameters:
         0.0,
         NON_NEGATIVE,
         "RMS residual force at which a step's minimization stops; 0 = automatic "
-        "(tolerance_factor times the force a single shrink step applies)",
+        "(tolerance_factor times the force a paper-sized step, delta = 1e-5, applies)",
     )
     tolerance_factor: float = _param(
-        1e-3, POSITIVE, "automatic tolerance, as a fraction of 2 V2 delta a2_0"
+        5e-3, POSITIVE, "automatic tolerance, as a fraction of 2 V2 a2_0 1e-5"
     )
     max_residual_factor: float = _param(
         10.0,
@@ -165,7 +165,7 @@ class NoiseParameters:
     amplitude: float = _param(1e-6, NON_NEGATIVE, "RMS in-plane displacement of each particle")
     seed: int = _param(0, _check(int, "an integer >= 0", lambda v: v >= 0), "random seed")
     kick_amplitude: float = _param(
-        1e-4, NON_NEGATIVE,
+        3e-4, NON_NEGATIVE,
         "RMS displacement per particle of each symmetry-breaking kick (symmetry_breaking = 'kick')",
     )
     kick_interval: float = _param(

@@ -44,10 +44,29 @@ from mdwrinkle.openmm_system import get_platform
 from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npz, write_json
 from mdwrinkle.parameters import SystemParameters
 from mdwrinkle.relaxation import QuasiStaticRelaxer, StepReport
-from mdwrinkle.spectra import defect_measure, dominant_mode, power_spectrum, radial_displacement
+from mdwrinkle.spectra import (
+    FIRST_SHAPE_MODE,
+    defect_measure,
+    dominant_mode,
+    mode_amplitudes,
+    power_spectrum,
+    radial_displacement,
+)
 
 #: Event names, in the order they can happen.
 EVENTS = ("first_generation", "second_generation", "breakdown")
+
+#: The paper's typical shrink step, delta a2 / a2_0 = 1e-5.
+PAPER_DELTA = 1e-5
+
+#: Minimizer iterations per chunk, and chunks at most, when a jump is replayed
+#: to find the mode that grows first (ShrinkRun._resolve_growing_mode).
+REPLAY_CHUNK = 1
+REPLAY_MAX_CHUNKS = 200
+REPLAY_GROWTH = 0.1
+#: An onset whose relaxed amplitude exceeds this many a3 jumped (subcritical)
+#: and is replayed; a smaller one grew continuously and keeps its own mode.
+JUMP_AMPLITUDE = 1.0
 
 #: Window (in particles) of the every-step chain-crossing test.
 CROSSING_WINDOW = 3
@@ -56,14 +75,16 @@ CROSSING_WINDOW = 3
 def automatic_tolerance(system: SystemParameters) -> float:
     """RMS-force tolerance of a step (``protocol.tolerance``, or automatic).
 
-    Automatic: ``tolerance_factor`` times ``2 V2 delta a2_0``, the force that one
-    shrink step applies to an inner particle, so that a step's response is
-    resolved to that fraction whatever delta is.
+    Automatic: ``tolerance_factor`` times ``2 V2 a2_0 * 1e-5``, the force that a
+    shrink step of the paper's size (delta = 1e-5) applies to an inner
+    particle.  It does not grow with delta: a looser tolerance would also let
+    an unstable circular state sit longer on its saddle (the force along the
+    unstable mode must exceed the tolerance before the minimizer follows it).
     """
     p, m = system.protocol, system.model
     if p.tolerance > 0:
         return p.tolerance
-    return p.tolerance_factor * 2.0 * m.V2 * p.delta * m.a2_0
+    return p.tolerance_factor * 2.0 * m.V2 * PAPER_DELTA * m.a2_0
 
 
 def number_of_steps(system: SystemParameters) -> int:
@@ -256,24 +277,68 @@ class ShrinkRun:
         self.state.events[name] = record
         self.state.event_positions[name] = positions.copy()
 
-    def _detect(self, positions: np.ndarray) -> str | None:
-        """Check the relaxed state for the next event; returns its name if one fired."""
+    def _detect(self, positions: np.ndarray) -> list[str]:
+        """Check the relaxed state for events; returns the names of those that fired.
+
+        Several can fire in one step (a coarse step may go from the circle
+        straight to crossed chains; the wrinkles are then recorded too).
+        """
         events = self.state.events
+        fired = []
         outer = split_chains(positions)[0]
-        if chains_cross(positions, window=CROSSING_WINDOW):
-            self._record_event("breakdown", positions)
-            return "breakdown"
         if "first_generation" not in events:
             peak, _ = dominant_mode(outer)
             if first_generation(peak, self.criteria):
                 self._record_event("first_generation", positions, peak)
-                return "first_generation"
+                fired.append("first_generation")
         elif "second_generation" not in events:
             peak = second_generation(outer, events["first_generation"]["mode"], self.criteria)
             if peak is not None:
                 self._record_event("second_generation", positions, peak)
-                return "second_generation"
-        return None
+                fired.append("second_generation")
+        if "breakdown" not in events and chains_cross(positions, window=CROSSING_WINDOW):
+            self._record_event("breakdown", positions)
+            fired.append("breakdown")
+        return fired
+
+    @staticmethod
+    def _outer_amplitudes(positions: np.ndarray) -> np.ndarray:
+        outer = split_chains(positions)[0]
+        return mode_amplitudes(power_spectrum(radial_displacement(outer)[0]), len(outer))[FIRST_SHAPE_MODE:]
+
+    def _resolve_growing_mode(self, before: dict, a2: float, kick) -> None:
+        """Find the mode that grows first within the step where the circle went unstable.
+
+        A subcritical instability jumps within one step from the circle to a
+        large-amplitude state whose dominant mode need not be the one that
+        went unstable (L-BFGS with its memory takes long steps along soft
+        directions once the circle is left).  The step is replayed from its
+        start with single-iteration minimizer calls (memoryless, close to a
+        steepest-descent flow in which the unstable mode grows and every other
+        relaxes; a diagnostic only: the run continues from the state already
+        relaxed), for at most :data:`REPLAY_MAX_CHUNKS` iterations or until
+        the growth exceeds ``REPLAY_GROWTH`` times the onset threshold; the
+        mode of the outer chain that has grown the most is recorded as ``growing_mode`` of the first-generation event
+        (``mode`` stays the mode of the relaxed state).
+        """
+        event = self.state.events["first_generation"]
+        event["growing_mode"] = event["mode"]
+        if event["amplitude"] <= JUMP_AMPLITUDE * self.system.model.a3:
+            return  # a small-amplitude (supercritical) onset: its mode is the growing one
+        rings = self.relaxer.rings
+        guess = 2.0 * np.asarray(before["current"]) - np.asarray(before["previous"])
+        start = guess if kick is None else guess + kick
+        rings.set_positions(start)
+        initial = self._outer_amplitudes(start)
+        growth = np.zeros_like(initial)
+        for _ in range(REPLAY_MAX_CHUNKS):
+            rings.minimize(self.tolerance, REPLAY_CHUNK)
+            growth = self._outer_amplitudes(rings.positions()) - initial
+            if growth.max() > REPLAY_GROWTH * self.criteria.threshold:
+                break
+        growing = FIRST_SHAPE_MODE + int(np.argmax(growth)) if growth.max() > 0 else None
+        event["growing_mode"] = event["mode"] if growing is None else int(growing)
+        rings.set_positions(self.relaxer.current)
 
     # ------------------------------------------------------------ the loop
     def run(self, max_steps: int | None = None,
@@ -300,14 +365,18 @@ class ShrinkRun:
                 if p.symmetry_breaking == "kick" and s.step % self.kick_every == 0:
                     kick = seeded_noise(2 * self.system.model.N, self.system.noise.kick_amplitude,
                                         self.system.noise.seed, draw=s.step)
-                report = self.relaxer.relax(self.system.model.a2_at(self.strain_of(s.step)), kick)
+                before = self.relaxer.state()
+                a2 = self.system.model.a2_at(self.strain_of(s.step))
+                report = self.relaxer.relax(a2, kick)
                 positions = self.relaxer.current
-                event = self._detect(positions)
-                if event or s.step % p.report_every == 0:
+                fired = self._detect(positions)
+                if "first_generation" in fired:
+                    self._resolve_growing_mode(before, a2, kick)
+                if fired or s.step % p.report_every == 0:
                     self._observe(positions, report)
-                if event or s.step % p.trajectory_every == 0:
+                if fired or s.step % p.trajectory_every == 0:
                     self.trajectory.append(positions)
-                if event == "breakdown" and p.stop_at_breakdown:
+                if "breakdown" in fired and p.stop_at_breakdown:
                     s.finished, s.status = True, "breakdown"
                 if s.step >= self.n_steps:
                     s.finished, s.status = True, s.status if s.status != "running" else "completed"
@@ -315,7 +384,7 @@ class ShrinkRun:
                     self._checkpoint()
                 if bar is not None:
                     bar.update(1)
-                    if event:
+                    for event in fired:
                         bar.write(f"  {event} at strain {self.strain_of(s.step):.5f}")
                 if on_step is not None:
                     on_step(s.step)
@@ -355,7 +424,9 @@ class ShrinkRun:
             if name not in events:
                 return None
             e = events[name]
-            return {"strain": e["strain"], "mode": e["mode"]} if with_mode else {"strain": e["strain"]}
+            if not with_mode:
+                return {"strain": e["strain"]}
+            return {"strain": e["strain"], "mode": e["mode"], "growing_mode": e.get("growing_mode", e["mode"])}
 
         summary = {
             "first_generation": brief("first_generation"),

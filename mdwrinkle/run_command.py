@@ -1,0 +1,92 @@
+"""``mdwrinkle run [SYSTEM.toml] [--out DIR]``: the quasi-static shrink as a command."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from mdwrinkle.errors import ParameterError
+from mdwrinkle.parameters import DEFAULT_SYSTEM, SystemParameters, load_system
+
+
+def resolve_system(path: str | None) -> tuple[SystemParameters, str]:
+    """The system of a file, or the default system; and a name for it."""
+    if path is not None:
+        return load_system(path), str(path)
+    if DEFAULT_SYSTEM.exists():
+        return load_system(DEFAULT_SYSTEM), str(DEFAULT_SYSTEM)
+    return SystemParameters(), "built-in defaults"
+
+
+def format_summary(summary: dict) -> str:
+    """The short end-of-run summary: events, modes, and the linear-stability prediction."""
+    lines = [f"status: {summary['status']} after {summary['steps']} steps "
+             f"(strain {summary['final_strain']:.5f})"]
+    if summary["message"]:
+        lines.append(f"  {summary['message']}")
+    for name in ("first_generation", "second_generation"):
+        event = summary[name]
+        text = "not seen" if event is None else f"strain {event['strain']:.5f}, mode n = {event['mode']}"
+        if event is not None and event.get("growing_mode", event["mode"]) != event["mode"]:
+            text += f" (mode that grew first: n = {event['growing_mode']})"
+        lines.append(f"{name.replace('_', ' ') + ':':<19} {text}")
+    breakdown = summary["breakdown"]
+    text = "not seen" if breakdown is None else f"strain {breakdown['strain']:.5f}"
+    lines.append(f"{'breakdown:':<19} {text}")
+    prediction = summary.get("linear_stability")
+    if prediction is not None:
+        if prediction["onset_strain"] is None:
+            lines.append("linear stability:  the circular state stays stable up to max_strain")
+        else:
+            lines.append(f"linear stability:  onset at strain {prediction['onset_strain']:.5f}, "
+                         f"mode n = {prediction['mode']}")
+    conventions = summary["conventions"]
+    lines.append(f"conventions: bending = {conventions['bending']}, V pairing = equation's, "
+                 f"symmetry breaking = {conventions['symmetry_breaking']}")
+    return "\n".join(lines)
+
+
+def run_main(args: argparse.Namespace) -> int:
+    from mdwrinkle.plots import plot_run
+    from mdwrinkle.protocol import ShrinkRun
+
+    system, name = resolve_system(args.system)
+    if args.max_strain is not None:
+        system = system.replace(protocol={"max_strain": args.max_strain})
+    if args.platform is not None:
+        system = system.replace(protocol={"platform": args.platform})
+    out = Path(args.out) if args.out else Path("runs") / (Path(name).stem if args.system else "default")
+    if args.resume and not (out / "checkpoint.npz").exists():
+        raise ParameterError(f"--resume: {out} holds no checkpoint to resume from")
+    run = ShrinkRun(system, out, overwrite=args.overwrite, progress=not args.quiet)
+    print(f"mdwrinkle run: {name} -> {out} (N = {system.model.N}, J = {system.model.J}, "
+          f"bending = {system.model.bending}, delta = {system.protocol.delta}, "
+          f"platform = {system.protocol.platform})")
+    try:
+        summary = run.run()
+    finally:
+        if not args.no_plots:
+            plot_run(out)
+    print(format_summary(summary))
+    print(f"outputs in {out}/ (summary.json, observables.csv, spectra.npz, trajectory.dcd, "
+          f"final_state.npz, plots/)")
+    return 0
+
+
+def add_cli(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "run", help="shrink the inner chain quasi-statically and record the wrinkling",
+        description="Quasi-static shrink of the inner chain (section 'Second Generation "
+                    "Wrinkling'). Rerunning into the same --out folder resumes from its last "
+                    "checkpoint.",
+    )
+    parser.add_argument("system", nargs="?", help="system file (TOML); default: systems/default.toml")
+    parser.add_argument("--out", help="run folder (default: runs/<system name>)")
+    parser.add_argument("--resume", action="store_true",
+                        help="require a checkpoint in --out and continue from it")
+    parser.add_argument("--overwrite", action="store_true", help="start afresh in --out")
+    parser.add_argument("--max-strain", type=float, help="override protocol.max_strain")
+    parser.add_argument("--platform", help="override protocol.platform (e.g. Reference, CPU, CUDA)")
+    parser.add_argument("--no-plots", action="store_true", help="do not draw plots/")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run_main)

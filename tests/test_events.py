@@ -1,0 +1,91 @@
+"""Event detectors and spectral measures on constructed configurations with known answers."""
+
+import numpy as np
+import pytest
+
+from mdwrinkle.events import OnsetCriteria, chains_cross, first_generation, second_generation
+from mdwrinkle.spectra import defect_measure, dominant_mode, local_mode_number, power_spectrum
+
+N = 240
+PHI = 2 * np.pi * np.arange(N) / N
+
+
+def chain(radial, radius=15.0, centre=(0.3, -0.2)):
+    r = radius + radial
+    return np.column_stack((r * np.cos(PHI), r * np.sin(PHI))) + np.array(centre)
+
+
+def rings(outer_radial, inner_radial=None, gap=0.3):
+    inner_radial = outer_radial if inner_radial is None else inner_radial
+    return np.vstack((chain(outer_radial, 15.0 + gap), chain(inner_radial, 15.0)))
+
+
+CRITERIA = OnsetCriteria(threshold=3e-3)
+
+
+def test_power_spectrum_normalization_gives_the_amplitude_back():
+    peak, power = dominant_mode(chain(0.02 * np.cos(27 * PHI + 0.4)))
+    assert peak.mode == 27
+    assert peak.amplitude == pytest.approx(0.02, rel=1e-3)  # centroid radius, not exact cosine
+    assert peak.wavelength == pytest.approx(2 * np.pi * 15.0 / 27, rel=1e-3)
+    u = np.cos(2 * np.pi * 5 * np.arange(64) / 64)
+    assert power_spectrum(u)[5] == pytest.approx(0.25)
+
+
+def test_zigzag_mode_amplitude():
+    peak, _ = dominant_mode(chain(0.01 * (-1.0) ** np.arange(N)))
+    assert peak.mode == N // 2 and peak.amplitude == pytest.approx(0.01, rel=1e-3)
+
+
+@pytest.mark.parametrize("amplitude, expected", [(1e-2, True), (1e-3, False)])
+def test_first_generation_fires_above_the_threshold_only(amplitude, expected):
+    peak, _ = dominant_mode(chain(amplitude * np.cos(40 * PHI)))
+    assert first_generation(peak, CRITERIA) is expected and peak.mode == 40
+
+
+def test_uniform_shrink_and_translation_are_not_wrinkles():
+    peak, _ = dominant_mode(chain(np.zeros(N), radius=14.0, centre=(3.0, 1.0)))
+    assert not first_generation(peak, CRITERIA)
+
+
+def test_second_generation_needs_a_longer_wave_that_overtakes_the_first():
+    first = 0.02 * np.cos(40 * PHI)
+    assert second_generation(chain(first), 40, CRITERIA) is None
+    weak_long = first + 0.01 * np.cos(12 * PHI)
+    assert second_generation(chain(weak_long), 40, CRITERIA) is None
+    strong_long = first + 0.05 * np.cos(12 * PHI)
+    found = second_generation(chain(strong_long), 40, CRITERIA)
+    assert found is not None and found.mode == 12
+    # a neighbour of the first generation is not a second generation (mode gap)
+    assert second_generation(chain(first + 0.05 * np.cos(36 * PHI)), 40, CRITERIA) is None
+
+
+def test_chains_cross_detects_a_particle_pushed_through():
+    positions = rings(0.05 * np.cos(30 * PHI))
+    assert not chains_cross(positions) and not chains_cross(positions, window=3)
+    crossed = positions.copy()
+    crossed[N + 10] *= (15.3 + 0.2) / 15.0  # inner particle 10 beyond the outer chain
+    assert chains_cross(crossed) and chains_cross(crossed, window=3)
+
+
+def test_crossing_window_agrees_with_the_full_check_on_wrinkled_rings():
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        outer = 0.2 * np.cos(25 * PHI + rng.uniform(0, 6))
+        positions = rings(outer, outer + rng.normal(scale=0.15, size=N))
+        assert chains_cross(positions, window=3) == chains_cross(positions)
+
+
+def test_local_mode_number_of_a_uniform_pattern():
+    local = local_mode_number(chain(0.01 * np.cos(30 * PHI)))
+    assert np.allclose(local, 30, atol=1e-6)
+    assert defect_measure(chain(0.01 * np.cos(30 * PHI))) < 1e-6
+
+
+def test_defect_measure_sees_segments_of_other_wavelengths():
+    """Fig. 3(b): segments of the optimal wavelength separated by a region of another."""
+    phase = np.where(PHI < np.pi, 30 * PHI, 30 * np.pi + 18 * (PHI - np.pi))  # 30 then 18 per turn
+    phase = phase * (24.0 * 2 * np.pi) / phase[-1] / (1 + 1 / N)  # close the ring: 24 waves
+    mixed = defect_measure(chain(0.01 * np.cos(phase)))
+    uniform = defect_measure(chain(0.01 * np.cos(24 * PHI)))
+    assert mixed > 0.1 > 1e3 * uniform
