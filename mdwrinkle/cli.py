@@ -18,6 +18,7 @@ SUBCOMMAND_MODULES = (
     "mdwrinkle.run_command",
     "mdwrinkle.stability",
     "mdwrinkle.metrology",
+    "mdwrinkle.sweep",
 )
 
 

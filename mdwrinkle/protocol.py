@@ -280,23 +280,26 @@ class ShrinkRun:
     def _detect(self, positions: np.ndarray) -> list[str]:
         """Check the relaxed state for events; returns the names of those that fired.
 
-        Several can fire in one step (a coarse step may go from the circle
-        straight to crossed chains; the wrinkles are then recorded too).
+        Several can fire in one step (a coarse step, or a subcritical onset,
+        may go from the circle straight to crossed chains; the first
+        generation is then recorded too).  A second generation is not looked
+        for in a state whose chains cross: that is no wrinkle pattern.
         """
         events = self.state.events
         fired = []
         outer = split_chains(positions)[0]
+        crossed = "breakdown" not in events and chains_cross(positions, window=CROSSING_WINDOW)
         if "first_generation" not in events:
             peak, _ = dominant_mode(outer)
             if first_generation(peak, self.criteria):
                 self._record_event("first_generation", positions, peak)
                 fired.append("first_generation")
-        elif "second_generation" not in events:
+        elif "second_generation" not in events and not crossed:  # crossed chains are no pattern
             peak = second_generation(outer, events["first_generation"]["mode"], self.criteria)
             if peak is not None:
                 self._record_event("second_generation", positions, peak)
                 fired.append("second_generation")
-        if "breakdown" not in events and chains_cross(positions, window=CROSSING_WINDOW):
+        if crossed:
             self._record_event("breakdown", positions)
             fired.append("breakdown")
         return fired
