@@ -44,29 +44,14 @@ from mdwrinkle.openmm_system import get_platform
 from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npz, write_json
 from mdwrinkle.parameters import SystemParameters
 from mdwrinkle.relaxation import QuasiStaticRelaxer, StepReport
-from mdwrinkle.spectra import (
-    FIRST_SHAPE_MODE,
-    defect_measure,
-    dominant_mode,
-    mode_amplitudes,
-    power_spectrum,
-    radial_displacement,
-)
+from mdwrinkle.softmode import unstable_mode
+from mdwrinkle.spectra import defect_measure, dominant_mode
 
 #: Event names, in the order they can happen.
 EVENTS = ("first_generation", "second_generation", "breakdown")
 
 #: The paper's typical shrink step, delta a2 / a2_0 = 1e-5.
 PAPER_DELTA = 1e-5
-
-#: Minimizer iterations per chunk, and chunks at most, when a jump is replayed
-#: to find the mode that grows first (ShrinkRun._resolve_growing_mode).
-REPLAY_CHUNK = 1
-REPLAY_MAX_CHUNKS = 200
-REPLAY_GROWTH = 0.1
-#: An onset whose relaxed amplitude exceeds this many a3 jumped (subcritical)
-#: and is replayed; a smaller one grew continuously and keeps its own mode.
-JUMP_AMPLITUDE = 1.0
 
 #: Window (in particles) of the every-step chain-crossing test.
 CROSSING_WINDOW = 3
@@ -304,44 +289,25 @@ class ShrinkRun:
             fired.append("breakdown")
         return fired
 
-    @staticmethod
-    def _outer_amplitudes(positions: np.ndarray) -> np.ndarray:
-        outer = split_chains(positions)[0]
-        return mode_amplitudes(power_spectrum(radial_displacement(outer)[0]), len(outer))[FIRST_SHAPE_MODE:]
-
     def _resolve_growing_mode(self, before: dict, a2: float, kick) -> None:
-        """Find the mode that grows first within the step where the circle went unstable.
+        """Name the mode that goes unstable in the step where the circle was left.
 
         A subcritical instability jumps within one step from the circle to a
         large-amplitude state whose dominant mode need not be the one that
-        went unstable (L-BFGS with its memory takes long steps along soft
-        directions once the circle is left).  The step is replayed from its
-        start with single-iteration minimizer calls (memoryless, close to a
-        steepest-descent flow in which the unstable mode grows and every other
-        relaxes; a diagnostic only: the run continues from the state already
-        relaxed), for at most :data:`REPLAY_MAX_CHUNKS` iterations or until
-        the growth exceeds ``REPLAY_GROWTH`` times the onset threshold; the
-        mode of the outer chain that has grown the most is recorded as ``growing_mode`` of the first-generation event
-        (``mode`` stays the mode of the relaxed state).
+        went unstable.  So the lowest Hessian eigenvectors are computed (from
+        OpenMM forces, by Lanczos: ``mdwrinkle.softmode``) at this step's
+        starting guess, before the minimizer moved it, and the dominant shape
+        mode of the softest one is recorded as ``growing_mode`` of the
+        first-generation event, with its eigenvalue (negative: unstable).
+        ``mode`` stays the dominant mode of the relaxed state.  The context
+        is left as it was.
         """
         event = self.state.events["first_generation"]
-        event["growing_mode"] = event["mode"]
-        if event["amplitude"] <= JUMP_AMPLITUDE * self.system.model.a3:
-            return  # a small-amplitude (supercritical) onset: its mode is the growing one
-        rings = self.relaxer.rings
         guess = 2.0 * np.asarray(before["current"]) - np.asarray(before["previous"])
-        start = guess if kick is None else guess + kick
-        rings.set_positions(start)
-        initial = self._outer_amplitudes(start)
-        growth = np.zeros_like(initial)
-        for _ in range(REPLAY_MAX_CHUNKS):
-            rings.minimize(self.tolerance, REPLAY_CHUNK)
-            growth = self._outer_amplitudes(rings.positions()) - initial
-            if growth.max() > REPLAY_GROWTH * self.criteria.threshold:
-                break
-        growing = FIRST_SHAPE_MODE + int(np.argmax(growth)) if growth.max() > 0 else None
-        event["growing_mode"] = event["mode"] if growing is None else int(growing)
-        rings.set_positions(self.relaxer.current)
+        soft = unstable_mode(self.relaxer.rings, guess)
+        self.relaxer.rings.set_positions(self.relaxer.current)
+        event["growing_mode"] = event["mode"] if soft is None else soft.mode
+        event["growing_eigenvalue"] = None if soft is None else soft.eigenvalue
 
     # ------------------------------------------------------------ the loop
     def run(self, max_steps: int | None = None,

@@ -1,0 +1,159 @@
+"""Shared helpers of the figure scripts of analysis/ (issue 5).
+
+* the model readings compared (``VARIANTS``): the literal model of Fig. 5 and
+  the variants that do give finite-mode wrinkles;
+* base systems with a coarse, quick protocol (platform Reference);
+* sweeps cached under ``analysis/output/sweeps/`` through
+  :func:`mdwrinkle.sweep.run_sweep` (a rerun reuses finished points, so the
+  scripts share runs);
+* power-law fits with an uncertainty, figure saving (``analysis/output/`` and
+  a small copy in ``analysis/figures/``), timing and full-mode estimates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from mdwrinkle import sweep  # noqa: E402
+from mdwrinkle.parameters import SystemParameters, load_system  # noqa: E402
+
+OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ROOT / "analysis" / "output"))
+FIGURES = ROOT / "analysis" / "figures"
+
+#: The paper's shrink step (section "Second Generation Wrinkling").
+PAPER_DELTA = 1e-5
+
+#: Readings of the model (changes to systems/fig5.toml's [model]).
+VARIANTS = {
+    # Eq. (sim) as written, Fig. 5 constants, equation's V pairing
+    "literal": {},
+    # the text's V pairing ("V1 and V2 ... of the inner and outer chains")
+    "literal_text": {"V1": 2.0, "V2": 50.0},
+    # bond-normal bending, Fig. 5 constants: stable (docs/stability.md)
+    "bond": {"bending": "bond"},
+    # bond-normal bending and both chains stiff (V1 = V2 = 50): finite modes
+    # n_c = 77 .. 13 for J = 0.02 .. 4.6 at N = 200 (linear stability)
+    "bond_stiff": {"bending": "bond", "V1": 50.0, "V2": 50.0},
+    # bond-normal bending, V1 = V2 = 50 and soft rungs V3 = 1: finite modes
+    # n_c = 67 .. 6 over all of J = 0.001 .. 10 at strains below 0.23
+    "bond_stiff_soft": {"bending": "bond", "V1": 50.0, "V2": 50.0, "V3": 1.0},
+}
+
+#: Protocol of the quick modes: coarse delta (documented in REPORT.md).
+QUICK_PROTOCOL = {"delta": 5e-4, "platform": "Reference", "report_every": 10,
+                  "trajectory_every": 200, "checkpoint_every": 500}
+
+
+def base_system(variant: str = "literal", *, protocol: dict | None = None,
+                model: dict | None = None) -> SystemParameters:
+    """systems/fig5.toml with a variant's model changes and a protocol."""
+    system = load_system(ROOT / "systems" / "fig5.toml")
+    return system.replace(model={**VARIANTS[variant], **(model or {})},
+                          protocol={**QUICK_PROTOCOL, **(protocol or {})})
+
+
+def parser(description: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=description)
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--quick", action="store_true",
+                      help="coarse delta, few points: a few minutes on 2 cores")
+    mode.add_argument("--tiny", action="store_true", help="seconds; for the tests only")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    p.add_argument("--no-copy", action="store_true",
+                   help="do not copy the figures to analysis/figures/")
+    return p
+
+
+def mode_name(args) -> str:
+    return "tiny" if args.tiny else "quick" if args.quick else "full"
+
+
+def run(name: str, base: SystemParameters, points, args) -> list[dict]:
+    """A cached sweep into OUTPUT/sweeps/<name>; prints one line per point."""
+    folder = OUTPUT / "sweeps" / name
+    print(f"sweep {name}: {len(points)} point(s) -> {folder}", flush=True)
+    return sweep.run_sweep(base, points, folder, workers=args.workers, scheduler=args.scheduler,
+                           on_result=lambda i, row: print("  " + sweep._format_row(row), flush=True))
+
+
+def fit_power(x, y) -> tuple[float, float, float]:
+    """Least squares ``log y = log A + beta log x``: (beta, stderr of beta, A).
+
+    stderr is nan for two points (no residual left).
+    """
+    x, y = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
+    if len(x) < 2:
+        return math.nan, math.nan, math.nan
+    if len(x) == 2:
+        beta = (y[1] - y[0]) / (x[1] - x[0])
+        return float(beta), math.nan, float(math.exp(y[0] - beta * x[0]))
+    coeffs, cov = np.polyfit(x, y, 1, cov=True)
+    return float(coeffs[0]), float(math.sqrt(cov[0, 0])), float(math.exp(coeffs[1]))
+
+
+def save(fig, name: str, args, copy: bool = True) -> Path:
+    """analysis/output/<name> (dpi 110) and, unless --tiny/--no-copy, analysis/figures/ (dpi 80)."""
+    OUTPUT.mkdir(parents=True, exist_ok=True)
+    path = OUTPUT / name
+    fig.savefig(path, dpi=110)
+    if copy and not args.tiny and not args.no_copy:
+        FIGURES.mkdir(parents=True, exist_ok=True)
+        fig.savefig(FIGURES / name, dpi=80)
+    print(f"wrote {path}")
+    return path
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+class Clock:
+    """Prints the elapsed time and an estimate of the full mode at the end."""
+
+    def __init__(self, script: str, args):
+        self.script, self.args, self.started = script, args, time.perf_counter()
+
+    def seconds(self) -> float:
+        return time.perf_counter() - self.started
+
+    def done(self, full_estimate_s: float | None, note: str = "") -> None:
+        mode = mode_name(self.args)
+        print(f"{self.script} ({mode} mode) took {self.seconds():.1f} s")
+        if full_estimate_s is not None and mode != "full":
+            print(f"estimated full mode: {full_estimate_s / 3600:.2f} h of CPU on "
+                  f"{self.args.workers or os.cpu_count()} core(s) ({full_estimate_s:.0f} s){note}")
+
+
+def estimate_full(rows: list[dict], full_points: int, full_delta: float,
+                  workers: int | None) -> float:
+    """Wall seconds of a full sweep from the quick rows.
+
+    Seconds per step measured in the quick rows (fresh runs only) times the
+    number of steps at ``full_delta`` (same strain reached), spread over the
+    workers.  At delta = 1e-5 one step costs about 0.5x a coarse step
+    (REPORT.md, measured), which is *not* taken into account: an upper bound.
+    """
+    fresh = [r for r in rows if r.get("wall_seconds") and r.get("steps")]
+    if not fresh:
+        return math.nan
+    per_step = np.mean([r["wall_seconds"] / r["steps"] for r in fresh])
+    strain = np.mean([r["final_strain"] for r in fresh])
+    steps = strain / full_delta
+    return float(per_step * steps * full_points / max(1, workers or os.cpu_count() or 1))

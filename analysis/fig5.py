@@ -1,0 +1,103 @@
+"""Fig. 5: onset strains of the first and second generation against J (log-log).
+
+For the literal model (systems/fig5.toml: bending "neighbor", equation's V
+pairing, N = 200, a3 = 0.3, R0 = 15, V = 50, 2, 30) and for a variant that
+does give finite-mode wrinkles ("bond_stiff_soft": bending "bond",
+V1 = V2 = 50, V3 = 1; see analysis/common.py), each J is a shrink run
+(mdwrinkle.sweep, cached in analysis/output/sweeps/); beside the simulated
+first onset the linear-stability onset s_c(J) is drawn as a line.
+
+    .venv/bin/python analysis/fig5.py --quick   # delta = 5e-4, 4 + 7 J values
+    .venv/bin/python analysis/fig5.py           # delta = 1e-5 (paper), 13 J values each
+
+Writes analysis/output/fig5.png, fig5_table.csv (copy: analysis/figures/fig5.png).
+"""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+
+import common
+from mdwrinkle.stability import linear_onset
+
+TINY_MODEL = {"N": 24, "R0": 3.0, "V3": 1.0}
+
+
+def setups(args):
+    """[(variant, J values, protocol, model overrides)]."""
+    if args.tiny:
+        return [("literal", [0.1, 1.0], {"delta": 1e-3, "max_strain": 0.025}, TINY_MODEL)]
+    if args.quick:
+        return [("literal", [0.01, 0.1, 1.0, 10.0], {"delta": 5e-4, "max_strain": 0.2}, {}),
+                ("bond_stiff_soft", [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0],
+                 {"delta": 5e-4, "max_strain": 0.3}, {})]
+    J = [float(j) for j in np.geomspace(0.01, 10, 13)]
+    return [("literal", J, {"delta": common.PAPER_DELTA, "max_strain": 0.2}, {}),
+            ("bond_stiff_soft", J, {"delta": common.PAPER_DELTA, "max_strain": 0.3}, {})]
+
+
+def sweep_name(variant, protocol, mode):
+    return f"J_{variant}_{mode}"
+
+
+def main(argv=None) -> int:
+    args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
+    clock = common.Clock("fig5.py", args)
+    plt = common.pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    table, estimate = [], 0.0
+    for ax, (variant, J_values, protocol, model) in zip(np.atleast_1d(axes), setups(args)):
+        base = common.base_system(variant, protocol=protocol, model=model)
+        rows = common.run(sweep_name(variant, protocol, common.mode_name(args)), base,
+                          [{"model.J": J} for J in J_values], args)
+        estimate += common.estimate_full(rows, 13, common.PAPER_DELTA, args.workers)
+        for r in rows:
+            table.append({"variant": variant, "J": r["point"]["model.J"], **{
+                k: r[k] for k in ("first_strain", "first_mode", "first_growing_mode",
+                                  "second_strain", "second_mode", "breakdown_strain",
+                                  "linear_onset_strain", "linear_mode", "status")},
+                "delta": base.protocol.delta})
+        J = np.array([r["point"]["model.J"] for r in rows])
+        first = np.array([np.nan if r["first_strain"] is None else r["first_strain"] for r in rows])
+        second = np.array([np.nan if r["second_strain"] is None else r["second_strain"] for r in rows])
+        broke = np.array([np.nan if r["breakdown_strain"] is None else r["breakdown_strain"]
+                          for r in rows])
+        dense = np.geomspace(min(J_values), max(J_values), 40)
+        lin = [linear_onset(base.model.__class__(**{**base.to_dict()["model"], "J": j}),
+                            max_strain=0.99).onset_strain for j in dense]
+        lin = np.array([np.nan if s is None else s for s in lin])
+        ax.plot(dense, lin, "-", color="0.5", label="linear stability $s_c$")
+        ax.plot(J, first, "o", color="C0", label="first generation (sim.)")
+        ax.plot(J, second, "o", mfc="none", color="C1", ms=9, label="second generation (sim.)")
+        ax.plot(J, broke, "x", color="C3", label="breakdown (sim.)")
+        for j, s, r in zip(J, first, rows):
+            if np.isfinite(s):
+                ax.annotate(f"n={r['first_mode']}/{r['first_growing_mode']}", (j, s), fontsize=7,
+                            xytext=(3, -10), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("J")
+        ax.set_ylabel(r"strain $\Delta a_2 / a_2^0$")
+        m = base.model
+        ax.set_title(f"{variant}: {m.bending}, V={m.V1:g},{m.V2:g},{m.V3:g}, N={m.N}, "
+                     f"$\\delta$={base.protocol.delta:g}", fontsize=9)
+        ax.legend(fontsize=7)
+        n_second = int(np.isfinite(second).sum())
+        print(f"{variant}: {len(rows)} J values, first generation in {int(np.isfinite(first).sum())},"
+              f" second generation in {n_second}, breakdown in {int(np.isfinite(broke).sum())}")
+    fig.tight_layout()
+    common.save(fig, "fig5.png", args)
+    out = common.OUTPUT / "fig5_table.csv"
+    with out.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(table[0]))
+        writer.writeheader()
+        writer.writerows(table)
+    print(f"wrote {out}")
+    clock.done(estimate, " (delta = 1e-5, upper bound)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,112 @@
+"""Wavelength of the first generation against J, with fitted exponents.
+
+lambda = 2 pi R1 / n, R1 the outer radius of the circular state at the onset
+strain (mdwrinkle.stability.circular_equilibrium), for three modes:
+
+* the simulated *growing* mode (summary "growing_mode": the mode that grew
+  first when the circle went unstable),
+* the simulated *relaxed* mode (summary "mode": dominant mode of the relaxed
+  state at the onset),
+* the linear-stability n_c (mdwrinkle.stability.linear_onset).
+
+Fits lambda ~ J^beta (log-log least squares, beta +- its standard error),
+over the J values where the mode is finite (n < N/2).  Paper: beta = 1/2
+(simulations), 1/3 (inextensible theory).  Uses the sweeps of fig5.py for
+the finite-mode variant (cached), plus a dense linear-stability curve for
+the other readings.
+
+    .venv/bin/python analysis/wavelength_vs_J.py --quick
+
+Writes analysis/output/wavelength_vs_J.png and wavelength_fits.txt.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import common
+import fig5
+from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.stability import circular_equilibrium, linear_onset
+
+
+def wavelength(model: ModelParameters, strain: float, n: int) -> float:
+    return 2.0 * math.pi * circular_equilibrium(model, strain)[0] / n
+
+
+def main(argv=None) -> int:
+    args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
+    clock = common.Clock("wavelength_vs_J.py", args)
+    plt = common.pyplot()
+    setups = fig5.setups(args)
+    variant, J_values, protocol, model = setups[-1]  # the finite-mode variant (tiny: literal)
+    base = common.base_system(variant, protocol=protocol, model=model)
+    rows = common.run(fig5.sweep_name(variant, protocol, common.mode_name(args)), base,
+                      [{"model.J": J} for J in J_values], args)
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    lines = [f"lambda = 2 pi R1(s) / n at the first onset; fits lambda ~ J^beta (+- stderr); "
+             f"mode {common.mode_name(args)}, delta = {base.protocol.delta:g}"]
+    half = base.model.N // 2
+
+    def model_at(J, changes=None):
+        return ModelParameters(**{**base.to_dict()["model"], "J": J, **(changes or {})})
+
+    series = {}
+    for key, label in (("first_growing_mode", "sim. growing mode"), ("first_mode", "sim. relaxed mode"),
+                       ("linear_mode", "linear n_c (at s_c)")):
+        pts = []
+        for r in rows:
+            n = r[key]
+            s = r["linear_onset_strain"] if key == "linear_mode" else r["first_strain"]
+            if n is not None and s is not None and 2 <= n < half:
+                pts.append((r["point"]["model.J"], wavelength(model_at(r["point"]["model.J"]), s, n), n))
+        series[label] = pts
+    dense = {}
+    for name in ("bond_stiff_soft", "bond_stiff", "literal"):
+        if args.tiny and name != variant:
+            continue
+        pts = []
+        reading = base.to_dict()["model"] if args.tiny else common.base_system(name).to_dict()["model"]
+        for J in np.geomspace(1e-3, 10, 9 if args.tiny else 25):
+            p = linear_onset(ModelParameters(**{**reading, "J": J}), max_strain=0.99)
+            if p.mode is not None and 2 <= p.mode < half:
+                pts.append((J, p.wavelength, p.mode))
+        dense[f"linear n_c, {name} (dense J)"] = pts
+    markers = iter("osD^v<>")
+    for label, pts in {**series, **dense}.items():
+        if len(pts) == 0:
+            lines.append(f"{label}: no finite mode")
+            continue
+        J, lam, n = map(np.array, zip(*pts))
+        beta, err, _ = common.fit_power(J, lam)
+        lines.append(f"{label}: beta = {beta:.3f} +- {err:.3f} over J = {J.min():.3g} .. {J.max():.3g}"
+                     f" ({len(J)} points, n = {int(n.max())} .. {int(n.min())})")
+        if "dense" in label:
+            ax.plot(J, lam, "-", label=f"{label}: $\\beta$={beta:.2f}")
+        else:
+            ax.plot(J, lam, next(markers), ms=7, mfc="none", label=f"{label}: $\\beta$={beta:.2f}$\\pm${err:.2f}")
+    Jref = np.geomspace(1e-3, 10, 2)
+    for power, style in ((0.5, ":"), (1 / 3, "--"), (0.25, "-.")):
+        ax.plot(Jref, 1.5 * (Jref / 1e-3) ** power, style, color="0.6", lw=0.8,
+                label=f"J^{power:.2g}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("J")
+    ax.set_ylabel(r"$\lambda = 2\pi R_1/n$")
+    m = base.model
+    ax.set_title(f"simulated: {variant} ({m.bending}, V={m.V1:g},{m.V2:g},{m.V3:g}, N={m.N})", fontsize=9)
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    common.save(fig, "wavelength_vs_J.png", args)
+    text = "\n".join(lines)
+    print(text)
+    (common.OUTPUT / "wavelength_fits.txt").write_text(text + "\n")
+    clock.done(common.estimate_full(rows, 13, common.PAPER_DELTA, args.workers),
+               " (the variant's sweep of fig5.py; shared)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
