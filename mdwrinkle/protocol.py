@@ -289,7 +289,36 @@ class ShrinkRun:
             fired.append("breakdown")
         return fired
 
-    def _resolve_growing_mode(self, before: dict, a2: float, kick) -> None:
+    def _diverged_through_crossing(self, before: dict, message: str) -> bool:
+        """Handle a relaxation that failed: breakdown if the chains crossed on the way.
+
+        When the circle goes unstable with little bending stiffness (e.g. the
+        zigzag of the "neighbor" definition at small J), L-BFGS can run
+        through the crossing into a singular state (two particles of a chain
+        on top of each other) where it cannot converge.  If the state it
+        stopped in has crossed chains, that is the breakdown: it is recorded
+        (with the failed state as its positions, and the first generation at
+        the same step if it had not fired yet, its mode from the Hessian at
+        the step's start) and the run ends normally.  Returns False (the
+        failure stands) if the chains do not cross.
+        """
+        failed = self.relaxer.rings.positions()
+        if not chains_cross(failed):
+            return False
+        s = self.state
+        note = f"the relaxation of this step diverged through the chains crossing ({message})"
+        if "first_generation" not in s.events:
+            self._record_event("first_generation", failed, dominant_mode(split_chains(failed)[0])[0])
+            self._resolve_growing_mode(before)
+            s.events["first_generation"].update(mode=s.events["first_generation"]["growing_mode"],
+                                                relaxation="diverged")
+        self._record_event("breakdown", failed)
+        s.events["breakdown"]["relaxation"] = "diverged"
+        self.relaxer.rings.set_positions(self.relaxer.current)
+        s.finished, s.status, s.message = True, "breakdown", note
+        return True
+
+    def _resolve_growing_mode(self, before: dict) -> None:
         """Name the mode that goes unstable in the step where the circle was left.
 
         A subcritical instability jumps within one step from the circle to a
@@ -304,7 +333,7 @@ class ShrinkRun:
         """
         event = self.state.events["first_generation"]
         guess = 2.0 * np.asarray(before["current"]) - np.asarray(before["previous"])
-        soft = unstable_mode(self.relaxer.rings, guess)
+        soft = unstable_mode(self.relaxer.rings, guess)  # without this step's kick
         self.relaxer.rings.set_positions(self.relaxer.current)
         event["growing_mode"] = event["mode"] if soft is None else soft.mode
         event["growing_eigenvalue"] = None if soft is None else soft.eigenvalue
@@ -336,11 +365,17 @@ class ShrinkRun:
                                         self.system.noise.seed, draw=s.step)
                 before = self.relaxer.state()
                 a2 = self.system.model.a2_at(self.strain_of(s.step))
-                report = self.relaxer.relax(a2, kick)
+                try:
+                    report = self.relaxer.relax(a2, kick)
+                except RunFailure as exc:
+                    if not self._diverged_through_crossing(before, str(exc)):
+                        raise
+                    self._checkpoint()
+                    break
                 positions = self.relaxer.current
                 fired = self._detect(positions)
                 if "first_generation" in fired:
-                    self._resolve_growing_mode(before, a2, kick)
+                    self._resolve_growing_mode(before)
                 if fired or s.step % p.report_every == 0:
                     self._observe(positions, report)
                 if fired or s.step % p.trajectory_every == 0:

@@ -171,3 +171,31 @@ def test_detected_onset_agrees_with_linear_stability(name, tmp_path):
     assert prediction.onset_strain <= onset["strain"] + system.protocol.delta
     assert onset["strain"] <= prediction.onset_strain + ONSET_STRAIN_WINDOW
     assert abs(onset["growing_mode"] - prediction.mode) <= ONSET_MODE_WINDOW
+
+
+def test_relaxation_diverging_through_a_crossing_is_a_breakdown(tmp_path, monkeypatch):
+    """L-BFGS can run through the crossing into a singular state and fail there:
+    that is recorded as the breakdown (and the onset), not as a failed run."""
+    from mdwrinkle.errors import RunFailure
+    from mdwrinkle.events import chains_cross
+
+    run = ShrinkRun(SMALL, tmp_path)
+    relax = run.relaxer.relax
+    n = SMALL.model.N
+
+    def diverging(a2, kick=None):
+        if run.state.step < 9:
+            return relax(a2, kick)
+        crossed = run.relaxer.current.copy()
+        crossed[n + 3] = 1.3 * crossed[3]  # inner particle 3 beyond the outer chain
+        assert chains_cross(crossed)
+        run.relaxer.rings.set_positions(crossed)
+        raise RunFailure("the minimizer stopped at RMS force 3e+03")
+
+    monkeypatch.setattr(run.relaxer, "relax", diverging)
+    summary = run.run()
+    assert summary["status"] == "breakdown" and "diverged" in summary["message"]
+    assert summary["breakdown"]["strain"] == pytest.approx(9e-3)
+    assert summary["first_generation"]["strain"] == pytest.approx(9e-3)
+    with np.load(tmp_path / "final_state.npz") as final:
+        assert chains_cross(final["breakdown_positions"]) and not chains_cross(final["positions"])
