@@ -45,6 +45,7 @@ from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npz, write_json
 from mdwrinkle.parameters import SystemParameters
 from mdwrinkle.relaxation import QuasiStaticRelaxer, StepReport
 from mdwrinkle.softmode import unstable_mode
+from mdwrinkle.stability import circular_equilibrium
 from mdwrinkle.spectra import defect_measure, dominant_mode
 
 #: Event names, in the order they can happen.
@@ -318,23 +319,40 @@ class ShrinkRun:
         s.finished, s.status, s.message = True, "breakdown", note
         return True
 
+    def _on_circular_branch(self, previous: np.ndarray) -> np.ndarray:
+        """The previous relaxed state with each chain scaled about its centroid to the
+        radius of the circular equilibrium at this step's strain (closed form,
+        ``stability.circular_equilibrium``): a state of this step's a2 near
+        equilibrium on the circular branch, that keeps the previous state's
+        shape.  (The Hessian of a state far from equilibrium says nothing of
+        its stability, and the extrapolated guess is no better when every
+        step is kicked.)"""
+        radii = circular_equilibrium(self.system.model, self.strain_of(self.state.step))
+        scaled = previous.copy()
+        n = self.system.model.N
+        for chain, radius in zip((slice(0, n), slice(n, 2 * n)), radii):
+            rel = previous[chain] - previous[chain].mean(axis=0)
+            scaled[chain] = previous[chain].mean(axis=0) + rel * radius / np.linalg.norm(rel, axis=1).mean()
+        return scaled
+
     def _resolve_growing_mode(self, before: dict) -> None:
         """Name the mode that goes unstable in the step where the circle was left.
 
         A subcritical instability jumps within one step from the circle to a
         large-amplitude state whose dominant mode need not be the one that
         went unstable.  So the lowest Hessian eigenvectors are computed (from
-        OpenMM forces, by Lanczos: ``mdwrinkle.softmode``) at this step's
-        starting guess, before the minimizer moved it, and the dominant shape
-        mode of the softest one is recorded as ``growing_mode`` of the
-        first-generation event, with its eigenvalue (negative: unstable).
+        OpenMM forces: ``mdwrinkle.softmode``) at the circular state of this
+        step's a2 (see :meth:`_on_circular_branch`), before the minimizer
+        moved anything, and the dominant shape mode of the softest one is
+        recorded as ``growing_mode`` of the first-generation event, with its
+        eigenvalue (negative: the mode that went unstable).
         ``mode`` stays the dominant mode of the relaxed state.  The context
         is left as it was.
         """
         event = self.state.events["first_generation"]
-        guess = 2.0 * np.asarray(before["current"]) - np.asarray(before["previous"])
-        soft = unstable_mode(self.relaxer.rings, guess)  # without this step's kick
-        self.relaxer.rings.set_positions(self.relaxer.current)
+        rings = self.relaxer.rings
+        soft = unstable_mode(rings, self._on_circular_branch(np.asarray(before["current"])))
+        rings.set_positions(self.relaxer.current)
         event["growing_mode"] = event["mode"] if soft is None else soft.mode
         event["growing_eigenvalue"] = None if soft is None else soft.eigenvalue
 
