@@ -9,6 +9,11 @@ The same runs give the onset strain and mode against delta (does a coarse
 delta change the result?).  The rings at the first generation are drawn for
 the smallest and largest delta.
 
+The table also gives the Hessian eigenvalue of the growing mode
+(``growing_eigenvalue``, mdwrinkle.softmode): a positive one means the state
+it was computed at was stable, so that "growing mode" is only the softest
+stable mode.
+
     .venv/bin/python analysis/defects_vs_delta.py --quick   # delta 1e-4 .. 5e-3 (literal: 5e-4 ..)
     .venv/bin/python analysis/defects_vs_delta.py           # delta 1e-5 .. 1e-2
 
@@ -24,6 +29,11 @@ import numpy as np
 
 import common
 from mdwrinkle.plots import draw_rings
+
+
+def _strain(value) -> str:
+    """A strain for the table (rounded to 1e-6), or None."""
+    return str(value) if value is None else f"{value:.6g}"
 
 
 def setups(args):
@@ -67,12 +77,14 @@ def main(argv=None) -> int:
         axes[2].plot(d, [r["first_growing_mode"] or np.nan for r in rows], "s--", mfc="none",
                      label=f"{label} growing")
         lines.append(f"{label} (linear s_c = {rows[0]['linear_onset_strain']}, n_c = {rows[0]['linear_mode']})")
-        lines.append("  delta     first_strain  mode  growing  defect   amplitude  breakdown")
+        lines.append("  delta     first_strain  mode  growing  eigenvalue  defect   amplitude  breakdown")
         for r, e in zip(rows, events):
-            lines.append(f"  {r['point']['protocol.delta']:<9g} {r['first_strain']!s:<13} "
+            eig = e.get("growing_eigenvalue")
+            lines.append(f"  {r['point']['protocol.delta']:<9g} {_strain(r['first_strain']):<13} "
                          f"{r['first_mode']!s:<5} {r['first_growing_mode']!s:<8} "
+                         f"{'-' if eig is None else format(eig, '.2e'):<11} "
                          f"{e.get('defect', float('nan')):<8.3f} {e.get('amplitude', float('nan')):<10.3g} "
-                         f"{r['breakdown_strain']}")
+                         f"{_strain(r['breakdown_strain'])}")
         for col, index in enumerate((0, len(rows) - 1)):
             with np.load(Path(rows[index]["folder"]) / "final_state.npz") as data:
                 if "first_generation_positions" in data.files:

@@ -10,12 +10,15 @@ first onset the linear-stability onset s_c(J) is drawn as a line.
     .venv/bin/python analysis/fig5.py --quick   # delta = 5e-4, 4 + 7 J values
     .venv/bin/python analysis/fig5.py           # delta = 1e-5 (paper), 13 J values each
 
-Writes analysis/output/fig5.png, fig5_table.csv (copy: analysis/figures/fig5.png).
+Writes analysis/output/fig5.png, fig5_table.csv (copy: analysis/figures/fig5.png); the table's
+last column is the Hessian eigenvalue of the growing mode (negative: unstable there).
 """
 
 from __future__ import annotations
 
 import csv
+import json
+from pathlib import Path
 
 import numpy as np
 
@@ -38,6 +41,19 @@ def setups(args):
             ("bond_stiff_soft", J, {"delta": common.PAPER_DELTA, "max_strain": 0.3}, {})]
 
 
+def growing_eigenvalue(row: dict) -> float | None:
+    """Hessian eigenvalue of the first generation's growing mode (summary.json), or None.
+
+    Negative: the mode was unstable where it was computed (mdwrinkle.softmode);
+    positive: that state was stable and the "growing mode" is only its softest mode.
+    """
+    path = Path(row.get("folder") or "") / "summary.json"
+    if not path.is_file():
+        return None
+    event = (json.loads(path.read_text()).get("events") or {}).get("first_generation") or {}
+    return event.get("growing_eigenvalue")
+
+
 def sweep_name(variant, protocol, mode):
     return f"J_{variant}_{mode}"
 
@@ -58,7 +74,7 @@ def main(argv=None) -> int:
                 k: r[k] for k in ("first_strain", "first_mode", "first_growing_mode",
                                   "second_strain", "second_mode", "breakdown_strain",
                                   "linear_onset_strain", "linear_mode", "status")},
-                "delta": base.protocol.delta})
+                "delta": base.protocol.delta, "first_growing_eigenvalue": growing_eigenvalue(r)})
         J = np.array([r["point"]["model.J"] for r in rows])
         first = np.array([np.nan if r["first_strain"] is None else r["first_strain"] for r in rows])
         second = np.array([np.nan if r["second_strain"] is None else r["second_strain"] for r in rows])

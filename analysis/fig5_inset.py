@@ -12,7 +12,7 @@ Two systems: the literal inset (systems/fig5_inset.toml: "neighbor",
 V = 50, 2, 30; zigzag n = 300) and systems/fig5_inset_finite_mode.toml
 ("bond", V = 50, 50, 3: linear n_c = 26).
 
-    .venv/bin/python analysis/fig5_inset.py --quick   # delta 1e-3 / 2e-3 (coarse)
+    .venv/bin/python analysis/fig5_inset.py --quick   # delta 5e-4 (coarse), ~5 min on 2 cores
     .venv/bin/python analysis/fig5_inset.py           # delta 1e-5 (paper)
 
 Writes analysis/output/fig5_inset.png.
@@ -29,6 +29,13 @@ from mdwrinkle import sweep
 from mdwrinkle.parameters import load_system
 
 
+#: Shrink step of --quick.  Kept below noise.kick_interval (1e-3): with one
+#: kick every step the relaxer never learns the shrink response (its guess is
+#: the previous state), and the growing mode, computed at the onset step's
+#: starting guess, is then that of a stable state (positive eigenvalue).
+QUICK_DELTA = 5e-4
+
+
 def setups(args):
     root = common.ROOT / "systems"
     P = dict(common.QUICK_PROTOCOL)
@@ -38,8 +45,8 @@ def setups(args):
         return [("literal (tiny)", s, 1e-3)]
     lit = load_system(root / "fig5_inset.toml").replace(protocol={**P, "max_strain": 0.2})
     fin = load_system(root / "fig5_inset_finite_mode.toml").replace(protocol={**P, "max_strain": 0.3})
-    if args.quick:
-        return [("literal", lit, 1e-3), ("finite_mode", fin, 2e-3)]
+    if args.quick:  # delta < noise.kick_interval (1e-3): see QUICK_DELTA
+        return [("literal", lit, QUICK_DELTA), ("finite_mode", fin, QUICK_DELTA)]
     return [("literal", lit, 1e-5), ("finite_mode", fin, 1e-5)]
 
 
