@@ -173,6 +173,13 @@ class OpenMMRings:
         f = self._state(getForces=True).getForces(asNumpy=True)
         return np.asarray(f.value_in_unit(unit.kilojoule_per_mole / unit.nanometer))[:, :2].copy()
 
+    def positions_and_forces(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`positions` and :meth:`forces` from one ``getState`` (one force evaluation)."""
+        state = self._state(getPositions=True, getForces=True)
+        xyz = state.getPositions(asNumpy=True).value_in_unit(unit.nanometer)
+        f = state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer)
+        return np.asarray(xyz)[:, :2].copy(), np.asarray(f)[:, :2].copy()
+
     def energy_terms(self) -> dict[str, float]:
         """Energy by term of Eq. (sim), in the paper's convention (see module docstring)."""
         terms = {}

@@ -4,11 +4,40 @@ This is the hot path of a run (10^4 to 10^5 calls), kept free of anything the
 step does not need.  The run loop (``mdwrinkle.protocol``) decides when to kick
 and what to record.
 
-Convergence: OpenMM's ``LocalEnergyMinimizer`` stops when the RMS force per
-particle is below ``tolerance``; it ignores line-search failure, so after each
-call the residual is measured here, the minimizer is restarted (fresh L-BFGS
-memory) up to :data:`MAX_RESTARTS` times while it is above the tolerance, and
-a step whose residual stays above ``max_residual`` fails.
+The starting guesses.  On the circular branch of Eq. (sim) the equilibrium
+radii ``R1(s), R2(s)`` are linear in the strain and known in closed form
+(:func:`mdwrinkle.stability.circular_equilibrium`), so the response of a
+(nearly) circular state to a shrink is a breathing of each ring about the
+common centre by ``R_j(s') / R_j(s)`` (:func:`breathe`).  That guess needs no
+history and is exact up to the residual the state already carries: the
+shrink adds no force to it.  The extrapolation of the last response,
+``2 x_k - x_{k-1}``, is the second guess; it carries the last relaxation's
+error twice (``2 e_k - e_{k-1}``, the minimizer stops just below the
+tolerance), so on the circular branch it is rarely converged as it stands,
+but it follows a wrinkle pattern that grows, which breathing does not.
+
+Convergence.  A state is converged when its RMS force per particle is at most
+``tolerance``.  Without a kick the breathing guess is checked, then the
+extrapolated one; the first converged one is the step's result, with no
+minimizer call.  Otherwise OpenMM's ``LocalEnergyMinimizer`` relaxes the
+extrapolated guess (with a kick: the extrapolated guess plus the kick), asked
+for ``tolerance``.  It ignores line-search failure, so the residual is
+measured after each call; the minimizer is restarted (fresh L-BFGS memory) up
+to :data:`MAX_RESTARTS` times while it is above the tolerance, and a step
+whose residual stays above ``max_residual`` fails.
+
+Where the forces of a guess come from.  Checking a guess in OpenMM would need
+the new a2 in the context first, and ``HarmonicBondForce`` has no bulk
+setter: :meth:`~mdwrinkle.openmm_system.OpenMMRings.set_a2` is one Python
+call per inner spring, 60 % of a converged step at N = 2000 and 10^4.  So a
+guess is checked with the vectorized NumPy forces of Eq. (sim)
+(:func:`mdwrinkle.reference.forces`, parity-tested against the OpenMM system
+to 1e-10, tests/test_parity.py), and the OpenMM context is brought to the new
+a2 only when the minimizer runs, or when :attr:`QuasiStaticRelaxer.rings` is
+read (the property syncs it to :attr:`~QuasiStaticRelaxer.current` and
+:attr:`~QuasiStaticRelaxer.a2` first).  ``analysis/BENCHMARK.md`` has the
+measurements behind these choices (a tighter target for the minimizer, or
+starting it from the better of the two guesses, did not pay).
 """
 
 from __future__ import annotations
@@ -17,9 +46,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mdwrinkle.errors import RunFailure
+from mdwrinkle import reference
+from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.openmm_system import OpenMMRings
 from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.stability import circular_equilibrium
 
 #: Fresh restarts of the minimizer when it returns above the tolerance.
 MAX_RESTARTS = 3
@@ -27,7 +58,18 @@ MAX_RESTARTS = 3
 
 @dataclass(frozen=True)
 class StepReport:
-    """What one relaxation reached."""
+    """What one relaxation reached.
+
+    Attributes
+    ----------
+    a2 : float
+        Inner rest length of the step.
+    rms_force, max_force : float
+        Residual of the accepted state (NumPy forces for an accepted guess,
+        OpenMM forces after the minimizer).
+    minimizer_calls : int
+        Calls of ``LocalEnergyMinimizer`` (0: a starting guess was converged).
+    """
 
     a2: float
     rms_force: float
@@ -41,12 +83,74 @@ def residuals(forces: np.ndarray) -> tuple[float, float]:
     return float(np.sqrt(squared.mean())), float(np.sqrt(squared.max()))
 
 
-class QuasiStaticRelaxer:
-    """Relax the rings after each change of a2, starting from an extrapolated guess.
+def breathing_factors(model: ModelParameters, a2_from: float, a2_to: float) -> tuple[float, float]:
+    """Radius ratios of the circular equilibrium between two inner rest lengths (Eq. sim).
 
-    The guess for step k+1 is ``x_k + (x_k - x_{k-1})``: away from an
-    instability the response to a uniform shrink is linear, so the guess is
-    already correct to O(delta^2) and the minimizer has almost nothing to do.
+    Parameters
+    ----------
+    model : ModelParameters
+    a2_from, a2_to : float
+        Inner rest lengths before and after the shrink.
+
+    Returns
+    -------
+    (float, float)
+        ``R1(s') / R1(s)`` and ``R2(s') / R2(s)`` with ``s = 1 - a2_from / a2_0``,
+        ``s' = 1 - a2_to / a2_0`` (:func:`mdwrinkle.stability.circular_equilibrium`);
+        ``(1, 1)`` where the circular solution does not exist (an expansion so
+        large that the rings would cross), the guess is then the state itself.
+    """
+    try:
+        before = circular_equilibrium(model, 1.0 - a2_from / model.a2_0)
+        after = circular_equilibrium(model, 1.0 - a2_to / model.a2_0)
+    except ParameterError:
+        return 1.0, 1.0
+    return after[0] / before[0], after[1] / before[1]
+
+
+def breathe(positions: np.ndarray, factors: tuple[float, float]) -> np.ndarray:
+    """Scale the outer and the inner chain about the common centre.
+
+    Parameters
+    ----------
+    positions : (2N, 2) array
+        Outer chain first.
+    factors : (float, float)
+        Scale of the outer and of the inner chain (:func:`breathing_factors`).
+
+    Returns
+    -------
+    (2N, 2) array
+        The scaled positions.  The centre is the mean of all ``2N``
+        positions, so the guess does not depend on where the rings drifted
+        (translations cost no energy).
+    """
+    n = len(positions) // 2
+    centre = positions.mean(axis=0)
+    scaled = np.empty_like(positions)
+    np.multiply(positions[:n] - centre, factors[0], out=scaled[:n])
+    np.multiply(positions[n:] - centre, factors[1], out=scaled[n:])
+    scaled += centre
+    return scaled
+
+
+def starting_guesses(model: ModelParameters, current: np.ndarray, previous: np.ndarray,
+                     a2_from: float, a2_to: float) -> tuple[np.ndarray, np.ndarray]:
+    """The two guesses of a step, in the order they are tried (module docstring).
+
+    Returns
+    -------
+    (breathing, extrapolated) : tuple of (2N, 2) arrays
+        ``current`` breathed from ``a2_from`` to ``a2_to`` (:func:`breathe`), and
+        ``2 current - previous``.
+    """
+    return breathe(current, breathing_factors(model, a2_from, a2_to)), 2.0 * current - previous
+
+
+class QuasiStaticRelaxer:
+    """Relax the rings after each change of a2, accepting a converged guess as it stands.
+
+    See the module docstring for the guesses and the convergence rule.
 
     Parameters
     ----------
@@ -63,6 +167,15 @@ class QuasiStaticRelaxer:
         OpenMM platform name.
     max_iterations : int
         Iterations per minimizer call, 0 = unlimited.
+
+    Attributes
+    ----------
+    current : (2N, 2) array
+        The last accepted state.
+    previous : (2N, 2) array
+        The state one shrink response before it: ``2 current - previous`` is
+        the extrapolated guess of the next step (after a kick, the response
+        before the kick is kept).
     """
 
     def __init__(self, model: ModelParameters, positions: np.ndarray, a2: float, tolerance: float,
@@ -71,50 +184,99 @@ class QuasiStaticRelaxer:
         self.tolerance = float(tolerance)
         self.max_residual = float(max_residual)
         self.max_iterations = int(max_iterations)
-        self.rings = OpenMMRings(model, positions, a2=a2, platform=platform)
+        self._rings = OpenMMRings(model, positions, a2=a2, platform=platform)
+        self._a2 = float(a2)
+        self._context_stale = False  # True while the context does not hold current
         self.current = np.array(positions, dtype=float)
         self.previous = self.current.copy()
 
     @property
     def a2(self) -> float:
-        return self.rings.a2
+        """Inner rest length of :attr:`current`."""
+        return self._a2
+
+    @property
+    def rings(self) -> OpenMMRings:
+        """The OpenMM context, holding :attr:`current` at :attr:`a2` (synced on access).
+
+        After a step that raised :class:`~mdwrinkle.errors.RunFailure` it holds
+        where the minimizer stopped, at the step's a2 (``current`` is unchanged).
+        """
+        if self._rings.a2 != self._a2:
+            self._rings.set_a2(self._a2)
+        if self._context_stale:
+            self._rings.set_positions(self.current)
+            self._context_stale = False
+        return self._rings
 
     def state(self) -> dict[str, np.ndarray | float]:
         """Everything needed to continue bit for bit (for checkpoints)."""
-        return {"current": self.current.copy(), "previous": self.previous.copy(), "a2": self.a2}
+        return {"current": self.current.copy(), "previous": self.previous.copy(), "a2": self._a2}
 
     def restore(self, state) -> None:
         """Continue from a :meth:`state`."""
         self.current = np.array(state["current"], dtype=float)
         self.previous = np.array(state["previous"], dtype=float)
-        self.rings.set_a2(float(state["a2"]))
-        self.rings.set_positions(self.current)
+        self._a2 = float(state["a2"])
+        self._context_stale = True
 
     def forget_history(self) -> None:
-        """Make the next guess the current state itself (no extrapolation), e.g. after
-        relaxing the initial noise, whose displacement is not a response to a shrink."""
+        """Make the extrapolated guess the current state itself, e.g. after relaxing
+        the initial noise, whose displacement is not a response to a shrink."""
         self.previous = self.current.copy()
 
+    def _guess_residuals(self, guess: np.ndarray) -> tuple[float, float]:
+        """Residual of a guess at the relaxer's a2, from the NumPy forces."""
+        return residuals(reference.forces(guess, self.model, self._a2))
+
+    def _minimize(self, start: np.ndarray) -> tuple[np.ndarray, float, float, int]:
+        """Minimize from ``start`` in OpenMM; ``(positions, rms, max, calls)``."""
+        rings = self._rings
+        if rings.a2 != self._a2:
+            rings.set_a2(self._a2)
+        rings.set_positions(start)
+        calls = 0
+        while True:
+            rings.minimize(self.tolerance, self.max_iterations)
+            calls += 1
+            relaxed, forces = rings.positions_and_forces()
+            rms, fmax = residuals(forces)
+            if rms <= self.tolerance or calls > MAX_RESTARTS or not np.isfinite(rms):
+                self._context_stale = False
+                return relaxed, rms, fmax, calls
+
     def relax(self, a2: float, kick: np.ndarray | None = None) -> StepReport:
-        """Set a2, start from the extrapolated guess (plus ``kick``), minimize, check.
+        """Set a2, check the guesses, minimize if neither is converged, check.
+
+        With a ``kick`` the minimizer starts from the extrapolated guess plus
+        the kick (a kick is never converged as it stands).
+
+        Returns
+        -------
+        StepReport
 
         Raises
         ------
+        ParameterError
+            If ``a2 <= 0``.
         RunFailure
             On a NaN, or a residual force above ``max_residual``.
         """
-        guess = 2.0 * self.current - self.previous
-        if kick is not None:
-            guess = guess + kick
-        self.rings.set_a2(a2)
-        self.rings.set_positions(guess)
-        calls = 0
-        while True:
-            self.rings.minimize(self.tolerance, self.max_iterations)
-            calls += 1
-            rms, fmax = residuals(self.rings.forces())
-            if rms <= self.tolerance or calls > MAX_RESTARTS or not np.isfinite(rms):
-                break
+        if not a2 > 0:
+            raise ParameterError(f"a2: got {a2!r}; accepted: a2 > 0")
+        a2_before, self._a2 = self._a2, float(a2)
+        guesses = starting_guesses(self.model, self.current, self.previous, a2_before, self._a2)
+        extrapolated, result = guesses[-1], None
+        if kick is None:
+            for guess in guesses:
+                rms, fmax = self._guess_residuals(guess)
+                if rms <= self.tolerance:
+                    result = guess, rms, fmax, 0
+                    self._context_stale = True
+                    break
+        else:
+            extrapolated += kick
+        relaxed, rms, fmax, calls = self._minimize(extrapolated) if result is None else result
         if not np.isfinite(rms):
             raise RunFailure(f"a2 = {a2:.10g}: the energy or forces became NaN")
         if rms > self.max_residual:
@@ -122,9 +284,7 @@ class QuasiStaticRelaxer:
                 f"a2 = {a2:.10g}: the minimizer stopped at RMS force {rms:.3g} "
                 f"(max {fmax:.3g}), above the limit {self.max_residual:.3g}"
             )
-        last_response = self.current - self.previous
-        relaxed = self.rings.positions()
         # after a kick, extrapolate the previous shrink response, not the relaxed kick
-        self.previous = relaxed - last_response if kick is not None else self.current
+        self.previous = relaxed - (self.current - self.previous) if kick is not None else self.current
         self.current = relaxed
         return StepReport(a2=a2, rms_force=rms, max_force=fmax, minimizer_calls=calls)

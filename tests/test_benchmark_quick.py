@@ -1,0 +1,32 @@
+"""analysis/benchmark.py --quick end to end (no timing assertions): it runs, writes its
+tables, skips absent accelerators cleanly, and every method met the stated convergence."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+BENCHMARK = Path(__file__).resolve().parent.parent / "analysis" / "benchmark.py"
+
+
+def test_quick_benchmark_writes_its_tables(tmp_path):
+    done = subprocess.run([sys.executable, str(BENCHMARK), "--quick", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    results = json.loads((tmp_path / "benchmark.json").read_text())
+    text = (tmp_path / "benchmark.md").read_text()
+    for heading in ("## Consecutive shrink steps", "## Relaxing one kick", "## Where the OpenMM loop's time goes",
+                    "## Memory"):
+        assert heading in text
+    assert results["machine"]["nproc"] >= 1 and "quick" in results["command"]
+    names = {case["method"] for case in results["cases"]}
+    assert {"openmm-Reference", "openmm-CPU", "scipy-lbfgs", "scipy-cg", "reference-cg"} <= names
+    for gpu in ("CUDA", "OpenCL"):
+        assert gpu in results["platforms"] or gpu in results["skipped_platforms"]
+    assert {case["n"] for case in results["cases"]} == {200, 600}
+    tolerance = results["tolerance"]
+    for case in results["cases"]:
+        assert not case["error"], case
+        assert case["worst_rms"] <= tolerance * (1 + 1e-9), case  # checked with the reference forces
+        assert len(case["ms_per_step"]) == results["repeats"]
+    assert len(results["memory"]["samples"]) >= 2
