@@ -62,6 +62,20 @@ def _segments_cross(p, p2, q, q2) -> np.ndarray:
     return (orient(p, p2, q) * orient(p, p2, q2) < 0) & (orient(q, q2, p) * orient(q, q2, p2) < 0)
 
 
+def _separated_by_a_circle(outer: np.ndarray, inner: np.ndarray) -> bool:
+    """A sufficient condition for no crossing, O(N) and cheap: about the outer
+    centroid, every inner point lies within a radius that every outer segment
+    stays beyond (a chord of length l between points at radius >= r stays at
+    distance >= sqrt(r^2 - l^2/4) from the centre; the inner chain's segments
+    stay within the disk of its farthest point)."""
+    centre = outer.mean(axis=0)
+    r_outer = np.sqrt(np.min(np.einsum("ij,ij->i", outer - centre, outer - centre)))
+    chords = np.roll(outer, -1, axis=0) - outer
+    half_chord_sq = 0.25 * np.max(np.einsum("ij,ij->i", chords, chords))
+    r_inner = np.sqrt(np.max(np.einsum("ij,ij->i", inner - centre, inner - centre)))
+    return r_outer * r_outer > half_chord_sq and r_inner < np.sqrt(r_outer * r_outer - half_chord_sq)
+
+
 def chains_cross(positions: np.ndarray, window: int | None = None) -> bool:
     """Whether any inner-chain segment crosses an outer-chain segment.
 
@@ -74,6 +88,8 @@ def chains_cross(positions: np.ndarray, window: int | None = None) -> bool:
         compares all pairs (O(N^2), for tests and final checks).
     """
     outer, inner = split_chains(positions)
+    if _separated_by_a_circle(outer, inner):
+        return False
     n = len(outer)
     offsets = range(n) if window is None or 2 * window + 1 >= n else range(-window, window + 1)
     p, p2 = inner, np.roll(inner, -1, axis=0)

@@ -89,3 +89,19 @@ def test_defect_measure_sees_segments_of_other_wavelengths():
     mixed = defect_measure(chain(0.01 * np.cos(phase)))
     uniform = defect_measure(chain(0.01 * np.cos(24 * PHI)))
     assert mixed > 0.1 > 1e3 * uniform
+
+
+def test_circle_shortcut_never_hides_a_crossing():
+    """chains_cross's O(N) early exit against a brute-force test of every segment pair."""
+    from mdwrinkle.events import _segments_cross
+
+    rng = np.random.default_rng(5)
+    for trial in range(40):
+        amplitude = rng.uniform(0.0, 0.4)
+        outer = amplitude * np.cos(rng.integers(2, 40) * PHI + rng.uniform(0, 6))
+        positions = rings(outer, outer + rng.normal(scale=rng.uniform(0.01, 0.3), size=N))
+        o, i = positions[:N], positions[N:]
+        brute = any(
+            _segments_cross(i, np.roll(i, -1, axis=0), np.roll(o, -k, axis=0), np.roll(o, -k - 1, axis=0)).any()
+            for k in range(N))
+        assert chains_cross(positions) == brute
