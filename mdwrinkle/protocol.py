@@ -54,6 +54,11 @@ EVENTS = ("first_generation", "second_generation", "breakdown")
 #: The paper's typical shrink step, delta a2 / a2_0 = 1e-5.
 PAPER_DELTA = 1e-5
 
+#: Lowest automatic tolerance (RMS force): OpenMM's L-BFGS, whose line search
+#: works on energies, stalls at RMS forces of 1.3e-8 .. 3.4e-8 for N = 200 ..
+#: 10^4 with the Fig. 5 constants (analysis/BENCHMARK.md).
+TOLERANCE_FLOOR = 5e-8
+
 #: Window (in particles) of the every-step chain-crossing test.
 CROSSING_WINDOW = 3
 
@@ -66,11 +71,13 @@ def automatic_tolerance(system: SystemParameters) -> float:
     particle.  It does not grow with delta: a looser tolerance would also let
     an unstable circular state sit longer on its saddle (the force along the
     unstable mode must exceed the tolerance before the minimizer follows it).
+    It is never below :data:`TOLERANCE_FLOOR`: a2_0 falls as 1/N, and the
+    bare value drops below what OpenMM's L-BFGS reaches from N ~ 2000 on.
     """
     p, m = system.protocol, system.model
     if p.tolerance > 0:
         return p.tolerance
-    return p.tolerance_factor * 2.0 * m.V2 * PAPER_DELTA * m.a2_0
+    return max(TOLERANCE_FLOOR, p.tolerance_factor * 2.0 * m.V2 * PAPER_DELTA * m.a2_0)
 
 
 def number_of_steps(system: SystemParameters) -> int:
