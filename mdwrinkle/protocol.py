@@ -45,7 +45,7 @@ from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npz, write_json
 from mdwrinkle.parameters import SystemParameters
 from mdwrinkle.relaxation import QuasiStaticRelaxer, StepReport
 from mdwrinkle.softmode import unstable_mode
-from mdwrinkle.stability import circular_equilibrium
+from mdwrinkle.stability import circular_equilibrium, linear_onset
 from mdwrinkle.spectra import defect_measure, dominant_mode
 
 #: Event names, in the order they can happen.
@@ -110,12 +110,8 @@ def conventions(system: SystemParameters) -> dict[str, str]:
     }
 
 
-def linear_prediction(system: SystemParameters) -> dict[str, Any] | None:
-    """The linear-stability onset of the circular state (``mdwrinkle.stability``), if available."""
-    try:
-        from mdwrinkle.stability import linear_onset
-    except ImportError:
-        return None
+def linear_prediction(system: SystemParameters) -> dict[str, Any]:
+    """The linear-stability onset of the circular state (``mdwrinkle.stability``)."""
     onset = linear_onset(system.model, max_strain=system.protocol.max_strain)
     return {"onset_strain": onset.onset_strain, "mode": onset.mode}
 
@@ -297,7 +293,7 @@ class ShrinkRun:
             fired.append("breakdown")
         return fired
 
-    def _diverged_through_crossing(self, before: dict, message: str) -> bool:
+    def _diverged_through_crossing(self, before: np.ndarray, message: str) -> bool:
         """Handle a relaxation that failed: breakdown if the chains crossed on the way.
 
         When the circle goes unstable with little bending stiffness (e.g. the
@@ -342,7 +338,7 @@ class ShrinkRun:
             scaled[chain] = previous[chain].mean(axis=0) + rel * radius / np.linalg.norm(rel, axis=1).mean()
         return scaled
 
-    def _resolve_growing_mode(self, before: dict) -> None:
+    def _resolve_growing_mode(self, before: np.ndarray) -> None:
         """Name the mode that goes unstable in the step where the circle was left.
 
         A subcritical instability jumps within one step from the circle to a
@@ -358,7 +354,7 @@ class ShrinkRun:
         """
         event = self.state.events["first_generation"]
         rings = self.relaxer.rings
-        soft = unstable_mode(rings, self._on_circular_branch(np.asarray(before["current"])))
+        soft = unstable_mode(rings, self._on_circular_branch(before))
         rings.set_positions(self.relaxer.current)
         event["growing_mode"] = event["mode"] if soft is None else soft.mode
         event["growing_eigenvalue"] = None if soft is None else soft.eigenvalue
@@ -388,7 +384,9 @@ class ShrinkRun:
                 if p.symmetry_breaking == "kick" and s.step % self.kick_every == 0:
                     kick = seeded_noise(2 * self.system.model.N, self.system.noise.kick_amplitude,
                                         self.system.noise.seed, draw=s.step)
-                before = self.relaxer.state()
+                # the last relaxed state; the relaxer replaces ``current``, never
+                # modifies it in place, so holding the reference needs no copy
+                before = self.relaxer.current
                 a2 = self.system.model.a2_at(self.strain_of(s.step))
                 try:
                     report = self.relaxer.relax(a2, kick)

@@ -171,7 +171,9 @@ class QuasiStaticRelaxer:
     Attributes
     ----------
     current : (2N, 2) array
-        The last accepted state.
+        The last accepted state.  ``current`` and ``previous`` are replaced by
+        new arrays at each step, never modified in place, so a caller may
+        hold a reference to one across a step (the run loop does).
     previous : (2N, 2) array
         The state one shrink response before it: ``2 current - previous`` is
         the extrapolated guess of the next step (after a kick, the response
