@@ -29,6 +29,7 @@ if str(ROOT) not in sys.path:  # run as a script from a source checkout
 
 from mdwrinkle import continuum  # noqa: E402
 from mdwrinkle import metrology as m  # noqa: E402
+from mdwrinkle.plots.metrology import plot_fit  # noqa: E402
 
 OUTPUT = ROOT / "analysis" / "output"
 
@@ -60,7 +61,7 @@ def fit_synthetic(n: int, seed: int) -> None:
     data = m.synthetic_data(n, seed)
     csv_path = m.write_csv(data, OUTPUT / "balloons_synthetic.csv")
     result = m.fit_metrology(data)
-    png = m.plot_fit(data, result, OUTPUT / "fig2_metrology.png")
+    png = plot_fit(data, result, OUTPUT / "fig2_metrology.png")
     print(f"\nsynthetic set: {n} balloons, seed {seed} (written to {csv_path.relative_to(ROOT)})")
     print("  " + result.summary().replace("\n", "\n  "))
     print(f"  figure: {png.relative_to(ROOT)}")

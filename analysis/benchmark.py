@@ -23,7 +23,7 @@ and max force over the steps.  Methods:
 * ``openmm-<platform>``: :class:`mdwrinkle.relaxation.QuasiStaticRelaxer` on
   Reference and CPU (CUDA, OpenCL, HIP, Metal when installed with a device;
   skipped otherwise);
-* ``scipy-lbfgs`` / ``scipy-cg``: :class:`mdwrinkle.scipy_baseline.BaselineRelaxer`,
+* ``scipy-lbfgs`` / ``scipy-cg``: :class:`scipy_baseline.BaselineRelaxer` (analysis/scipy_baseline.py),
   ``scipy.optimize.minimize`` with L-BFGS-B / CG on the vectorized NumPy energy
   and forces, started from the extrapolated guess ``2 x_k - x_{k-1}`` (the
   loop a user writes by hand; it was mdwrinkle's own guess policy before);
@@ -78,20 +78,24 @@ from typing import Callable  # noqa: E402
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+for _path in (ROOT, ROOT / "analysis"):
+    if str(_path) not in sys.path:
+        sys.path.insert(0, str(_path))
 
 import openmm  # noqa: E402
 import scipy  # noqa: E402
 
 from mdwrinkle import reference  # noqa: E402
 from mdwrinkle.geometry import ring, seeded_noise  # noqa: E402
+from mdwrinkle.implicit import automatic_time_step  # noqa: E402
 from mdwrinkle.openmm_system import OpenMMRings, available_platforms  # noqa: E402
 from mdwrinkle.parameters import ModelParameters, NoiseParameters, ProtocolParameters, SystemParameters  # noqa: E402
 from mdwrinkle.protocol import automatic_tolerance  # noqa: E402
 from mdwrinkle.relaxation import QuasiStaticRelaxer  # noqa: E402
-from mdwrinkle.scipy_baseline import BaselineRelaxer  # noqa: E402
 from mdwrinkle.stability import circular_equilibrium, linear_onset  # noqa: E402
+
+import finite_rate_engines as finite  # noqa: E402  (analysis/)
+from scipy_baseline import BaselineRelaxer  # noqa: E402  (analysis/)
 
 OUTPUT = ROOT / "analysis" / "output"
 
@@ -241,46 +245,9 @@ def methods(platforms: list[str]) -> list[Method]:
 
 
 # ------------------------------------------------------------------ measuring
-class _IterationCounter(openmm.MinimizationReporter):
-    """Counts L-BFGS iterations (used in the untimed replay only: it costs Python per iteration)."""
-
-    def __init__(self):
-        super().__init__()
-        self.iterations = 0
-
-    def report(self, iteration, x, grad, args):
-        self.iterations += 1
-        return False
-
-
-def _count_openmm_evaluations(relaxer: QuasiStaticRelaxer) -> dict:
-    """Wrap the relaxer's minimizer and force evaluations so that they are counted.
-
-    A minimizer call counts its L-BFGS iterations plus one (its first
-    evaluation); the relaxer's NumPy checks of guesses and its ``getState``
-    after a minimization count one each.
-    """
-    rings, counts = relaxer._rings, {"evaluations": 0}
-
-    def minimize(tolerance, max_iterations=0):
-        counter = _IterationCounter()
-        openmm.LocalEnergyMinimizer.minimize(rings.context, tolerance, max_iterations, counter)
-        counts["evaluations"] += counter.iterations + 1
-
-    def counted(function):
-        def wrapper(*args):
-            counts["evaluations"] += 1
-            return function(*args)
-        return wrapper
-
-    rings.minimize = minimize
-    rings.positions_and_forces = counted(rings.positions_and_forces)
-    relaxer._guess_residuals = counted(relaxer._guess_residuals)
-    return counts
-
-
-def _evaluations(relaxer) -> int:
-    return getattr(relaxer, "evaluations", 0)
+def _evaluations(relaxer) -> float:
+    """Force evaluations so far, where the relaxer counts them (public ``evaluations``), else NaN."""
+    return getattr(relaxer, "evaluations", math.nan)
 
 
 def run_steps(relaxer, model: ModelParameters, strain: float, delta: float, steps: int) -> dict:
@@ -360,8 +327,7 @@ def measure_method(method: Method, model: ModelParameters, regime: str, strain: 
         if len(seconds) >= settings.repeats or seconds[0] > settings.kick_repeat_limit:
             break
     kick = KickCase(method.name, model.N, regime, float(np.median(seconds)),
-                    _evaluations(relaxer) - before if not method.openmm else math.nan,
-                    report.rms_force)
+                    _evaluations(relaxer) - before, report.rms_force)
     relaxer.forget_history()
     start = relaxer.state()
     cases = []
@@ -377,41 +343,17 @@ def measure_method(method: Method, model: ModelParameters, regime: str, strain: 
                 case.calls_per_step = result["calls"] / case.steps
                 case.worst_rms = max(case.worst_rms, result["worst_rms"])
                 case.worst_max = max(case.worst_max, result["worst_max"])
-                if not method.openmm:
-                    case.evaluations_per_step = (_evaluations(relaxer) - before) / case.steps
+                case.evaluations_per_step = (_evaluations(relaxer) - before) / case.steps
         except Exception as error:  # RunFailure
             case.error = str(error)
         cases.append(case)
-    if method.openmm:
-        kick.evaluations = _replay_openmm(method, model, strain, tolerance, cases)
     return kick, cases
-
-
-def _replay_openmm(method: Method, model: ModelParameters, strain: float, tolerance: float,
-                   cases: list[Case]) -> float:
-    """Untimed replay of an OpenMM method with counted force evaluations; returns the kick's count."""
-    a2 = model.a2_at(strain)
-    relaxer = method.make(model, circle(model, strain), a2, tolerance)
-    counts = _count_openmm_evaluations(relaxer)
-    relaxer.relax(a2, kick=kick_for(model))
-    kick_evaluations = counts["evaluations"]
-    relaxer.forget_history()
-    start = relaxer.state()
-    for case in cases:
-        if case.error:
-            continue
-        relaxer.restore(start)
-        counts["evaluations"] = 0
-        for k in range(1, case.steps + 1):
-            relaxer.relax(model.a2_at(strain + k * case.delta))
-        case.evaluations_per_step = counts["evaluations"] / case.steps
-    return kick_evaluations
 
 
 # ------------------------------------------------------------------ profile, memory, floor
 #: Parts of the OpenMM loop's time in the profile: label -> (file, function).
 PROFILE_PARTS = {
-    "NumPy checks of guesses": ("relaxation.py", "_guess_residuals"),
+    "NumPy forces (guess checks)": ("reference.py", "forces"),
     "set_a2": ("openmm_system.py", "set_a2"),
     "set_positions": ("openmm_system.py", "set_positions"),
     "minimizer": ("openmm_system.py", "minimize"),
@@ -502,6 +444,161 @@ def tolerance_floor(model: ModelParameters, max_iterations: int = 10_000) -> dic
             "automatic_tolerance": automatic_tolerance(SystemParameters(model=model))}
 
 
+# ------------------------------------------------------------------ finite rate (issue 12)
+#: Time step of the explicit engines (OpenMM, LAMMPS): issue 9's dt, 0.6 of the
+#: stability limit 2 / lambda_max = 0.005.
+EXPLICIT_DT = 0.003
+
+#: The strain the runs stop at when no second generation came (issue 9's system: s2 ~ 0.17).
+FINITE_MAX_STRAIN = 0.2
+
+#: Hessian refactored every this many implicit steps (analysis/BENCHMARK.md: same events as 1).
+IMPLICIT_JACOBIAN_EVERY = 5
+
+#: Fewest implicit steps in a timed window.
+MIN_WINDOW_STEPS = 20
+
+
+@dataclass(frozen=True)
+class FiniteSettings:
+    """What the finite-rate part measures.
+
+    ``full_runs``: sizes run from the circle to the second generation by
+    every engine (events and wall time measured, ``seeds`` each);
+    ``window``: strain of the timed window from the start at every size in
+    ``sizes`` (cost per step, extrapolated to the second generation).
+    """
+
+    sizes: tuple[int, ...]
+    full_runs: tuple[int, ...]
+    seeds: tuple[int, ...]
+    window: dict[int, float]
+
+
+FINITE_QUICK = FiniteSettings(sizes=(200,), full_runs=(), seeds=(0,), window={200: 0.003})
+FINITE_FULL = FiniteSettings(sizes=(200, 2000, 20_000), full_runs=(200,), seeds=(0, 1),
+                             window={200: 0.01, 2000: 0.003, 20_000: 0.0003})
+
+
+def finite_engines(platforms: list[str], lammps: bool) -> list[dict]:
+    """The engines of the finite-rate table: OpenMM explicit per CPU-side platform, LAMMPS, implicit."""
+    engines = [{"name": f"openmm-{p}", "engine": "openmm-explicit", "options": {"platform": p},
+                "explicit": True} for p in platforms]
+    if lammps:
+        engines.append({"name": "lammps-brownian", "engine": "lammps", "options": {}, "explicit": True})
+    engines.append({"name": "implicit", "engine": "implicit",
+                    "options": {"jacobian_every": IMPLICIT_JACOBIAN_EVERY}, "explicit": False})
+    return engines
+
+
+def engine_time_step(engine: dict, model: ModelParameters) -> float:
+    """EXPLICIT_DT, or the implicit stepper's automatic step (the run's ``dt = 0``)."""
+    if engine["explicit"]:
+        return EXPLICIT_DT
+    return automatic_time_step(model, finite.RATE, FINITE_MAX_STRAIN)
+
+
+def finite_rate(settings: FiniteSettings, platforms: list[str]) -> dict:
+    """Wall time per finite-rate run, every engine, full runs and windows (see FiniteSettings)."""
+    lammps, lammps_note = finite.lammps_available()
+    engines = finite_engines(platforms, lammps)
+    result = {"lammps": lammps_note if lammps else None, "lammps_skipped": None if lammps else lammps_note,
+              "rate": finite.RATE, "temperature": finite.TEMPERATURE, "explicit_dt": EXPLICIT_DT,
+              "max_strain": FINITE_MAX_STRAIN, "runs": [], "windows": []}
+    for n in settings.full_runs:
+        model = finite.model_for(n)
+        for engine in engines:
+            dt = engine_time_step(engine, model)
+            for seed in settings.seeds:
+                began = time.perf_counter()
+                stepper = finite.make_engine(engine["engine"], model, seed, dt, **engine["options"])
+                setup = time.perf_counter() - began
+                row = finite.run_events(stepper, model, max_strain=FINITE_MAX_STRAIN)
+                row.update(engine=engine["name"], n=n, seed=seed, dt=dt, setup_s=setup,
+                           total_s=setup + row["wall_s"])
+                result["runs"].append(row)
+                print(f"finite N={n} {engine['name']:18s} seed {seed}: s1 {row['first_strain']} "
+                      f"n1 {row['first_mode']} s2 {row['second_strain']} n2 {row['second_mode']} "
+                      f"sL {row['long_wave_strain']} nL {row['long_wave_mode']} "
+                      f"{row['total_s']:.1f} s", flush=True)
+    for n in settings.sizes:
+        model = finite.model_for(n)
+        for engine in engines:
+            dt = engine_time_step(engine, model)
+            steps = max(MIN_WINDOW_STEPS, round(settings.window[n] / (finite.RATE * dt)))
+            began = time.perf_counter()
+            stepper = finite.make_engine(engine["engine"], model, 0, dt, **engine["options"])
+            setup = time.perf_counter() - began
+            stepper.advance(1)  # first step: lazy setup (factorization, OpenMM kernels)
+            began = time.perf_counter()
+            stepper.advance(steps)
+            _ = stepper.positions  # the run looks at the rings after each interval
+            seconds = time.perf_counter() - began
+            per_step = seconds / steps
+            row = {"engine": engine["name"], "n": n, "dt": dt, "steps": steps, "setup_s": setup,
+                   "seconds": seconds, "steps_per_s": 1.0 / per_step,
+                   "us_per_particle_step": 1e6 * per_step / (2 * n)}
+            result["windows"].append(row)
+            print(f"finite N={n} {engine['name']:18s} window {steps} steps of dt {dt:.4g}: "
+                  f"{row['steps_per_s']:.1f} steps/s", flush=True)
+    return result
+
+
+def finite_second_strain(result: dict) -> float:
+    """Strain of the second generation to extrapolate to: the mean long-wave takeover of the
+    full runs (issue 9's system), else 0.17 (issue 9)."""
+    strains = [r["long_wave_strain"] for r in result["runs"] if r["long_wave_strain"] is not None]
+    return float(np.mean(strains)) if strains else 0.17
+
+
+def finite_markdown(result: dict) -> list[str]:
+    """Markdown lines of the finite-rate part."""
+    s2 = finite_second_strain(result)
+    lammps = ("LAMMPS " + result["lammps"]) if result["lammps"] else f"LAMMPS skipped ({result['lammps_skipped']})"
+    lines = ["", "## Finite-rate shrink: wall time to the second generation (issue 12)", "",
+             f"Issue 9's finite-mode system (R0 = 15 N / 200, a3 = 0.3, V = 50, 2, 1, J = 0.01, bond "
+             f"normals), rate {result['rate']}, kT = {result['temperature']}, initial noise "
+             f"{finite.AMPLITUDE}. Explicit engines at dt = {result['explicit_dt']} (OpenMM "
+             "`CustomIntegrator` of the run; LAMMPS `fix brownian` gamma_t 1, `bond_style harmonic`, "
+             "`angle_style cosine`, `fix adapt` on the inner r0, 1 MPI rank); implicit: "
+             f"`LinearlyImplicitStepper`, automatic dt (`automatic_time_step`, max strain "
+             f"{result['max_strain']}), Hessian every {IMPLICIT_JACOBIAN_EVERY} steps. {lammps}.", ""]
+    if result["runs"]:
+        lines += ["### Whole runs: events and wall time", "",
+                  "Events read every 2e-4 of strain by the run's `EventDetector` (s1, n1: first "
+                  "generation; s2, n2: its second generation) and the long-wave takeover (sL, nL: "
+                  "dominant mode <= n1/4). Wall time: setup plus the run to the later of s2 and sL, "
+                  "event checks included.", "",
+                  "| N | engine | seed | dt | steps | s1 | n1 | s2 | n2 | sL | nL | wall s | x LAMMPS |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        peer = {(r["n"], r["seed"]): r["total_s"] for r in result["runs"] if r["engine"] == "lammps-brownian"}
+        for r in result["runs"]:
+            ratio = r["total_s"] / peer[(r["n"], r["seed"])] if (r["n"], r["seed"]) in peer else math.nan
+            lines.append(f"| {r['n']} | {r['engine']} | {r['seed']} | {r['dt']:.4g} | {r['steps']} | "
+                         f"{_fmt(r['first_strain'], 4)} | {r['first_mode']} | {_fmt(r['second_strain'], 4)} | "
+                         f"{r['second_mode']} | {_fmt(r['long_wave_strain'], 4)} | {r['long_wave_mode']} | "
+                         f"{r['total_s']:.2f} | {_fmt(ratio)} |")
+    lines += ["", "### Cost per step and time to the second generation", "",
+              f"Timed window from the start (first step excluded); time to s = {s2:.4f} (the whole "
+              "runs' mean sL, else issue 9's 0.17) = setup + steps to it x time per step, "
+              "extrapolated for N > 200 (the cost of a step does not depend on the state for these "
+              "engines).", "",
+              "| N | engine | dt | steps/s | us per particle-step | setup s | steps to s2 | est. s to s2 "
+              "| x LAMMPS |", "|---|---|---|---|---|---|---|---|---|"]
+    estimates = {}
+    for w in result["windows"]:
+        steps = s2 / (result["rate"] * w["dt"])
+        estimates[(w["n"], w["engine"])] = w["setup_s"] + steps / w["steps_per_s"]
+    for w in result["windows"]:
+        est = estimates[(w["n"], w["engine"])]
+        peer = estimates.get((w["n"], "lammps-brownian"), math.nan)
+        steps = s2 / (result["rate"] * w["dt"])
+        lines.append(f"| {w['n']} | {w['engine']} | {w['dt']:.4g} | {_fmt(w['steps_per_s'], 4)} | "
+                     f"{_fmt(w['us_per_particle_step'])} | {_fmt(w['setup_s'])} | {steps:.0f} | "
+                     f"{_fmt(est, 4)} | {_fmt(est / peer)} |")
+    return lines
+
+
 # ------------------------------------------------------------------ report
 def machine() -> dict:
     """The machine and software the numbers come from."""
@@ -558,15 +655,26 @@ def _fmt(value: float, digits: int = 3) -> str:
 
 def markdown(results: dict) -> str:
     """The benchmark's tables as markdown."""
-    m, tol = results["machine"], results["tolerance"]
+    m = results["machine"]
     lines = [
-        "# Benchmark: quasi-static shrink steps", "",
+        "# Benchmark: quasi-static shrink steps and the finite-rate shrink", "",
         f"Command: `{results['command']}`  ",
         f"Machine: {m['nproc']} CPUs ({m['cpu']}), load average at start {m['load_average'][0]:.2f} "
         f"(shared), Python {m['python']}, OpenMM {m['openmm']}, NumPy {m['numpy']}, SciPy {m['scipy']}, "
         f"BLAS threads {m['blas_threads']}  ",
         f"OpenMM platforms benchmarked: {', '.join(results['platforms'])}; skipped: "
-        + (", ".join(f"{k} ({v})" for k, v in results["skipped_platforms"].items()) or "none") + "  ",
+        + (", ".join(f"{k} ({v})" for k, v in results["skipped_platforms"].items()) or "none") + "  "]
+    if "cases" in results:
+        lines += quasi_static_markdown(results)
+    lines += finite_markdown(results["finite_rate"])
+    lines += ["", f"Load average at the end: {results['load_average_end'][0]:.2f}.  Total {results['seconds']:.0f} s.", ""]
+    return "\n".join(lines)
+
+
+def quasi_static_markdown(results: dict) -> list[str]:
+    """Markdown lines of the quasi-static part."""
+    tol = results["tolerance"]
+    lines = [
         f"Model: Fig. 5 (R0 = 15, a3 = 0.3, J = 0.5, V = 50/2/30, neighbor); linear onset s_c = "
         + ", ".join(f"{o['onset']:.4f} (N = {n}, mode {o['mode']})" for n, o in results["onsets"].items()) + "  ",
         f"Convergence (every method, every step): RMS force per particle <= {tol:.3g} "
@@ -636,20 +744,15 @@ def markdown(results: dict) -> str:
                   "| N | after 1, 2 calls | automatic tolerance of the run |", "|---|---|---|"]
         lines += [f"| {f['n']} | {', '.join(_fmt(r) for r in f['rms_after_calls'])} "
                   f"| {_fmt(f['automatic_tolerance'])} |" for f in results["floor"]]
-    lines += ["", f"Load average at the end: {results['load_average_end'][0]:.2f}.  Total {results['seconds']:.0f} s.", ""]
-    return "\n".join(lines)
+    return lines
 
 
-def run(settings: Settings, out: Path, command: str) -> dict:
-    """Measure everything, print the main table, write ``out/benchmark.md`` and ``out/benchmark.json``."""
-    started = time.perf_counter()
-    tolerance = benchmark_tolerance()
-    platforms, skipped = usable_platforms()
-    results = {"command": command, "machine": machine(), "tolerance": tolerance, "platforms": platforms,
-               "skipped_platforms": skipped, "repeats": settings.repeats,
-               "kick_repeat_limit": settings.kick_repeat_limit,
-               "steps": {str(n): settings.steps[n] for n in settings.sizes},
-               "onsets": {}, "cases": [], "kicks": []}
+def quasi_static(settings: Settings, platforms: list[str], results: dict) -> None:
+    """The quasi-static part: every method, size, regime and delta; profile, memory, floor."""
+    tolerance = results["tolerance"]
+    results.update({"repeats": settings.repeats, "kick_repeat_limit": settings.kick_repeat_limit,
+                    "steps": {str(n): settings.steps[n] for n in settings.sizes},
+                    "onsets": {}, "cases": [], "kicks": []})
     for n in settings.sizes:
         model = model_for(n)
         onset = linear_onset(model, max_strain=0.5)
@@ -673,6 +776,21 @@ def run(settings: Settings, out: Path, command: str) -> dict:
     results["memory"] = memory_loop(tolerance, settings.memory_steps)
     if settings.floor:
         results["floor"] = [tolerance_floor(model_for(n)) for n in settings.sizes]
+
+
+def run(settings: Settings | None, out: Path, command: str,
+        finite_settings: FiniteSettings = FINITE_QUICK) -> dict:
+    """Measure everything, print the main table, write ``out/benchmark.md`` and ``out/benchmark.json``.
+
+    ``settings = None`` skips the quasi-static part (``--finite-only``).
+    """
+    started = time.perf_counter()
+    platforms, skipped = usable_platforms()
+    results = {"command": command, "machine": machine(), "tolerance": benchmark_tolerance(),
+               "platforms": platforms, "skipped_platforms": skipped}
+    if settings is not None:
+        quasi_static(settings, platforms, results)
+    results["finite_rate"] = finite_rate(finite_settings, [p for p in platforms if p in ("Reference", "CPU")])
     results["load_average_end"] = list(os.getloadavg())
     results["seconds"] = time.perf_counter() - started
     out.mkdir(parents=True, exist_ok=True)
@@ -688,12 +806,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="N = 200 and 600, few steps (< 1 min)")
     parser.add_argument("--out", type=Path, default=OUTPUT, help="output folder (default analysis/output)")
     parser.add_argument("--repeats", type=int, default=None, help="repetitions of each case")
+    parser.add_argument("--finite-only", action="store_true",
+                        help="only the finite-rate part (issue 12), not the quasi-static one")
     args = parser.parse_args(argv)
     settings = QUICK if args.quick else FULL
     if args.repeats:
         settings = dataclasses.replace(settings, repeats=args.repeats)
+    finite_settings = FINITE_QUICK if args.quick else FINITE_FULL
+    if args.finite_only:
+        settings = None
     command = "python analysis/benchmark.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    run(settings, args.out, command.strip())
+    run(settings, args.out, command.strip(), finite_settings)
     return 0
 
 

@@ -26,6 +26,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from mdwrinkle import sweep  # noqa: E402
+from mdwrinkle.cli.sweep import format_row  # noqa: E402
 from mdwrinkle.parameters import SystemParameters, load_system  # noqa: E402
 
 OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ROOT / "analysis" / "output"))
@@ -85,7 +86,7 @@ def run(name: str, base: SystemParameters, points, args) -> list[dict]:
     folder = OUTPUT / "sweeps" / name
     print(f"sweep {name}: {len(points)} point(s) -> {folder}", flush=True)
     return sweep.run_sweep(base, points, folder, workers=args.workers, scheduler=args.scheduler,
-                           on_result=lambda i, row: print("  " + sweep._format_row(row), flush=True))
+                           on_result=lambda i, row: print("  " + format_row(row), flush=True))
 
 
 def fit_power(x, y) -> tuple[float, float, float]:

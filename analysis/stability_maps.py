@@ -33,6 +33,7 @@ from scipy.optimize import brentq
 
 from mdwrinkle import stability
 from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.plots.stability import plot_dispersion, plot_onset_map
 
 #: Fig. 5 caption: N = 200, a3 = 0.3, R0 = 15, V_j = 50, 2, 30.
 FIG5 = ModelParameters(N=200, R0=15.0, a3=0.3, J=0.5, V1=50.0, V2=2.0, V3=30.0)
@@ -217,12 +218,12 @@ def main(argv=None) -> int:
         bending, pairing, label = key.split("/")
         table["fits"].append({"bending": bending, "pairing": pairing, "N": model.N,
                               "V3": model.V3, "grid": label, **fits(predictions)})
-        stability.plot_onset_map(predictions, out / f"jmap_{key.replace('/', '_')}.png")
+        plot_onset_map(predictions, out / f"jmap_{key.replace('/', '_')}.png")
     for N, tag in ((600, "inset"), (200, "fig5")):
         for (bending, pairing), model in case_models(N, 0.5).items():
             prediction = stability.linear_onset(model)
-            stability.plot_dispersion(model, stability.dispersion_strains(prediction),
-                                      out / f"dispersion_{tag}_{bending}_{pairing}.png")
+            plot_dispersion(model, stability.dispersion_strains(prediction),
+                            out / f"dispersion_{tag}_{bending}_{pairing}.png")
     table["fd_steps"] = (fd_step_study(replace(FIG5, bending="neighbor"))
                          + fd_step_study(replace(FIG5, J=0.01, bending="bond")))
     table["thresholds"] = [

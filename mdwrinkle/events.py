@@ -10,10 +10,13 @@ constructed configurations where the answer is known (tests/test_events.py).
   onset the relaxed circular state has shape modes at the round-off or
   residual-force level, orders of magnitude below.
 * **Second-generation onset**: "a second generation of longer-wavelength
-  wrinkles suddenly appears".  Fires at the first state after the first onset
-  whose dominant mode n2 is at a longer wavelength than the first generation
-  (``n2 <= (1 - mode_gap) * n1``) with an amplitude above the first
-  generation's peak amplitude, i.e. the long wave has taken over.
+  wrinkles suddenly appears".  The first generation's *band* is followed from
+  state to state: its peak is looked for within ``band_width`` (relative) of
+  the mode it had in the last state, so a peak that drifts inside the band
+  (under dynamics, n 95 -> 71 over many states) stays the first generation.
+  Fires at the first state whose largest peak at ``n2 <= (1 - mode_gap) n1``
+  (``n1`` the band's mode now) has an amplitude above the band's peak, i.e. a
+  new long wave has overtaken the first generation.
 * **Breakdown**: "the inner chain passes through the outer chain".  Fires when
   an inner-chain segment intersects an outer-chain segment.
 """
@@ -25,15 +28,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from mdwrinkle.geometry import split_chains
-from mdwrinkle.spectra import Peak, dominant_mode
+from mdwrinkle.spectra import FIRST_SHAPE_MODE, Peak, defect_measure, dominant_mode, mode_amplitudes
 
 
 @dataclass(frozen=True)
 class OnsetCriteria:
-    """Thresholds of the onset detectors (see module docstring)."""
+    """Thresholds of the onset detectors (see module docstring and ``[events]``)."""
 
     threshold: float
     mode_gap: float = 0.2
+    band_width: float = 0.15
+
+    @classmethod
+    def of(cls, system) -> "OnsetCriteria":
+        """The criteria of a :class:`~mdwrinkle.parameters.SystemParameters`."""
+        e = system.events
+        return cls(threshold=e.onset_fraction * system.model.a3, mode_gap=e.mode_gap,
+                   band_width=e.band_width)
 
 
 def first_generation(peak: Peak, criteria: OnsetCriteria) -> bool:
@@ -41,14 +52,28 @@ def first_generation(peak: Peak, criteria: OnsetCriteria) -> bool:
     return peak.amplitude > criteria.threshold
 
 
+def band_peak(power: np.ndarray, n_particles: int, band_mode: int, width: float) -> tuple[int, float]:
+    """``(mode, amplitude)`` of the largest peak within ``width`` (relative, at least one
+    mode) of ``band_mode``: where the first generation's band is now."""
+    amplitudes = mode_amplitudes(power, n_particles)
+    reach = max(1, int(round(width * band_mode)))
+    lo, hi = max(FIRST_SHAPE_MODE, band_mode - reach), min(len(power) - 1, band_mode + reach)
+    mode = lo + int(np.argmax(amplitudes[lo:hi + 1]))
+    return mode, float(amplitudes[mode])
+
+
 def second_generation(outer: np.ndarray, first_mode: int, criteria: OnsetCriteria) -> Peak | None:
-    """The longer-wavelength peak that has overtaken the first generation, if any."""
+    """The longer-wavelength peak that has overtaken the first generation, if any.
+
+    ``first_mode`` is the band's mode now (:class:`EventDetector` follows it);
+    the band's peak amplitude is the largest within ``band_width`` of it.
+    """
     longest_allowed = int(np.floor((1.0 - criteria.mode_gap) * first_mode))
-    if longest_allowed < 2:
+    if longest_allowed < FIRST_SHAPE_MODE:
         return None
     long_peak, power = dominant_mode(outer, max_mode=longest_allowed)
-    first_peak_amplitude = 2.0 * np.sqrt(power[first_mode])
-    if long_peak.amplitude > max(first_peak_amplitude, criteria.threshold):
+    _, band_amplitude = band_peak(power, len(outer), first_mode, criteria.band_width)
+    if long_peak.amplitude > max(band_amplitude, criteria.threshold):
         return long_peak
     return None
 
@@ -98,3 +123,82 @@ def chains_cross(positions: np.ndarray, window: int | None = None) -> bool:
         if _segments_cross(p, p2, q, np.roll(q, -1, axis=0)).any():
             return True
     return False
+
+
+#: Event names, in the order they can happen.
+EVENTS = ("first_generation", "second_generation", "breakdown")
+
+
+class EventDetector:
+    """The event policy of a run: which event fires when, and what is recorded.
+
+    Call :meth:`detect` with each new state; it returns the names of the
+    events that fired (several can fire in one step: a coarse step or a
+    subcritical onset may go from the circle straight to crossed chains).
+    A second generation is not looked for in a state whose chains cross:
+    that is no wrinkle pattern.  :attr:`events` holds each event's record,
+    :attr:`positions` each event's state; :meth:`state`/:meth:`restore` carry
+    them through a checkpoint.
+
+    Parameters
+    ----------
+    system : SystemParameters
+    """
+
+    def __init__(self, system):
+        self.criteria = OnsetCriteria.of(system)
+        self.crossing_window = system.events.crossing_window
+        self.events: dict[str, dict] = {}
+        self.positions: dict[str, np.ndarray] = {}
+        self.band_mode: int | None = None
+
+    def record(self, name: str, positions: np.ndarray, strain: float, step: int, a2: float,
+               peak: Peak | None = None, **extra) -> dict:
+        """Record event ``name`` at this state (its mode, amplitude, wavelength, defect if a peak)."""
+        record = {"strain": float(strain), "step": int(step), "a2": float(a2)}
+        if peak is not None:
+            record.update(mode=int(peak.mode), amplitude=peak.amplitude, wavelength=peak.wavelength,
+                          defect=defect_measure(split_chains(positions)[0]))
+        record.update(extra)
+        self.events[name] = record
+        self.positions[name] = np.array(positions, copy=True)
+        return record
+
+    def detect(self, positions: np.ndarray, strain: float, step: int, a2: float) -> list[str]:
+        """Look for events in a new state; returns the names of those that fired."""
+        events, fired = self.events, []
+        outer = split_chains(positions)[0]
+        crossed = "breakdown" not in events and chains_cross(positions, window=self.crossing_window)
+        if "first_generation" not in events:
+            peak, _ = dominant_mode(outer)
+            if first_generation(peak, self.criteria):
+                self.record("first_generation", positions, strain, step, a2, peak)
+                self.band_mode = peak.mode
+                fired.append("first_generation")
+        elif "second_generation" not in events and not crossed and "breakdown" not in events:
+            _, power = dominant_mode(outer)
+            self.band_mode, _ = band_peak(power, len(outer), self.band_mode, self.criteria.band_width)
+            peak = second_generation(outer, self.band_mode, self.criteria)
+            if peak is not None:
+                first = events["first_generation"]
+                self.record("second_generation", positions, strain, step, a2, peak,
+                            first_generation_mode_now=int(self.band_mode),
+                            first_generation_life=float(strain) - first["strain"])
+                fired.append("second_generation")
+        if crossed:
+            self.record("breakdown", positions, strain, step, a2)
+            if "first_generation" in events:
+                events["breakdown"]["after_first_generation"] = (
+                    float(strain) - events["first_generation"]["strain"])
+            fired.append("breakdown")
+        return fired
+
+    def state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """``(meta, arrays)``: JSON-able records and the events' positions."""
+        return ({"events": self.events, "band_mode": self.band_mode},
+                {f"event_{k}": v for k, v in self.positions.items()})
+
+    def restore(self, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+        self.events = meta["events"]
+        self.band_mode = meta["band_mode"]
+        self.positions = {name: np.array(arrays[f"event_{name}"]) for name in self.events}

@@ -49,12 +49,13 @@ R_f_err        m     no       uncertainty of R_f (default 0)
 P_f_err        Pa    no       uncertainty of P_f (default 0)
 ============== ===== ======== =============================================
 
-Command line: ``mdwrinkle metrology data.csv [--plot out.png] [--synthetic N --seed S]``.
+This module only computes: Fig. 2 is drawn by :mod:`mdwrinkle.plots.metrology`,
+and the command ``mdwrinkle metrology data.csv [--plot out.png] [--synthetic N
+--seed S]`` lives in :mod:`mdwrinkle.cli.metrology`.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 from dataclasses import dataclass, fields
@@ -75,15 +76,15 @@ __all__ = [
     "BalloonData",
     "LineFit",
     "MetrologyResult",
+    "MIN_BALLOONS",
+    "check_spread",
     "fit_line",
     "fit_metrology",
     "synthetic_data",
     "predicted_wavelength_range",
     "read_csv",
     "write_csv",
-    "plot_fit",
     "format_uncertain",
-    "add_cli",
 ]
 
 REQUIRED_COLUMNS = ("h", "h_err", "R", "R_f", "P_f", "wavelength", "wavelength_err")
@@ -146,7 +147,7 @@ def _column(name: str, values, allow_zero: bool) -> np.ndarray:
         row = int(np.flatnonzero(~ok)[0])
         bound = ">= 0" if allow_zero else "> 0"
         raise ParameterError(
-            f"column '{name}' row {row + 1}: {arr[row]!r} is not a finite number {bound} "
+            f"column '{name}' row {row + 1}: {float(arr[row])!r} is not a finite number {bound} "
             f"(SI units: {UNITS[name]})"
         )
     arr.setflags(write=False)
@@ -394,6 +395,41 @@ def _check_material(w: float, nu: float) -> None:
         raise ParameterError(f"nu (Poisson ratio) must lie in (-1, 0.5] (got {nu!r})")
 
 
+#: Fewest balloons the fits accept (the power law has two parameters: one
+#: degree of freedom left).
+MIN_BALLOONS = 3
+
+
+def _largest_h_min(h: np.ndarray) -> float:
+    """The largest ``h_min`` that keeps :data:`MIN_BALLOONS` balloons."""
+    return float(np.sort(h)[-MIN_BALLOONS])
+
+
+def check_spread(ln_x: np.ndarray, rel_x: np.ndarray) -> None:
+    """Refuse abscissae that do not determine a slope (Fig. 2(a)).
+
+    The power-law exponent is the slope of ``ln lambda`` against ``3 ln X``;
+    it is determined only if the ``ln X`` of the balloons spread over more
+    than their typical uncertainty (the median relative error of ``X``).
+    Identical balloons, for instance, would otherwise fit any exponent with a
+    vanishing chi-square and report an error of round-off size.
+
+    Raises
+    ------
+    ParameterError
+        If ``max(ln X) - min(ln X)`` is not larger than ``median(dX/X)``.
+    """
+    spread = float(np.ptp(ln_x))
+    scale = float(np.median(rel_x))
+    if not spread > scale:
+        raise ParameterError(
+            "data: the balloons' X = (R_f^2 h^3/(R^3 P_f))^(1/3) span "
+            f"{100 * math.expm1(spread):.3g} %, not more than their typical uncertainty "
+            f"({100 * scale:.3g} %): the exponent is undetermined; accepted: balloons whose X "
+            "differ (e.g. strips of different thickness h)"
+        )
+
+
 def fit_metrology(data: BalloonData, w: float = PAPER.w, nu: float = PAPER.nu,
                   h_min: float = 0.0) -> MetrologyResult:
     """Fit ``E`` (Fig. 2(b)) and the power-law exponent (Fig. 2(a)) from measurements.
@@ -417,17 +453,24 @@ def fit_metrology(data: BalloonData, w: float = PAPER.w, nu: float = PAPER.nu,
     Raises
     ------
     ParameterError
-        For a bad ``w``, ``nu`` or ``h_min``, or fewer than 3 balloons to fit.
+        For a bad ``w``, ``nu`` or ``h_min``, fewer than 3 balloons to fit,
+        or balloons whose abscissae do not spread (:func:`check_spread`).
     """
     _check_material(w, nu)
     if not (math.isfinite(h_min) and h_min >= 0):
         raise ParameterError(f"h_min must be a finite number >= 0 in m (got {h_min!r})")
-    used = data.select(data.h >= h_min)
-    if len(used) < 3:
+    if len(data) < MIN_BALLOONS:
         raise ParameterError(
-            f"h_min: {len(used)} of {len(data)} balloons have h >= {h_min!r} m; the fits need at least 3"
+            f"data: {len(data)} balloon(s); the fits need at least {MIN_BALLOONS}"
+        )
+    used = data.select(data.h >= h_min)
+    if len(used) < MIN_BALLOONS:
+        raise ParameterError(
+            f"h_min: only {len(used)} of {len(data)} balloons have h >= {h_min!r} m; the fits "
+            f"need at least {MIN_BALLOONS}; accepted: h_min <= {_largest_h_min(data.h)!r} m"
         )
     ln_x, rel_x = np.log(used.scaling_variable), used.scaling_variable_rel_err
+    check_spread(ln_x, rel_x)
     ln_lam, rel_lam = np.log(used.wavelength), used.wavelength_err / used.wavelength
     proportional = fit_line(ln_x, ln_lam, rel_x, rel_lam, slope=1.0)
     power_law = fit_line(3.0 * ln_x, ln_lam, 3.0 * rel_x, rel_lam)
@@ -555,47 +598,8 @@ def write_csv(data: BalloonData, path) -> Path:
 
 
 # --------------------------------------------------------------------------
-# plot
+# text
 # --------------------------------------------------------------------------
-def plot_fit(data: BalloonData, result: MetrologyResult, path) -> Path:
-    """Draw Fig. 2: (a) log-log power law, (b) linear fit of ``lambda`` against ``X``.
-
-    Balloons left out of the fit (``h < h_min``) are drawn as open symbols.
-    Uses the Agg canvas (no display needed).
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig = Figure(figsize=(10, 4.2), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax_a, ax_b = fig.subplots(1, 2)
-    x, rel = data.scaling_variable, data.scaling_variable_rel_err
-    lam_mm, err_mm = data.wavelength * 1e3, data.wavelength_err * 1e3
-    used = data.h >= result.h_min
-    for mask, face in ((used, None), (~used, "none")):
-        if mask.any():
-            style = dict(fmt="o", ms=5, capsize=2, mfc=face, color="C0")
-            ax_a.errorbar(x[mask] ** 3, lam_mm[mask], xerr=3 * rel[mask] * x[mask] ** 3, yerr=err_mm[mask], **style)
-            ax_b.errorbar(x[mask], lam_mm[mask], xerr=rel[mask] * x[mask], yerr=err_mm[mask], **style)
-    y_line = np.geomspace((x.min() ** 3) / 1.5, (x.max() ** 3) * 1.5, 50)
-    pw = result.power_law
-    ax_a.plot(y_line, 1e3 * np.exp(pw.intercept) * y_line**pw.slope, "C1-",
-              label=f"exponent {format_uncertain(pw.slope, pw.slope_err)}")
-    ax_a.set(xscale="log", yscale="log", xlabel=r"$R_f^2 h^3 / (R^3 P_f)$  (m$^2$/Pa)",
-             ylabel=r"$\lambda$ (mm)", title="(a) power law")
-    x_line = np.linspace(0.0, 1.1 * x.max(), 50)
-    ax_b.plot(x_line, 1e3 * result.slope * x_line, "C1-",
-              label=f"E = {format_uncertain(result.youngs_modulus, result.youngs_modulus_err)} Pa")
-    ax_b.set(xlim=(0, None), ylim=(0, None), xlabel=r"$(R_f^2 h^3 / (R^3 P_f))^{1/3}$  ((m$^2$/Pa)$^{1/3}$)",
-             ylabel=r"$\lambda$ (mm)", title="(b) linear fit, Eq. (lambda)")
-    for ax in (ax_a, ax_b):
-        ax.legend(loc="upper left")
-    fig.savefig(path, dpi=150)
-    return path
-
-
 def format_uncertain(value: float, err: float) -> str:
     """``value +/- err`` with two significant digits of ``err`` and a common power of ten."""
     exponent = int(math.floor(math.log10(abs(value)))) if value else 0
@@ -605,47 +609,3 @@ def format_uncertain(value: float, err: float) -> str:
     digits = max(0, 1 - int(math.floor(math.log10(err / scale)))) if err > 0 else 3
     text = f"{value / scale:.{digits}f} +/- {err / scale:.{digits}f}"
     return f"({text}) x 10^{exponent}" if exponent else text
-
-
-# --------------------------------------------------------------------------
-# command line
-# --------------------------------------------------------------------------
-def add_cli(subparsers) -> None:
-    """Add the ``metrology`` subcommand to the ``mdwrinkle`` command line."""
-    parser = subparsers.add_parser(
-        "metrology",
-        help="fit a strip's Young's modulus from wrinkle wavelengths (Fig. 2)",
-        description="Fit E (Fig. 2(b)) and the power-law exponent (Fig. 2(a)) from balloon "
-                    "measurements in a CSV file with columns " + ", ".join(REQUIRED_COLUMNS)
-                    + " (optional " + ", ".join(OPTIONAL_COLUMNS) + "), SI units.",
-    )
-    parser.add_argument("csv", type=Path, help="measurements; with --synthetic, the file to create")
-    parser.add_argument("--plot", type=Path, metavar="PNG", help="draw Fig. 2 (a) and (b) to this file")
-    parser.add_argument("--synthetic", type=int, metavar="N",
-                        help="first write N synthetic balloons (paper's numbers) to CSV")
-    parser.add_argument("--seed", type=int, metavar="S", help="seed of --synthetic (default 0)")
-    parser.add_argument("--width", type=float, default=PAPER.w, metavar="W",
-                        help=f"strip width w in m (default {PAPER.w:g})")
-    parser.add_argument("--poisson", type=float, default=PAPER.nu, metavar="NU",
-                        help=f"Poisson ratio nu (default {PAPER.nu:g})")
-    parser.add_argument("--h-min", type=float, default=0.0, metavar="H",
-                        help="leave out strips thinner than H metres (default 0)")
-    parser.set_defaults(func=run_cli)
-
-
-def run_cli(args: argparse.Namespace) -> int:
-    """Run ``mdwrinkle metrology``; returns the exit status."""
-    if args.synthetic is not None:
-        if args.csv.exists():
-            raise ParameterError(f"--synthetic: {args.csv} exists; refusing to overwrite it")
-        seed = 0 if args.seed is None else args.seed
-        write_csv(synthetic_data(args.synthetic, seed), args.csv)
-        print(f"wrote {args.synthetic} synthetic balloons (seed {seed}) to {args.csv}")
-    elif args.seed is not None:
-        raise ParameterError("--seed is only used with --synthetic")
-    data = read_csv(args.csv)
-    result = fit_metrology(data, w=args.width, nu=args.poisson, h_min=args.h_min)
-    print(result.summary())
-    if args.plot is not None:
-        print(f"wrote {plot_fit(data, result, args.plot)}")
-    return 0

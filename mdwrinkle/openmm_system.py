@@ -1,15 +1,19 @@
 """The OpenMM system of Eq. (sim) and a thin wrapper to drive it.
 
-Springs are ``HarmonicBondForce`` terms; OpenMM writes ``k/2 (r - r0)^2``, so
-the paper's ``V (r - a)^2`` becomes ``k = 2 V``.  The normal-alignment bending
+The outer springs and the rungs are ``HarmonicBondForce`` terms; OpenMM writes
+``k/2 (r - r0)^2``, so the paper's ``V (r - a)^2`` becomes ``k = 2 V``.  The
+inner springs are a ``CustomBondForce`` ``V2 (r - a2)^2`` whose rest length is
+the global context parameter :data:`A2_PARAMETER`: the context is the one
+owner of a2, a shrink is one ``setParameter`` call, and an integrator can
+shrink a2 itself (``mdwrinkle.steppers.finite_rate``).  The normal-alignment bending
 term is a ``CustomCompoundBondForce`` (4 particles for ``bending="neighbor"``,
 3 for ``"bond"``) written as ``J (1 - t_i . t_{i+1})``: the constant ``J`` per
 term keeps the group's energy near zero for precision and is subtracted again
 (:attr:`OpenMMRings.bending_offset`) so that reported energies follow the
 paper's convention ``-J n_{i+1} . n_i``.
 
-Each term has its own force group, in the order of
-:data:`mdwrinkle.reference.TERMS`.  Units: OpenMM's nm and kJ/mol carry the
+Each term has its own force group, :data:`FORCE_GROUPS`, looked up by the
+term's name (never by position).  Units: OpenMM's nm and kJ/mol carry the
 paper's dimensionless lengths and energies one to one; masses are 1 (they do
 not enter an energy minimization).
 """
@@ -29,6 +33,9 @@ from mdwrinkle.reference import TERMS
 
 #: Force group of each term of Eq. (sim).
 FORCE_GROUPS = {term: group for group, term in enumerate(TERMS)}
+
+#: Name of the context parameter that holds the inner rest length a2.
+A2_PARAMETER = "a2"
 
 #: For each bending definition: particle offsets (relative to i) of one term
 #: and, as 1-based indices into them, the two chords whose unit vectors are
@@ -63,11 +70,10 @@ def get_platform(name: str) -> openmm.Platform:
 
 @dataclass(frozen=True)
 class RingSystem:
-    """An ``openmm.System`` for Eq. (sim) with handles on its forces."""
+    """An ``openmm.System`` for Eq. (sim) with its forces by term name."""
 
     system: openmm.System
-    inner_springs: openmm.HarmonicBondForce
-    bending: openmm.CustomCompoundBondForce
+    forces: dict[str, openmm.Force]
     model: ModelParameters
 
 
@@ -96,8 +102,10 @@ def build_system(model: ModelParameters, a2: float | None = None) -> RingSystem:
             force.addBond(first + i, first + (i + 1) % n, rest, 2.0 * v)
         return force
 
-    outer = chain_springs(0, model.a1, model.V1)
-    inner = chain_springs(n, a2, model.V2)
+    inner = openmm.CustomBondForce(f"{model.V2!r}*(r - {A2_PARAMETER})^2")
+    inner.addGlobalParameter(A2_PARAMETER, a2)
+    for i in range(n):
+        inner.addBond(n + i, n + (i + 1) % n, [])
     rungs = openmm.HarmonicBondForce()
     for i in range(n):
         rungs.addBond(i, n + i, model.a3, 2.0 * model.V3)
@@ -108,10 +116,12 @@ def build_system(model: ModelParameters, a2: float | None = None) -> RingSystem:
     for i in range(n):
         bending.addBond([(i + k) % n for k in spec["offsets"]], [])
 
-    for term, force in zip(TERMS, (bending, outer, inner, rungs)):
-        force.setForceGroup(FORCE_GROUPS[term])
-        system.addForce(force)
-    return RingSystem(system=system, inner_springs=inner, bending=bending, model=model)
+    forces = {"bending": bending, "outer_springs": chain_springs(0, model.a1, model.V1),
+              "inner_springs": inner, "rungs": rungs}
+    for term in sorted(forces, key=FORCE_GROUPS.__getitem__):
+        forces[term].setForceGroup(FORCE_GROUPS[term])
+        system.addForce(forces[term])
+    return RingSystem(system=system, forces=forces, model=model)
 
 
 class OpenMMRings:
@@ -127,17 +137,31 @@ class OpenMMRings:
         Initial inner rest length (default ``model.a2_0``).
     platform : str
         OpenMM platform name ("CPU" by default; "Reference", "CUDA", ...).
+    integrator : openmm.Integrator, optional
+        The integrator of the context (e.g. the overdamped one of
+        :mod:`mdwrinkle.steppers.finite_rate`); by default one that is never
+        stepped (minimization only).
     """
 
     def __init__(self, model: ModelParameters, positions: np.ndarray, a2: float | None = None,
-                 platform: str = "CPU"):
+                 platform: str = "CPU", integrator: openmm.Integrator | None = None):
         self.model = model
         self.rings = build_system(model, a2)
-        self.a2 = model.a2_0 if a2 is None else float(a2)
         self.platform_name = platform
-        self._integrator = openmm.VerletIntegrator(1e-3)  # required by a Context; never stepped
+        self._integrator = (openmm.VerletIntegrator(1e-3) if integrator is None  # never stepped
+                            else integrator)
         self.context = openmm.Context(self.rings.system, self._integrator, get_platform(platform))
         self.set_positions(positions)
+
+    @property
+    def integrator(self) -> openmm.Integrator:
+        """The context's integrator (a never-stepped Verlet one unless given)."""
+        return self._integrator
+
+    @property
+    def a2(self) -> float:
+        """Inner rest length, read from the context (its one owner)."""
+        return self.context.getParameter(A2_PARAMETER)
 
     @property
     def bending_offset(self) -> float:
@@ -150,14 +174,10 @@ class OpenMMRings:
         self.context.setPositions(to_xyz(np.asarray(positions, dtype=float)))
 
     def set_a2(self, a2: float) -> None:
-        """Change the rest length of every inner spring in the context."""
+        """Change the rest length of every inner spring in the context (one parameter)."""
         if not a2 > 0:
             raise ParameterError(f"a2: got {a2!r}; accepted: a2 > 0")
-        force, n, k = self.rings.inner_springs, self.model.N, 2.0 * self.model.V2
-        for i in range(n):
-            force.setBondParameters(i, n + i, n + (i + 1) % n, a2, k)
-        force.updateParametersInContext(self.context)
-        self.a2 = float(a2)
+        self.context.setParameter(A2_PARAMETER, float(a2))
 
     # ------------------------------------------------------------------ state out
     def _state(self, **what) -> openmm.State:
@@ -183,8 +203,8 @@ class OpenMMRings:
     def energy_terms(self) -> dict[str, float]:
         """Energy by term of Eq. (sim), in the paper's convention (see module docstring)."""
         terms = {}
-        for term, group in FORCE_GROUPS.items():
-            state = self._state(getEnergy=True, groups={group})
+        for term, force in self.rings.forces.items():
+            state = self._state(getEnergy=True, groups={force.getForceGroup()})
             terms[term] = state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole)
         terms["bending"] -= self.bending_offset
         return terms

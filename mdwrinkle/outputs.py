@@ -2,11 +2,17 @@
 
 * JSON and ``.npz`` files are written to a temporary name and renamed
   (``os.replace`` is atomic), so a reader sees the old or the new file.
-* ``observables.csv`` is appended row by row and flushed; on resume it is cut
-  back to the rows recorded in the last checkpoint.
-* ``trajectory.dcd`` (mdtraj's DCD writer, float32 Angstrom) is cut back the
-  same way on resume; ``topology.pdb`` names two chains, A (outer) and B
-  (inner), so ``mdtraj.load("trajectory.dcd", top="topology.pdb")`` reads it.
+* ``observables.csv`` is appended row by row and flushed (``\n`` line
+  endings, a header of names, then one ``#`` line of meanings, so
+  ``pandas.read_csv(path, comment="#")`` and
+  ``numpy.genfromtxt(path, delimiter=",", names=True)`` read it).  On resume
+  it is checked against the checkpoint: rows written after it are cut off
+  (and said so); a file with fewer rows, or whose last kept row is not the
+  checkpoint's, is refused.
+* ``trajectory.dcd`` (mdtraj's DCD writer, float32 Angstrom) is checked and
+  cut back the same way on resume; ``topology.pdb`` names two chains, A
+  (outer) and B (inner), so ``mdtraj.load("trajectory.dcd",
+  top="topology.pdb")`` reads it.
 """
 
 from __future__ import annotations
@@ -22,21 +28,23 @@ import mdtraj
 import numpy as np
 from mdtraj.formats import DCDTrajectoryFile
 
+from mdwrinkle.errors import ParameterError
 from mdwrinkle.geometry import to_xyz
 
 #: Columns of observables.csv and what they mean (the CSV's second header line).
 OBSERVABLE_COLUMNS = {
-    "step": "shrink step k (a2 = a2_0 (1 - k delta))",
+    "step": "run step k (strain k delta)",
     "strain": "s = 1 - a2/a2_0",
     "a2": "rest length of the inner springs",
+    "time": "finite_rate: time since zero strain (s / rate); nan for the other protocols",
     "energy": "total energy F of Eq. (sim), paper's convention",
     "bending": "bending term -J sum n_{i+1}.n_i",
     "outer_springs": "V1 term",
     "inner_springs": "V2 term",
     "rungs": "V3 term",
-    "rms_force": "RMS residual force per particle after relaxation",
-    "max_force": "largest residual force on a particle",
-    "minimizer_calls": "LocalEnergyMinimizer calls this step (1 + restarts)",
+    "rms_force": "RMS force per particle (quasistatic, paper_cg: the residual after relaxation)",
+    "max_force": "largest force on a particle",
+    "work": "cost of the step in the protocol's unit (summary.json stepper.work_unit)",
     "outer_mode": "dominant shape mode n >= 2 of the outer chain",
     "outer_amplitude": "its amplitude (radial displacement)",
     "outer_wavelength": "2 pi R / n of the outer chain",
@@ -65,27 +73,60 @@ def save_npz(path: Path, **arrays) -> None:
 class ObservablesFile:
     """``observables.csv``: a header of column names, a comment line of meanings, rows."""
 
-    def __init__(self, path: Path, keep_rows: int | None):
-        self.path = path
-        if keep_rows is None or not path.exists():
-            with path.open("w", newline="") as handle:
+    def __init__(self, path: Path, keep_rows: int | None = None):
+        self.path = Path(path)
+        if keep_rows is None:
+            with self.path.open("w", newline="") as handle:
                 handle.write(",".join(OBSERVABLE_COLUMNS) + "\n")
                 handle.write("# " + " | ".join(f"{k}: {v}" for k, v in OBSERVABLE_COLUMNS.items()) + "\n")
-            self.rows = 0
-        else:
-            self._truncate(keep_rows)
-        self.handle = path.open("a", newline="")
-        self.writer = csv.DictWriter(self.handle, fieldnames=list(OBSERVABLE_COLUMNS))
+            self.rows, self.last_step = 0, None
+        self.handle = self.path.open("a", newline="")
+        self.writer = csv.DictWriter(self.handle, fieldnames=list(OBSERVABLE_COLUMNS),
+                                     lineterminator="\n")
 
-    def _truncate(self, keep_rows: int) -> None:
-        lines = self.path.read_text().splitlines(keepends=True)
-        self.path.write_text("".join(lines[: 2 + keep_rows]))
-        self.rows = keep_rows
+    @classmethod
+    def resume(cls, path: Path, rows: int, last_step: int | None) -> tuple["ObservablesFile", list[str]]:
+        """Reopen after a checkpoint of ``rows`` rows whose last ``step`` was ``last_step``.
+
+        Rows after the checkpoint are cut off (a note says so); a missing file,
+        a header that is not this version's, fewer rows or a last row of
+        another step are refused (ParameterError: cannot resume).
+        """
+        path = Path(path)
+        advice = "cannot resume; start afresh with --overwrite"
+        try:
+            lines = path.read_bytes().decode().splitlines(keepends=True)
+        except FileNotFoundError:
+            raise ParameterError(f"{path}: missing, the checkpoint has {rows} rows; {advice}") from None
+        except UnicodeDecodeError:
+            raise ParameterError(f"{path}: not text; {advice}") from None
+        if not lines or lines[0].rstrip("\n") != ",".join(OBSERVABLE_COLUMNS):
+            raise ParameterError(f"{path}: its header is not this version's columns; {advice}")
+        body = [line for line in lines[1:] if not line.startswith("#")]
+        complete = [line for line in body if line.endswith("\n")]
+        if len(complete) < rows:
+            raise ParameterError(f"{path}: has {len(complete)} complete rows, the checkpoint "
+                                 f"{rows}; {advice}")
+        if rows and last_step is not None and complete[rows - 1].split(",", 1)[0] != str(last_step):
+            raise ParameterError(f"{path}: row {rows} is not step {last_step} of the checkpoint; "
+                                 f"{advice}")
+        notes = []
+        if len(body) > rows:
+            notes.append(f"observables.csv: cut {len(body) - rows} row(s) written after the "
+                         f"checkpoint (they are recomputed)")
+        header = [line for line in lines[:2] if line is lines[0] or line.startswith("#")]
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_bytes("".join(header + complete[:rows]).encode())
+        os.replace(tmp, path)
+        file = cls(path, keep_rows=rows)
+        file.rows, file.last_step = rows, last_step
+        return file, notes
 
     def append(self, row: dict[str, Any]) -> None:
         self.writer.writerow(row)
         self.handle.flush()
         self.rows += 1
+        self.last_step = row["step"]
 
     def close(self) -> None:
         self.handle.close()
@@ -126,17 +167,40 @@ class Trajectory:
     is rewritten atomically at each checkpoint and at the end.
     """
 
-    def __init__(self, folder: Path, positions: np.ndarray, keep_frames: int | None):
+    def __init__(self, folder: Path, positions: np.ndarray | None, keep_frames: int | None):
         self.dcd_path = folder / "trajectory.dcd"
         self.pdb_path = folder / "topology.pdb"
         self.frames: list[np.ndarray] = []
-        if keep_frames and self.dcd_path.exists():
-            with DCDTrajectoryFile(str(self.dcd_path), "r") as handle:
-                xyz = handle.read(n_frames=keep_frames)[0]
-            self.frames = [frame[:, :2] / 10.0 for frame in xyz]
-        elif not keep_frames:
+        if keep_frames is None:
             n = len(positions) // 2
             mdtraj.Trajectory(to_xyz(positions)[None], ring_topology(n)).save_pdb(str(self.pdb_path))
+
+    @classmethod
+    def resume(cls, folder: Path, frames: int) -> tuple["Trajectory", list[str]]:
+        """Reopen after a checkpoint of ``frames`` frames: frames after it are dropped
+        (a note says so); a missing, unreadable or shorter DCD, or a missing PDB,
+        is refused (ParameterError: cannot resume)."""
+        trajectory = cls(Path(folder), None, keep_frames=frames)
+        advice = "cannot resume; start afresh with --overwrite"
+        if not trajectory.pdb_path.exists():
+            raise ParameterError(f"{trajectory.pdb_path}: missing; {advice}")
+        if frames == 0:
+            return trajectory, []
+        try:
+            with DCDTrajectoryFile(str(trajectory.dcd_path), "r") as handle:
+                xyz = handle.read()[0]
+        except FileNotFoundError:
+            raise ParameterError(f"{trajectory.dcd_path}: missing, the checkpoint has {frames} "
+                                 f"frames; {advice}") from None
+        except Exception as exc:  # mdtraj raises IOError, ValueError, ... on damaged files
+            raise ParameterError(f"{trajectory.dcd_path}: unreadable ({exc}); {advice}") from None
+        if len(xyz) < frames:
+            raise ParameterError(f"{trajectory.dcd_path}: has {len(xyz)} frames, the checkpoint "
+                                 f"{frames}; {advice}")
+        notes = [] if len(xyz) == frames else [
+            f"trajectory.dcd: dropped {len(xyz) - frames} frame(s) written after the checkpoint"]
+        trajectory.frames = [np.array(frame[:, :2] / 10.0, dtype=np.float32) for frame in xyz[:frames]]
+        return trajectory, notes
 
     def append(self, positions: np.ndarray) -> None:
         self.frames.append(np.array(positions, dtype=np.float32))

@@ -20,7 +20,9 @@ and the strain of the inner chain is ``s = 1 - a2 / a2_0``.
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import math
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,8 +40,15 @@ from mdwrinkle.errors import ParameterError
 #: the bond-normal variant (3-body).
 BENDING_DEFINITIONS = ("neighbor", "bond")
 
-#: Accepted values of ``protocol.symmetry_breaking`` (see mdwrinkle.protocol).
+#: Accepted values of ``noise.symmetry_breaking`` (see mdwrinkle.run).
 SYMMETRY_BREAKING = ("kick", "initial")
+
+#: Accepted values of ``protocol.kind``: how the rings follow the shrink
+#: (one stepper module each, registered in mdwrinkle.steppers).
+PROTOCOL_KINDS = ("quasistatic", "finite_rate", "paper_cg")
+
+#: Accepted values of ``protocol.scheme`` (time stepping of ``finite_rate``).
+SCHEMES = ("auto", "explicit", "implicit")
 
 
 # --------------------------------------------------------------------------- checks
@@ -105,9 +114,47 @@ class ModelParameters:
 
 @dataclass(frozen=True)
 class ProtocolParameters:
-    """The quasi-static shrink: a2 decreases by ``delta * a2_0`` per step."""
+    """How a2 shrinks and how the rings follow it.
 
-    delta: float = _param(1e-5, UNIT_OPEN, "shrink step of a2, relative to a2_0")
+    The run advances in steps of ``delta`` of strain; after each step it
+    looks for events and records what its reporters ask for.  What happens
+    within a step is the protocol ``kind``: ``"quasistatic"`` (shrink, then
+    minimize with OpenMM's L-BFGS), ``"finite_rate"`` (overdamped relaxation
+    dynamics while a2 shrinks at ``rate``), ``"paper_cg"`` (shrink, then the
+    paper's conjugate gradients with Numerical Recipes' stopping rule ``ftol``).
+    """
+
+    kind: str = _param(
+        "quasistatic",
+        _check(str, "one of 'quasistatic', 'finite_rate', 'paper_cg'", choices=PROTOCOL_KINDS),
+        "'quasistatic': minimize after each shrink step; 'finite_rate': overdamped dynamics "
+        "x <- x + dt F + sqrt(2 kT dt) xi while s = rate t; 'paper_cg': the paper's conjugate "
+        "gradients after each shrink step, stopped by ftol",
+    )
+    delta: float = _param(
+        1e-5, UNIT_OPEN,
+        "strain per step of the run (quasistatic, paper_cg: the shrink step of a2 relative to "
+        "a2_0; finite_rate: the strain between two looks at the rings)",
+    )
+    rate: float = _param(
+        2e-4, POSITIVE, "finite_rate: strain per unit time (time in units of the mobility, 1)"
+    )
+    dt: float = _param(
+        0.0, NON_NEGATIVE,
+        "finite_rate: time step; 0 = automatic (stable for explicit Euler: 1 / lambda_max of "
+        "the Hessian at the start)",
+    )
+    scheme: str = _param(
+        "explicit",
+        _check(str, "one of 'auto', 'explicit', 'implicit'", choices=SCHEMES),
+        "finite_rate: 'explicit' Euler inside an OpenMM CustomIntegrator; 'implicit': "
+        "linearly implicit Euler (NumPy/SciPy) whose step is not limited by the stiff springs",
+    )
+    ftol: float = _param(
+        1e-10, POSITIVE,
+        "paper_cg: Numerical Recipes' frprmn stopping rule 2|F_new - F_old| <= ftol (|F_new| + "
+        "|F_old| + 1e-10) on the energy F of Eq. (sim)",
+    )
     max_strain: float = _param(0.2, UNIT_OPEN, "stop at this strain s = 1 - a2/a2_0")
     tolerance: float = _param(
         0.0,
@@ -142,19 +189,8 @@ class ProtocolParameters:
     platform: str = _param(
         "CPU", _check(str, "the name of an installed OpenMM platform"), "OpenMM platform"
     )
-    symmetry_breaking: str = _param(
-        "kick",
-        _check(str, "one of 'kick', 'initial'", choices=SYMMETRY_BREAKING),
-        "'kick': add a seeded random kick (noise.kick_amplitude) every noise.kick_interval "
-        "of strain, so the run leaves an unstable branch promptly; 'initial': noise only "
-        "at the start (the paper's round-off)",
-    )
     stop_at_breakdown: bool = _param(
         True, _check(bool, "true or false"), "stop when the inner chain crosses the outer chain"
-    )
-    onset_fraction: float = _param(
-        0.01, POSITIVE,
-        "first-generation onset: dominant shape mode amplitude above this fraction of a3",
     )
 
 
@@ -163,6 +199,11 @@ class NoiseParameters:
     """Seeded in-plane perturbation that breaks the circular symmetry."""
 
     amplitude: float = _param(1e-6, NON_NEGATIVE, "RMS in-plane displacement of each particle")
+    temperature: float = _param(
+        1.6667e-16, NON_NEGATIVE,
+        "finite_rate: kT of the overdamped Langevin noise sqrt(2 kT dt) per coordinate per step "
+        "(the default is RMS 1e-9 per step at dt = 0.003: round-off, independent of dt)",
+    )
     seed: int = _param(0, _check(int, "an integer >= 0", lambda v: v >= 0), "random seed")
     kick_amplitude: float = _param(
         3e-4, NON_NEGATIVE,
@@ -171,15 +212,46 @@ class NoiseParameters:
     kick_interval: float = _param(
         1e-3, POSITIVE, "strain between two kicks (at least one step)"
     )
+    symmetry_breaking: str = _param(
+        "kick",
+        _check(str, "one of 'kick', 'initial'", choices=SYMMETRY_BREAKING),
+        "'kick': add a seeded random kick (kick_amplitude) every kick_interval "
+        "of strain, so the run leaves an unstable branch promptly; 'initial': noise only "
+        "at the start (the paper's round-off)",
+    )
+
+
+@dataclass(frozen=True)
+class EventParameters:
+    """Thresholds of the event detectors (mdwrinkle.events)."""
+
+    onset_fraction: float = _param(
+        0.01, POSITIVE,
+        "first generation: the dominant shape mode's amplitude exceeds this fraction of a3",
+    )
+    mode_gap: float = _param(
+        0.2, UNIT_OPEN,
+        "second generation: a peak at n <= (1 - mode_gap) n1 (n1: the first generation's band)",
+    )
+    band_width: float = _param(
+        0.15, UNIT_OPEN,
+        "the first generation's band follows its peak: the peak is looked for within this "
+        "relative distance of its last mode, so drift inside the band is no second generation",
+    )
+    crossing_window: int = _param(
+        3, _check(int, "an integer >= 1", lambda v: v >= 1),
+        "chain crossing test compares segments whose indices differ by at most this",
+    )
 
 
 @dataclass(frozen=True)
 class SystemParameters:
-    """A whole system: model, protocol and noise (the three tables of a system file)."""
+    """A whole system: model, protocol, noise and events (the tables of a system file)."""
 
     model: ModelParameters = field(default_factory=ModelParameters)
     protocol: ProtocolParameters = field(default_factory=ProtocolParameters)
     noise: NoiseParameters = field(default_factory=NoiseParameters)
+    events: EventParameters = field(default_factory=EventParameters)
 
     def __post_init__(self):
         strain_left = 1.0 - self.protocol.max_strain
@@ -187,6 +259,13 @@ class SystemParameters:
             raise ParameterError(
                 "protocol.max_strain: the shrink would make a2 <= 0; accepted: 0 < max_strain < 1"
             )
+        if self.protocol.delta > self.protocol.max_strain:
+            raise ParameterError(
+                f"protocol.delta: got {self.protocol.delta!r}, larger than protocol.max_strain = "
+                f"{self.protocol.max_strain!r} (the run would do no step); accepted: "
+                "0 < delta <= max_strain"
+            )
+        check_memory(self)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The parameters as nested plain dicts (the tables of a system file)."""
@@ -206,6 +285,7 @@ SECTIONS: dict[str, type] = {
     "model": ModelParameters,
     "protocol": ProtocolParameters,
     "noise": NoiseParameters,
+    "events": EventParameters,
 }
 
 
@@ -266,7 +346,8 @@ def load_system(path: str | Path) -> SystemParameters:
     Raises
     ------
     ParameterError
-        If the file is missing, is not valid TOML, or holds a bad key or value.
+        If the file is missing, is a folder, cannot be read, is not valid
+        TOML, or holds a bad key or value (the message starts with the path).
     """
     path = Path(path)
     try:
@@ -274,19 +355,119 @@ def load_system(path: str | Path) -> SystemParameters:
             data = tomllib.load(handle)
     except FileNotFoundError:
         raise ParameterError(f"{path}: no such system file") from None
+    except IsADirectoryError:
+        raise ParameterError(f"{path}: is a folder; accepted: a system file (TOML)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{path}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{path}: not a text (TOML) file ({exc.reason})") from None
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read the system file ({exc.strerror or exc})") from None
     try:
         return system_from_dict(data)
     except ParameterError as exc:
         raise ParameterError(f"{path}: {exc}") from None
 
 
-#: Folder of the parameter sets that ship with the project.
+#: Folder of the parameter sets that ship with the project's source (fig5.toml,
+#: ...); only in a source checkout.
 SYSTEMS_DIR = Path(__file__).resolve().parent.parent / "systems"
 
-#: The system ``mdwrinkle run`` uses when none is given.
-DEFAULT_SYSTEM = SYSTEMS_DIR / "default.toml"
+#: The system ``mdwrinkle run`` and ``mdwrinkle stability`` use when none is
+#: given: package data (``mdwrinkle/systems/default.toml``), found through
+#: :mod:`importlib.resources`, so a wheel install reads the same file as a
+#: source checkout.
+DEFAULT_SYSTEM = Path(str(importlib.resources.files("mdwrinkle") / "systems" / "default.toml"))
+
+
+def default_system() -> SystemParameters:
+    """The packaged default system (:data:`DEFAULT_SYSTEM`), validated."""
+    return load_system(DEFAULT_SYSTEM)
+
+
+# ------------------------------------------------------------------ the size limit
+#: Environment variable holding the memory limit in GiB (default
+#: :data:`DEFAULT_MEMORY_LIMIT_GIB`); a system whose estimate
+#: (:func:`estimated_memory_bytes`) exceeds it is refused at validation.
+MEMORY_LIMIT_VARIABLE = "MDWRINKLE_MAX_MEMORY_GIB"
+
+#: The memory limit without :data:`MEMORY_LIMIT_VARIABLE`, in GiB.
+DEFAULT_MEMORY_LIMIT_GIB = 4.0
+
+#: Peak resident memory of one run, measured (peak RSS of one relaxation step
+#: with OpenMM's CPU platform, and of a linear-stability scan, at N = 1e5 ..
+#: 1e6; analysis of issue 11): the Python process with its libraries ...
+MEMORY_BASE_BYTES = 250 * 2**20
+#: ... plus, per ring site (per unit of N), the OpenMM context, the L-BFGS
+#: history and the step's position copies (1150 B measured) ...
+MEMORY_RELAX_BYTES_PER_N = 1300
+#: ... plus the linear-stability scan (the 4x4 mode Hessians, 400 B measured) ...
+MEMORY_STABILITY_BYTES_PER_N = 500
+#: ... plus the spectra the run keeps (per recorded row, the power of N/2 + 1
+#: modes of each of the two chains, float64, held twice when a checkpoint
+#: stacks them) ...
+MEMORY_SPECTRA_BYTES_PER_N_ROW = 2 * 8
+#: ... and the trajectory frames it keeps (2N x 2 float32, stacked into 2N x 3
+#: Angstrom when written).
+MEMORY_FRAME_BYTES_PER_N = 2 * (8 + 12)
+
+
+def memory_limit_bytes() -> float:
+    """The memory limit (bytes): ``MDWRINKLE_MAX_MEMORY_GIB`` GiB, default 4 GiB."""
+    text = os.environ.get(MEMORY_LIMIT_VARIABLE)
+    if text is None or not text.strip():
+        return DEFAULT_MEMORY_LIMIT_GIB * 2**30
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (math.isfinite(value) and value > 0):
+        raise ParameterError(
+            f"{MEMORY_LIMIT_VARIABLE}: got {text!r}; accepted: a number of GiB > 0"
+        )
+    return value * 2**30
+
+
+def _per_n_bytes(system: SystemParameters) -> float:
+    """Bytes per unit of N of a run of ``system`` (see the MEMORY_* constants)."""
+    p = system.protocol
+    steps = math.ceil(p.max_strain / p.delta)
+    rows = steps // p.report_every + 8  # + event rows
+    frames = steps // p.trajectory_every + 8  # + start and event frames
+    return (MEMORY_RELAX_BYTES_PER_N + MEMORY_STABILITY_BYTES_PER_N
+            + MEMORY_SPECTRA_BYTES_PER_N_ROW * rows + MEMORY_FRAME_BYTES_PER_N * frames)
+
+
+def estimated_memory_bytes(system: SystemParameters) -> float:
+    """Peak memory (bytes) that a run of ``system`` is estimated to need.
+
+    Linear in ``model.N``: :data:`MEMORY_BASE_BYTES` plus, per unit of N, the
+    OpenMM relaxation, the linear-stability scan, and the spectra rows and
+    trajectory frames the run holds (their numbers follow from ``max_strain /
+    delta``, ``report_every`` and ``trajectory_every``).  An estimate from
+    measured peaks, meant to refuse what cannot fit, not to budget exactly.
+    """
+    return MEMORY_BASE_BYTES + system.model.N * _per_n_bytes(system)
+
+
+def check_memory(system: SystemParameters) -> None:
+    """Refuse a system whose estimated memory exceeds the limit (one line, naming model.N).
+
+    Raises
+    ------
+    ParameterError
+        If :func:`estimated_memory_bytes` exceeds :func:`memory_limit_bytes`.
+    """
+    limit = memory_limit_bytes()
+    need = estimated_memory_bytes(system)
+    if need <= limit:
+        return
+    largest = max(0, int((limit - MEMORY_BASE_BYTES) / _per_n_bytes(system)))
+    raise ParameterError(
+        f"model.N: got {system.model.N}, which needs about {need / 2**30:.3g} GiB, above the "
+        f"limit of {limit / 2**30:.3g} GiB; accepted: N <= {largest} with this protocol, or "
+        f"raise the limit with {MEMORY_LIMIT_VARIABLE}=<GiB>"
+    )
 
 
 def describe_parameters() -> str:

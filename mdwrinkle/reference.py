@@ -205,12 +205,22 @@ def _line_minimum(slope: Callable[[float], float], slope_at_zero: float, step: f
     return best_alpha, evaluations
 
 
+#: Numerical Recipes' ``EPS`` in the ``frprmn`` stopping rule (guards F ~ 0).
+FRPRMN_EPS = 1e-10
+
+
+def frprmn_converged(e_new: float, e_old: float, ftol: float) -> bool:
+    """Numerical Recipes' ``frprmn`` test: ``2|F_new - F_old| <= ftol (|F_new| + |F_old| + EPS)``."""
+    return 2.0 * abs(e_new - e_old) <= ftol * (abs(e_new) + abs(e_old) + FRPRMN_EPS)
+
+
 def conjugate_gradient(
     positions: np.ndarray,
     model: ModelParameters,
     a2: float,
     tolerance: float = 1e-8,
     max_iterations: int = 100_000,
+    ftol: float | None = None,
 ) -> MinimizationResult:
     """Relax the rings by nonlinear conjugate gradients (Polak-Ribiere).
 
@@ -233,6 +243,13 @@ def conjugate_gradient(
         RMS force at which to stop.
     max_iterations : int
         CG iterations allowed before giving up (``converged`` is then False).
+    ftol : float, optional
+        If given, stop instead by Numerical Recipes' rule on the energy of
+        Eq. (sim) after each line minimization (:func:`frprmn_converged`), as
+        the paper's ``frprmn`` did; ``converged`` is then whether that rule
+        fired.  The energy is in the paper's convention (the bending term
+        ``-J n.n`` makes ``|F| ~ N J``), which sets the scale ``ftol`` is
+        relative to.
     """
     x = np.array(positions, dtype=float)
     f = forces(x, model, a2)
@@ -241,7 +258,12 @@ def conjugate_gradient(
     f_dot_f = float(np.vdot(f, f))
     step = 1e-3
     iterations = 0
-    while rms_force(f) > tolerance and iterations < max_iterations:
+    e_old = energy(x, model, a2) if ftol is not None else None
+    stopped_by_ftol = False
+    while iterations < max_iterations and (ftol is not None or rms_force(f) > tolerance):
+        if not np.any(f):  # an exact stationary point (frprmn's gg == 0)
+            stopped_by_ftol = True
+            break
         slope0 = -float(np.vdot(f, direction))
         if slope0 >= 0:  # not a descent direction: restart along the force
             direction, slope0 = f.copy(), -f_dot_f
@@ -260,6 +282,12 @@ def conjugate_gradient(
         direction = f_new + beta * direction
         f, f_dot_f = f_new, float(np.vdot(f_new, f_new))
         iterations += 1
+        if ftol is not None:
+            e_new = energy(x, model, a2)
+            if frprmn_converged(e_new, e_old, ftol):
+                stopped_by_ftol = True
+                break
+            e_old = e_new
     residual = rms_force(f)
     return MinimizationResult(
         positions=x,
@@ -268,5 +296,5 @@ def conjugate_gradient(
         max_force=float(np.max(np.linalg.norm(f, axis=1))),
         iterations=iterations,
         evaluations=evaluations,
-        converged=residual <= tolerance,
+        converged=stopped_by_ftol if ftol is not None else residual <= tolerance,
     )

@@ -26,18 +26,14 @@ measured after each call; the minimizer is restarted (fresh L-BFGS memory) up
 to :data:`MAX_RESTARTS` times while it is above the tolerance, and a step
 whose residual stays above ``max_residual`` fails.
 
-Where the forces of a guess come from.  Checking a guess in OpenMM would need
-the new a2 in the context first, and ``HarmonicBondForce`` has no bulk
-setter: :meth:`~mdwrinkle.openmm_system.OpenMMRings.set_a2` is one Python
-call per inner spring, 60 % of a converged step at N = 2000 and 10^4.  So a
-guess is checked with the vectorized NumPy forces of Eq. (sim)
-(:func:`mdwrinkle.reference.forces`, parity-tested against the OpenMM system
-to 1e-10, tests/test_parity.py), and the OpenMM context is brought to the new
-a2 only when the minimizer runs, or when :attr:`QuasiStaticRelaxer.rings` is
-read (the property syncs it to :attr:`~QuasiStaticRelaxer.current` and
-:attr:`~QuasiStaticRelaxer.a2` first).  ``analysis/BENCHMARK.md`` has the
-measurements behind these choices (a tighter target for the minimizer, or
-starting it from the better of the two guesses, did not pay).
+Where the forces of a guess come from.  A guess is checked with the
+vectorized NumPy forces of Eq. (sim) (:func:`mdwrinkle.reference.forces`,
+parity-tested against the OpenMM system to 1e-10, tests/test_parity.py), so
+an accepted guess costs no round trip through the OpenMM context; the
+context is brought to the accepted positions only when it is read
+(:attr:`QuasiStaticRelaxer.rings`).  a2 has one owner, the context's
+parameter (:data:`mdwrinkle.openmm_system.A2_PARAMETER`), set at every step.
+``analysis/BENCHMARK.md`` has the measurements behind these choices.
 """
 
 from __future__ import annotations
@@ -51,6 +47,7 @@ from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.openmm_system import OpenMMRings
 from mdwrinkle.parameters import ModelParameters
 from mdwrinkle.stability import circular_equilibrium
+from mdwrinkle.steppers.base import residuals
 
 #: Fresh restarts of the minimizer when it returns above the tolerance.
 MAX_RESTARTS = 3
@@ -77,10 +74,6 @@ class StepReport:
     minimizer_calls: int
 
 
-def residuals(forces: np.ndarray) -> tuple[float, float]:
-    """``(RMS force per particle, max |F_i|)``, the two convergence measures."""
-    squared = np.einsum("ij,ij->i", forces, forces)
-    return float(np.sqrt(squared.mean())), float(np.sqrt(squared.max()))
 
 
 def breathing_factors(model: ModelParameters, a2_from: float, a2_to: float) -> tuple[float, float]:
@@ -187,15 +180,14 @@ class QuasiStaticRelaxer:
         self.max_residual = float(max_residual)
         self.max_iterations = int(max_iterations)
         self._rings = OpenMMRings(model, positions, a2=a2, platform=platform)
-        self._a2 = float(a2)
         self._context_stale = False  # True while the context does not hold current
         self.current = np.array(positions, dtype=float)
         self.previous = self.current.copy()
 
     @property
     def a2(self) -> float:
-        """Inner rest length of :attr:`current`."""
-        return self._a2
+        """Inner rest length of :attr:`current` (the OpenMM context's parameter)."""
+        return self._rings.a2
 
     @property
     def rings(self) -> OpenMMRings:
@@ -204,8 +196,6 @@ class QuasiStaticRelaxer:
         After a step that raised :class:`~mdwrinkle.errors.RunFailure` it holds
         where the minimizer stopped, at the step's a2 (``current`` is unchanged).
         """
-        if self._rings.a2 != self._a2:
-            self._rings.set_a2(self._a2)
         if self._context_stale:
             self._rings.set_positions(self.current)
             self._context_stale = False
@@ -213,13 +203,13 @@ class QuasiStaticRelaxer:
 
     def state(self) -> dict[str, np.ndarray | float]:
         """Everything needed to continue bit for bit (for checkpoints)."""
-        return {"current": self.current.copy(), "previous": self.previous.copy(), "a2": self._a2}
+        return {"current": self.current.copy(), "previous": self.previous.copy(), "a2": self.a2}
 
     def restore(self, state) -> None:
         """Continue from a :meth:`state`."""
         self.current = np.array(state["current"], dtype=float)
         self.previous = np.array(state["previous"], dtype=float)
-        self._a2 = float(state["a2"])
+        self._rings.set_a2(float(state["a2"]))
         self._context_stale = True
 
     def forget_history(self) -> None:
@@ -229,13 +219,11 @@ class QuasiStaticRelaxer:
 
     def _guess_residuals(self, guess: np.ndarray) -> tuple[float, float]:
         """Residual of a guess at the relaxer's a2, from the NumPy forces."""
-        return residuals(reference.forces(guess, self.model, self._a2))
+        return residuals(reference.forces(guess, self.model, self.a2))
 
     def _minimize(self, start: np.ndarray) -> tuple[np.ndarray, float, float, int]:
         """Minimize from ``start`` in OpenMM; ``(positions, rms, max, calls)``."""
         rings = self._rings
-        if rings.a2 != self._a2:
-            rings.set_a2(self._a2)
         rings.set_positions(start)
         calls = 0
         while True:
@@ -266,8 +254,9 @@ class QuasiStaticRelaxer:
         """
         if not a2 > 0:
             raise ParameterError(f"a2: got {a2!r}; accepted: a2 > 0")
-        a2_before, self._a2 = self._a2, float(a2)
-        guesses = starting_guesses(self.model, self.current, self.previous, a2_before, self._a2)
+        a2_before = self.a2
+        self._rings.set_a2(float(a2))
+        guesses = starting_guesses(self.model, self.current, self.previous, a2_before, float(a2))
         extrapolated, result = guesses[-1], None
         if kick is None:
             for guess in guesses:

@@ -1,12 +1,14 @@
-"""``mdwrinkle run [SYSTEM.toml] [--out DIR]``: the quasi-static shrink as a command."""
+"""``mdwrinkle run [SYSTEM.toml] [--out DIR]``: a shrink run (any protocol) as a command."""
 
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.parameters import DEFAULT_SYSTEM, SystemParameters, load_system
+from mdwrinkle.summary import RunSummary
 
 
 def resolve_system(path: str | None) -> tuple[SystemParameters, str]:
@@ -18,37 +20,44 @@ def resolve_system(path: str | None) -> tuple[SystemParameters, str]:
     return SystemParameters(), "built-in defaults"
 
 
-def format_summary(summary: dict) -> str:
+def format_summary(summary: RunSummary) -> str:
     """The short end-of-run summary: events, modes, and the linear-stability prediction."""
-    lines = [f"status: {summary['status']} after {summary['steps']} steps "
-             f"(strain {summary['final_strain']:.5f})"]
-    if summary["message"]:
-        lines.append(f"  {summary['message']}")
+    lines = [f"status: {summary.status} after {summary.steps} steps "
+             f"(strain {summary.final_strain:.5f})"]
+    if summary.message:
+        lines.append(f"  {summary.message}")
     for name in ("first_generation", "second_generation"):
-        event = summary[name]
-        text = "not seen" if event is None else f"strain {event['strain']:.5f}, mode n = {event['mode']}"
-        if event is not None and event.get("growing_mode", event["mode"]) != event["mode"]:
-            text += f" (mode that grew first: n = {event['growing_mode']})"
+        event = summary.event(name)
+        text = "not seen" if event is None else (
+            f"strain {event.strain:.5f}, mode n = {event.mode}, amplitude {event.amplitude:.3g}"
+            if event.amplitude is not None else f"strain {event.strain:.5f}, mode n = {event.mode}")
+        if event is not None and event.growing_mode != event.mode:
+            text += f" (mode that grew first: n = {event.growing_mode})"
         lines.append(f"{name.replace('_', ' ') + ':':<19} {text}")
-    breakdown = summary["breakdown"]
-    text = "not seen" if breakdown is None else f"strain {breakdown['strain']:.5f}"
+    if summary.first_generation_life is not None:
+        lines.append(f"{'first gen. life:':<19} {summary.first_generation_life:.5f} of strain")
+    breakdown = summary.breakdown
+    text = "not seen" if breakdown is None else f"strain {breakdown.strain:.5f}"
     lines.append(f"{'breakdown:':<19} {text}")
-    prediction = summary.get("linear_stability")
+    prediction = summary.linear_stability
     if prediction is not None:
         if prediction["onset_strain"] is None:
             lines.append("linear stability:  the circular state stays stable up to max_strain")
         else:
             lines.append(f"linear stability:  onset at strain {prediction['onset_strain']:.5f}, "
                          f"mode n = {prediction['mode']}")
-    conventions = summary["conventions"]
-    lines.append(f"conventions: bending = {conventions['bending']}, V pairing = equation's, "
-                 f"symmetry breaking = {conventions['symmetry_breaking']}")
+    conventions = summary.conventions
+    lines.append(f"conventions: protocol = {conventions['protocol']}, bending = "
+                 f"{conventions['bending']}, V pairing = equation's, symmetry breaking = "
+                 f"{conventions['symmetry_breaking']}")
+    for note in summary.resume_notes:
+        lines.append(f"resumed: {note}")
     return "\n".join(lines)
 
 
 def run_main(args: argparse.Namespace) -> int:
     from mdwrinkle.plots import plot_run
-    from mdwrinkle.protocol import ShrinkRun
+    from mdwrinkle.run import ShrinkRun
 
     system, name = resolve_system(args.system)
     if args.max_strain is not None:
@@ -59,15 +68,19 @@ def run_main(args: argparse.Namespace) -> int:
     if args.resume and not (out / "checkpoint.npz").exists():
         raise ParameterError(f"--resume: {out} holds no checkpoint to resume from")
     run = ShrinkRun(system, out, overwrite=args.overwrite, progress=not args.quiet)
-    print(f"mdwrinkle run: {name} -> {out} (N = {system.model.N}, J = {system.model.J}, "
-          f"bending = {system.model.bending}, delta = {system.protocol.delta}, "
-          f"platform = {system.protocol.platform})")
+    p = system.protocol
+    how = (f"rate = {p.rate:g}, dt = {run.stepper.describe()['dt']:.4g}" if p.kind == "finite_rate"
+           else f"delta = {p.delta:g}")
+    print(f"mdwrinkle run: {name} -> {out} ({p.kind}, N = {system.model.N}, J = {system.model.J}, "
+          f"bending = {system.model.bending}, {how}, platform = {p.platform})")
+    started = time.perf_counter()
     try:
-        summary = run.run()
+        run.run()
     finally:
         if not args.no_plots:
             plot_run(out)
-    print(format_summary(summary))
+    print(format_summary(RunSummary.read(out)))
+    print(f"wall time {time.perf_counter() - started:.1f} s")
     print(f"outputs in {out}/ (summary.json, observables.csv, spectra.npz, trajectory.dcd, "
           f"final_state.npz, plots/)")
     return 0

@@ -37,16 +37,15 @@ eigenvector of ``H(1)``), are projected out exactly
 (:func:`zero_mode_vector`); the circular state becomes unstable when the
 lowest remaining eigenvalue (:func:`dispersion`) crosses zero
 (:func:`linear_onset`).
+
+This module only computes; its figures are in :mod:`mdwrinkle.plots.stability`
+and its command (``mdwrinkle stability``) in :mod:`mdwrinkle.cli.stability`.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -55,13 +54,7 @@ from scipy.optimize import brentq
 from mdwrinkle import reference
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.geometry import ring
-from mdwrinkle.parameters import (
-    DEFAULT_SYSTEM,
-    ModelParameters,
-    SystemParameters,
-    load_system,
-    section_from_dict,
-)
+from mdwrinkle.parameters import ModelParameters, section_from_dict
 from mdwrinkle.reference import CHORD_OFFSETS, TERMS
 
 #: The 4 degrees of freedom of a unit cell, in the order of every 4x4 block.
@@ -641,16 +634,6 @@ def power_law_exponent(x: Sequence[float], y: Sequence[float]) -> tuple[float, f
     return float(slope), float(np.exp(intercept))
 
 
-# ------------------------------------------------------------------ the plots
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def dispersion_strains(prediction: OnsetPrediction) -> tuple[float, ...]:
     """A few strains around the onset (or up to ``max_strain`` if there is none)."""
     if prediction.onset_strain is None:
@@ -659,119 +642,3 @@ def dispersion_strains(prediction: OnsetPrediction) -> tuple[float, ...]:
         min(prediction.onset_strain * f, 0.5 * (1.0 + prediction.onset_strain))
         for f in (0.5, 0.9, 1.0, 1.1)
     )
-
-
-def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str | Path) -> Path:
-    """Draw the lowest eigenvalue of ``H(n)`` against ``n >= 1`` at each strain; write ``path``."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.0, 4.0))
-    modes = np.arange(1, model.N // 2 + 1)
-    for strain in strains:
-        ax.plot(modes, dispersion(model, strain)[1:], label=f"s = {strain:.4g}")
-    ax.set_xscale("log")
-    ax.axhline(0.0, color="k", lw=0.5)
-    ax.set_xlabel("mode n")
-    ax.set_ylabel("lowest eigenvalue of H(n)")
-    ax.set_title(f"N = {model.N}, J = {model.J:g}, V = {model.V1:g}/{model.V2:g}/{model.V3:g}, "
-                 f"{model.bending}", fontsize=9)
-    ax.set_yscale("symlog", linthresh=1e-7)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
-
-
-def plot_onset_map(predictions: Sequence[OnsetPrediction], path: str | Path) -> Path:
-    """Draw ``s_c`` and ``n_c`` against J (log-log) for a list of predictions; write ``path``."""
-    plt = _pyplot()
-    found = [p for p in predictions if p.onset_strain is not None]
-    J = [p.model.J for p in found]
-    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(5.0, 6.0))
-    top.loglog(J, [p.onset_strain for p in found], "o-")
-    top.set_ylabel("onset strain s_c")
-    bottom.loglog(J, [p.mode for p in found], "s-")
-    bottom.set_ylabel("onset mode n_c")
-    bottom.set_xlabel("J")
-    if predictions:
-        m = predictions[0].model
-        top.set_title(f"N = {m.N}, V = {m.V1:g}/{m.V2:g}/{m.V3:g}, {m.bending}", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
-
-
-# -------------------------------------------------------------------- the CLI
-def parse_J_values(text: str) -> tuple[float, ...]:
-    """``"0.1,0.2,..."`` as floats; ParameterError names the bad entry."""
-    values = []
-    for item in text.split(","):
-        try:
-            value = float(item)
-        except ValueError:
-            raise ParameterError(f"--J-values: {item.strip()!r} is not a number; "
-                                 "accepted: comma-separated numbers >= 0") from None
-        if not (math.isfinite(value) and value >= 0):
-            raise ParameterError(f"--J-values: got {value!r}; accepted: finite numbers >= 0")
-        values.append(value)
-    return tuple(values)
-
-
-def _system(path: str | None) -> SystemParameters:
-    if path is not None:
-        return load_system(path)
-    return load_system(DEFAULT_SYSTEM) if DEFAULT_SYSTEM.exists() else SystemParameters()
-
-
-def describe(prediction: OnsetPrediction) -> str:
-    """One line: ``s_c``, ``n_c`` and the wavelength, or that the ring stays circular."""
-    m = prediction.model
-    head = f"N={m.N} J={m.J:g} V1={m.V1:g} V2={m.V2:g} V3={m.V3:g} bending={m.bending}"
-    if prediction.onset_strain is None:
-        return f"{head}: circular state stable up to s = {prediction.max_strain:g}"
-    return (f"{head}: onset strain s_c = {prediction.onset_strain:.9g}, mode n_c = "
-            f"{prediction.mode}, wavelength 2 pi R1/n_c = {prediction.wavelength:.6g}")
-
-
-def _run_cli(args: argparse.Namespace) -> int:
-    system = _system(args.system)
-    model, max_strain = system.model, system.protocol.max_strain
-    prediction = linear_onset(model, max_strain)
-    scan = onset_map(model, parse_J_values(args.J_values), max_strain) if args.J_values else ()
-    if args.json:
-        rows = [dict(J=p.model.J, **p.as_json()) for p in scan]
-        print(json.dumps(rows if scan else prediction.as_json()))
-    else:
-        print(describe(prediction))
-        for p in scan:
-            print("  " + describe(p))
-    if args.plot:
-        written = [plot_dispersion(model, dispersion_strains(prediction),
-                                   f"{args.plot}_dispersion.png")]
-        if scan:
-            written.append(plot_onset_map(scan, f"{args.plot}_J.png"))
-        print("wrote " + ", ".join(map(str, written)), file=sys.stderr if args.json else sys.stdout)
-    return 0
-
-
-def add_cli(subparsers) -> None:
-    """Add ``mdwrinkle stability``: the linear prediction of the onset (Eq. sim)."""
-    parser = subparsers.add_parser(
-        "stability",
-        help="linear stability of the circular state: onset strain s_c and mode n_c",
-        description="Exact linear stability of the circular equilibrium of Eq. (sim): "
-        "the strain s_c at which it first becomes unstable and the mode n_c that goes "
-        "first, searched up to the system's protocol.max_strain.",
-    )
-    parser.add_argument("system", nargs="?", default=None,
-                        help="system file (TOML); default: systems/default.toml if it "
-                        "exists, else the built-in defaults")
-    parser.add_argument("--json", action="store_true",
-                        help='print {"onset_strain": float|null, "mode": int|null}; with '
-                        "--J-values a list of such objects, each with its J")
-    parser.add_argument("--plot", metavar="PREFIX", default=None,
-                        help="write PREFIX_dispersion.png (and PREFIX_J.png with --J-values)")
-    parser.add_argument("--J-values", dest="J_values", metavar="J1,J2,...", default=None,
-                        help="also predict the onset for each of these bending constants")
-    parser.set_defaults(func=_run_cli)

@@ -24,34 +24,54 @@ not touched); an unfinished point resumes from its checkpoint
 parameters is an error of that point (status ``failed``, message in the
 table), not of the sweep.
 
+One writer per point.  A point being run holds an exclusive lock on
+``<point>/sweep_point.lock`` (:func:`point_lock`, ``fcntl.flock``: the kernel
+releases it when its holder dies, however it dies), and the file names the
+holder's PID and host.  A second sweep that finds the lock held does not touch
+the point: its row has status ``locked`` and names the holder.
+
+No orphan workers.  Each local worker process (:func:`local_pool`) ignores
+Ctrl-C (the parent handles it and kills the workers) and dies with its parent:
+on Linux ``prctl(PR_SET_PDEATHSIG, SIGKILL)``, elsewhere too a watchdog thread
+that polls ``os.getppid()`` (:func:`worker_initializer`).  So a sweep killed
+with SIGKILL leaves no process behind, and a restart finds no live writer.
+
 Every point is validated (:meth:`SystemParameters.replace`) before any run
 starts: a bad key or value raises :class:`~mdwrinkle.errors.ParameterError`
 naming the key.
 
-Command line::
-
-    mdwrinkle sweep SYSTEM.toml --set model.J=0.01,0.1,1 [--set protocol.delta=1e-4,5e-4]
-                    --out DIR [--workers K] [--scheduler ADDRESS]
-
-(the cartesian product of the ``--set`` lists).
+This module computes; the command ``mdwrinkle sweep SYSTEM.toml --set
+model.J=0.01,0.1,1 --out DIR`` is :mod:`mdwrinkle.cli.sweep`.
 """
 
 from __future__ import annotations
 
-import argparse
+import contextlib
 import csv
+import ctypes
 import itertools
 import json
 import math
 import os
 import re
+import signal
+import socket
+import sys
+import tempfile
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
-from mdwrinkle.errors import MdwrinkleError, ParameterError
-from mdwrinkle.parameters import SECTIONS, SystemParameters, load_system, system_from_dict
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX: points are not locked
+    fcntl = None
+
+from mdwrinkle.errors import MdwrinkleError, ParameterError, RunFailure
+from mdwrinkle.parameters import SECTIONS, SystemParameters, system_from_dict
 
 #: Columns of sweep.csv after the swept keys.
 COLUMNS = (
@@ -63,6 +83,18 @@ COLUMNS = (
 
 #: File a point's wall time is kept in (summary.json only holds the last call's).
 POINT_FILE = "sweep_point.json"
+
+#: Lock file of a point being run (see :func:`point_lock`).
+LOCK_FILE = "sweep_point.lock"
+
+#: Status of a point that another live process is running.
+LOCKED = "locked"
+
+#: Seconds between two looks of a worker's watchdog at its parent.
+WATCHDOG_INTERVAL = 0.25
+
+#: ``PR_SET_PDEATHSIG`` of ``<linux/prctl.h>``.
+PR_SET_PDEATHSIG = 1
 
 
 # ------------------------------------------------------------------ points
@@ -87,10 +119,14 @@ def parse_assignment(text: str) -> tuple[str, list[Any]]:
     if not sep or not values.strip():
         raise ParameterError(f"--set {text!r}: expected KEY=VALUE[,VALUE...], e.g. model.J=0.01,0.1")
     check_key(key)
-    parsed = [parse_value(v) for v in values.split(",") if v.strip()]
-    if not parsed:
-        raise ParameterError(f"--set {text!r}: no values")
-    return key, parsed
+    items = values.split(",")
+    empty = [i for i, v in enumerate(items) if not v.strip()]
+    if empty:
+        raise ParameterError(
+            f"--set {text!r}: value {empty[0] + 1} of {len(items)} is empty; "
+            "accepted: KEY=VALUE[,VALUE...] with no empty value"
+        )
+    return key, [parse_value(v) for v in items]
 
 
 def check_key(key: str) -> tuple[str, str]:
@@ -125,7 +161,12 @@ def point_system(base: SystemParameters, point: Mapping[str, Any]) -> SystemPara
     return base.replace(**changes)
 
 
-def _format(value: Any) -> str:
+def format_value(value: Any) -> str:
+    """A point's value as text: plain numbers (also for NumPy scalars), ``1`` for ``1.0``."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        value = value.item()  # NumPy scalar -> Python number
     if isinstance(value, float):
         return repr(value) if not value.is_integer() else f"{value:g}"
     return str(value)
@@ -135,7 +176,7 @@ def point_name(point: Mapping[str, Any]) -> str:
     """Folder name of a point: ``model.J=0.01__protocol.delta=0.0005`` (file-system safe)."""
     if not point:
         return "base"
-    name = "__".join(f"{k}={_format(v)}" for k, v in point.items())
+    name = "__".join(f"{k}={format_value(v)}" for k, v in point.items())
     return re.sub(r"[^A-Za-z0-9._=+-]", "_", name)
 
 
@@ -178,17 +219,89 @@ def summary_row(summary: dict) -> dict[str, Any]:
     }
 
 
+class PointLocked(MdwrinkleError):
+    """Another live process holds a point's lock (:func:`point_lock`)."""
+
+
+def lock_holder(folder: str | Path) -> dict:
+    """What a point's lock file says about its holder (``pid``, ``host``, ``since``), or {}."""
+    try:
+        return json.loads((Path(folder) / LOCK_FILE).read_text() or "{}")
+    except (OSError, ValueError):
+        return {}
+
+
+@contextlib.contextmanager
+def point_lock(folder: str | Path) -> Iterator[Path]:
+    """Hold the exclusive lock of a point folder while the block runs.
+
+    ``folder/sweep_point.lock`` is locked with ``fcntl.flock`` (released by
+    the kernel when the holder exits or is killed, so a dead writer never
+    blocks a point) and holds ``{"pid", "host", "since"}`` of the holder;
+    it is emptied, not removed, when the block ends.  Without ``fcntl``
+    (not POSIX) nothing is locked.
+
+    Raises
+    ------
+    PointLocked
+        If another process holds the lock; the message names its PID.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_FILE
+    if fcntl is None:  # pragma: no cover
+        yield path
+        return
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = lock_holder(folder)
+            who = (f"PID {holder.get('pid')} on {holder.get('host')} since {holder.get('since')}"
+                   if holder else "another process")
+            raise PointLocked(
+                f"{folder}: being run by {who} (lock file {path}); not run here: rerun the "
+                "sweep when that process has ended"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                                 "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}).encode())
+        try:
+            yield path
+        finally:
+            os.ftruncate(fd, 0)
+    finally:
+        os.close(fd)  # releases the lock
+
+
 def run_point(system_dict: dict, folder: str, options: dict | None = None) -> dict[str, Any]:
     """Run (or reuse) one point; returns its table row.  Top level, so it pickles.
 
     Never raises for a failure of the run itself: the row then has status
-    ``failed`` and the message.
+    ``failed`` and the message; a point that another process is running
+    (:func:`point_lock`) has status ``locked`` and is not touched.
     """
-    from mdwrinkle.protocol import run_shrink
-
     system = system_from_dict(system_dict)
     folder_path = Path(folder)
     done = finished_summary(folder_path, system)
+    if done is not None:
+        previous = _read_point_file(folder_path)
+        return {**summary_row(done), "wall_seconds": previous.get("wall_seconds"),
+                "reused": True, "folder": str(folder_path)}
+    try:
+        with point_lock(folder_path):
+            return _run_locked(system, folder_path, options)
+    except PointLocked as exc:
+        return {**{c: None for c in COLUMNS}, "status": LOCKED, "finished": False,
+                "message": str(exc), "reused": False, "folder": str(folder_path)}
+
+
+def _run_locked(system: SystemParameters, folder_path: Path, options: dict | None) -> dict:
+    """Run one point whose lock this process holds; returns its row."""
+    from mdwrinkle.protocol import run_shrink
+
+    done = finished_summary(folder_path, system)  # finished while we waited for the lock
     if done is not None:
         previous = _read_point_file(folder_path)
         return {**summary_row(done), "wall_seconds": previous.get("wall_seconds"),
@@ -271,6 +384,73 @@ def prepare(base: SystemParameters, points: Iterable[Mapping[str, Any]]):
     return prepared
 
 
+def worker_initializer(parent_pid: int) -> None:
+    """Initializer of every local worker process: never outlive ``parent_pid``.
+
+    * Ctrl-C (SIGINT, sent to the whole foreground process group) is ignored:
+      the parent catches it and kills its workers, so there is one message.
+    * On Linux, ``prctl(PR_SET_PDEATHSIG, SIGKILL)``: the kernel kills the
+      worker when its parent dies, even by SIGKILL.
+    * Everywhere, a daemon thread checks ``os.getppid()`` every
+      :data:`WATCHDOG_INTERVAL` s and exits the process once the parent is
+      gone (re-parenting changes it).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+            pass
+    if os.getppid() != parent_pid:  # the parent died before we got here
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True,
+                     name="mdwrinkle-parent-watchdog").start()
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        time.sleep(WATCHDOG_INTERVAL)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def local_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` spawned processes that die with this one (:func:`worker_initializer`)."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")  # OpenMM and fork do not mix well
+    return ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                               initializer=worker_initializer, initargs=(os.getpid(),))
+
+
+def kill_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel what has not started and kill the worker processes."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.kill()
+    for process in processes:
+        process.join(timeout=5)
+
+
+def check_out_folder(out: str | Path) -> Path:
+    """The sweep folder, created if missing; ParameterError if it is a file or not writable."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {out}: is a file; accepted: a folder (new, or a sweep's)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        raise ParameterError(
+            f"--out {out}: cannot write there ({exc.strerror or exc}); accepted: a writable folder"
+        ) from None
+    return out
+
+
 def _dask_client(scheduler):
     """A distributed.Client for an address (or the Client given); and whether we own it."""
     if not isinstance(scheduler, str):
@@ -322,8 +502,7 @@ def run_sweep(
     prepared = prepare(base, points)
     if workers is not None and workers < 1:
         raise ParameterError(f"--workers: got {workers}; accepted: an integer >= 1")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_out_folder(out)
     keys = list(dict.fromkeys(k for point, _ in prepared for k in point))
     jobs = [(system.to_dict(), str(out / point_name(point))) for point, system in prepared]
     rows: list[dict | None] = [None] * len(jobs)
@@ -363,71 +542,23 @@ def run_sweep(
             for index in pending:
                 record(index, run_point(*jobs[index], options))
         else:
-            import multiprocessing
-
-            context = multiprocessing.get_context("spawn")  # OpenMM and fork do not mix well
-            with ProcessPoolExecutor(max_workers=count, mp_context=context) as pool:
+            pool = local_pool(count)
+            try:
                 futures = {pool.submit(run_point, *jobs[i], options): i for i in pending}
                 for future in as_completed(futures):
                     record(futures[future], future.result())
+            except BrokenProcessPool:
+                kill_pool(pool)
+                raise RunFailure(
+                    "a worker process of the sweep died (killed, or out of memory); finished "
+                    f"points are kept in {out}: rerun the sweep to go on"
+                ) from None
+            except BaseException:  # Ctrl-C, or an error: no worker may go on
+                kill_pool(pool)
+                raise
+            pool.shutdown(wait=True)
 
     (out / "sweep.json").write_text(json.dumps(
         {"base": base.to_dict(), "keys": keys, "rows": rows}, indent=1, default=str))
     write_table(out / "sweep.csv", keys, rows)
     return [row for row in rows if row is not None]
-
-
-# ------------------------------------------------------------------ command line
-def _format_row(row: dict) -> str:
-    point = ", ".join(f"{k} = {_format(v)}" for k, v in row["point"].items()) or "base"
-
-    def num(value, fmt):
-        return "-" if value is None else format(value, fmt)
-
-    text = (f"[{row['index']}] {point}: {row['status']}; first {num(row['first_strain'], '.5f')}"
-            f" n = {num(row['first_mode'], 'd')} (growing {num(row['first_growing_mode'], 'd')}),"
-            f" second {num(row['second_strain'], '.5f')} n = {num(row['second_mode'], 'd')},"
-            f" breakdown {num(row['breakdown_strain'], '.5f')}; linear"
-            f" {num(row['linear_onset_strain'], '.5f')} n = {num(row['linear_mode'], 'd')};"
-            f" {num(row['wall_seconds'], '.1f')} s{' (reused)' if row['reused'] else ''}")
-    if row.get("message"):
-        text += f"\n    {row['message']}"
-    return text
-
-
-def sweep_main(args: argparse.Namespace) -> int:
-    base = load_system(args.system)
-    if not args.set:
-        raise ParameterError("give at least one --set KEY=VALUES (e.g. --set model.J=0.01,0.1,1)")
-    points = grid([parse_assignment(text) for text in args.set])
-    prepare(base, points)  # validate everything before anything runs
-    where = (f"Dask scheduler {args.scheduler}" if args.scheduler
-             else f"{min(args.workers or os.cpu_count() or 1, len(points))} local worker(s)")
-    print(f"mdwrinkle sweep: {len(points)} point(s) of {args.system} -> {args.out} ({where})",
-          flush=True)
-    started = time.perf_counter()
-    rows = run_sweep(base, points, args.out, workers=args.workers, scheduler=args.scheduler,
-                     on_result=lambda i, row: print(_format_row(row), flush=True))
-    failed = sum(row["status"] == "failed" for row in rows)
-    print(f"table: {Path(args.out) / 'sweep.csv'} ({len(rows)} rows, {failed} failed, "
-          f"{time.perf_counter() - started:.1f} s)")
-    return 1 if failed else 0
-
-
-def add_cli(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "sweep", help="run a system over a grid of parameter values and tabulate the events",
-        description="Run SYSTEM.toml for every combination of the --set lists (cartesian "
-                    "product), each point into its own subfolder of --out, and gather first/"
-                    "second generation, breakdown and the linear-stability prediction into "
-                    "OUT/sweep.csv. Rerunning skips finished points.",
-    )
-    parser.add_argument("system", help="base system file (TOML)")
-    parser.add_argument("--set", action="append", metavar="KEY=V1[,V2...]",
-                        help="a dotted key and its values, e.g. model.J=0.01,0.1,1 (repeatable)")
-    parser.add_argument("--out", required=True, help="sweep folder")
-    parser.add_argument("--workers", type=int,
-                        help="local worker processes (default: the number of cores)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="Dask distributed scheduler address (e.g. tcp://host:8786) to run on")
-    parser.set_defaults(func=sweep_main)

@@ -7,12 +7,19 @@ analysis/figures/.
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from mdwrinkle import sweep
+from mdwrinkle.geometry import split_chains
+from mdwrinkle.spectra import defect_measure
 
 ANALYSIS = Path(__file__).resolve().parent.parent / "analysis"
 
@@ -37,13 +44,88 @@ def test_fig5_and_wavelength_tiny(tmp_path):
     assert (tmp_path / "wavelength_fits.txt").exists()
 
 
-@pytest.mark.parametrize("script, outputs", [
-    ("defects_vs_delta.py", ["defects_vs_delta.png", "defects_rings.png", "defects_table.txt"]),
-    ("fig5_inset.py", ["fig5_inset.png"]),
-    ("event_pictures.py", ["events_literal_J0.1.png"]),
-])
-def test_other_scripts_tiny(tmp_path, script, outputs):
-    text = run_script(script, tmp_path)
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """Width and height of a PNG (from its IHDR chunk); asserts the signature."""
+    data = path.read_bytes()
+    assert data[:8] == PNG, path
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
+def sweep_rows(out: Path, name: str) -> list[dict]:
+    """The rows of the cached sweep ``name`` of a script (OUTPUT/sweeps/<name>/sweep.csv)."""
+    return sweep.read_table(out / "sweeps" / name / "sweep.csv")
+
+
+def same_number(text: str, value) -> bool:
+    """``text`` (as the script printed it) is ``value`` at the precision printed."""
+    if value is None:
+        return text == "None"
+    digits = len(text.split(".")[1].split("e")[0]) if "." in text else 0
+    return math.isclose(float(text), value, rel_tol=0, abs_tol=0.51 * 10.0 ** -digits) or \
+        float(f"{value:.3g}") == float(text)
+
+
+def test_defects_vs_delta_tiny(tmp_path):
+    """The table is the sweep's rows, and its defects are recomputed from the saved rings."""
+    text = run_script("defects_vs_delta.py", tmp_path)
     assert "took" in text
-    for name in outputs:
-        assert (tmp_path / name).exists(), name
+    rows = sweep_rows(tmp_path, "delta_literal_J0.1_tiny")
+    assert [r["protocol.delta"] for r in rows] == [1e-3, 5e-3]
+    table = (tmp_path / "defects_table.txt").read_text().splitlines()
+    assert table[1].split() == ["delta", "first_strain", "mode", "growing", "eigenvalue", "defect",
+                                "amplitude", "breakdown"]
+    assert f"linear s_c = {rows[0]['linear_onset_strain']}" in table[0]
+    lines = table[2:]
+    assert len(lines) == len(rows)
+    for line, row in zip(lines, rows):
+        delta, strain, mode, growing, _, defect, amplitude, breakdown = line.split()
+        assert float(delta) == row["protocol.delta"]
+        assert row["first_strain"] is not None and same_number(strain, row["first_strain"])
+        assert int(mode) == row["first_mode"] and int(growing) == row["first_growing_mode"]
+        assert same_number(amplitude, row["first_amplitude"])
+        assert same_number(breakdown, row["breakdown_strain"])
+        # the defect, independently: mdwrinkle.spectra on the rings saved at the event
+        with np.load(Path(row["folder"]) / "final_state.npz") as state:
+            outer = split_chains(state["first_generation_positions"])[0]
+        assert float(defect) == pytest.approx(defect_measure(outer), abs=5e-4)  # printed to 1e-3
+    for name in ("defects_vs_delta.png", "defects_rings.png"):
+        width, height = png_size(tmp_path / name)
+        assert width > 300 and height > 200, name
+
+
+def test_fig5_inset_tiny(tmp_path):
+    """Each printed peak is the argmax of the saved spectrum at the printed strain."""
+    text = run_script("fig5_inset.py", tmp_path)
+    (row,) = sweep_rows(tmp_path, "inset_literal_tiny")
+    with np.load(Path(row["folder"]) / "spectra.npz") as data:
+        strains, outer, modes = data["strain"], data["outer"], data["mode"]
+    found = re.findall(r"^literal \(tiny\): (.+?) at s = ([0-9.]+): peak n = (\d+), power (\S+)$",
+                       text, flags=re.M)
+    labels = [label for label, *_ in found]
+    assert labels[:2] == ["before first gen.", "at first gen."] and labels[-1].startswith("last state")
+    for label, strain, peak, power in found:
+        (i,) = np.flatnonzero(np.isclose(strains, float(strain), atol=5e-6))
+        expected = 2 + int(np.argmax(outer[i, 2:]))
+        assert int(peak) == modes[expected] == expected
+        assert float(power) == pytest.approx(outer[i, expected], rel=5e-3)  # printed to 3 digits
+    before, at = (float(s) for _, s, _, _ in found[:2])
+    assert before < row["first_strain"] <= at + 1e-12
+    assert png_size(tmp_path / "fig5_inset.png")[0] > 300
+
+
+def test_event_pictures_tiny(tmp_path):
+    """Each copied picture is, byte for byte, its run folder's plots/rings.png."""
+    text = run_script("event_pictures.py", tmp_path)
+    copies = re.findall(r"^wrote (\S+) \(from (\S+)\)$", text, flags=re.M)
+    names = {Path(copy).name for copy, _ in copies}
+    assert "events_literal_J0.1.png" in names
+    rows = sweep_rows(tmp_path, "J_literal_tiny")
+    folders = {str(Path(r["folder"]) / "plots" / "rings.png") for r in rows}
+    for copy, source in copies:
+        assert source in folders
+        assert Path(copy).read_bytes() == Path(source).read_bytes()
+        width, height = png_size(Path(copy))
+        assert width > 200 and height > 200

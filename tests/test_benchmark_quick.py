@@ -1,5 +1,6 @@
 """analysis/benchmark.py --quick end to end (no timing assertions): it runs, writes its
-tables, skips absent accelerators cleanly, and every method met the stated convergence."""
+tables, skips absent accelerators (and an absent LAMMPS) cleanly, and every method met the
+stated convergence."""
 
 import json
 import subprocess
@@ -16,7 +17,7 @@ def test_quick_benchmark_writes_its_tables(tmp_path):
     results = json.loads((tmp_path / "benchmark.json").read_text())
     text = (tmp_path / "benchmark.md").read_text()
     for heading in ("## Consecutive shrink steps", "## Relaxing one kick", "## Where the OpenMM loop's time goes",
-                    "## Memory"):
+                    "## Memory", "## Finite-rate shrink: wall time to the second generation"):
         assert heading in text
     assert results["machine"]["nproc"] >= 1 and "quick" in results["command"]
     names = {case["method"] for case in results["cases"]}
@@ -30,3 +31,11 @@ def test_quick_benchmark_writes_its_tables(tmp_path):
         assert case["worst_rms"] <= tolerance * (1 + 1e-9), case  # checked with the reference forces
         assert len(case["ms_per_step"]) == results["repeats"]
     assert len(results["memory"]["samples"]) >= 2
+    # finite rate (issue 12): the OpenMM explicit engines and the implicit stepper, LAMMPS or why not
+    finite = results["finite_rate"]
+    engines = {w["engine"] for w in finite["windows"]}
+    assert {"openmm-Reference", "openmm-CPU", "implicit"} <= engines
+    assert ("lammps-brownian" in engines) == (finite["lammps"] is not None)
+    assert (finite["lammps"] is None) == bool(finite["lammps_skipped"])
+    for window in finite["windows"]:
+        assert window["steps"] >= 20 and window["steps_per_s"] > 0, window

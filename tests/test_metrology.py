@@ -267,3 +267,59 @@ def test_cli_errors_are_one_line_messages(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert err.startswith("mdwrinkle metrology: error: ") and len(err.strip().splitlines()) == 1
     assert re.search(message, err)
+
+
+# --------------------------------------------------------------------------
+# degenerate data and messages (issue 11, items 7 and 9)
+# --------------------------------------------------------------------------
+def identical_balloons(n=3):
+    one = m.synthetic_data(3, 0)
+    return m.BalloonData(**{f.name: np.repeat(getattr(one, f.name)[:1], n)
+                            for f in dataclasses.fields(one)})
+
+
+def test_identical_balloons_are_refused():
+    with pytest.raises(ParameterError, match="exponent is undetermined") as info:
+        m.fit_metrology(identical_balloons())
+    assert "\n" not in str(info.value)
+
+
+def test_abscissae_within_their_errors_are_refused_and_spread_ones_fit():
+    data = m.synthetic_data(6, 0)
+    # squeeze h to within 1 % of its mean: X spreads 1 %, its errors are 10 %
+    squeezed = dataclasses.replace(data, h=data.h.mean() * (1 + 0.01 * np.linspace(-0.5, 0.5, 6)))
+    with pytest.raises(ParameterError, match="undetermined"):
+        m.fit_metrology(squeezed)
+    assert m.fit_metrology(data).n_used == 6
+
+
+def test_too_few_balloons_does_not_blame_h_min():
+    two = m.synthetic_data(3, 0).select(np.array([True, True, False]))
+    with pytest.raises(ParameterError) as info:
+        m.fit_metrology(two)
+    assert "h_min" not in str(info.value) and "at least 3" in str(info.value)
+    data = m.synthetic_data(5, 0)
+    with pytest.raises(ParameterError, match=r"^h_min: only 0 of 5") as info:
+        m.fit_metrology(data, h_min=1.0)
+    largest = float(str(info.value).split("h_min <= ")[1].split()[0])
+    assert largest == np.sort(data.h)[-3]
+    assert m.fit_metrology(data, h_min=largest).n_used == 3
+
+
+def test_messages_show_plain_numbers():
+    data = m.synthetic_data(3, 0)
+    with pytest.raises(ParameterError) as info:
+        dataclasses.replace(data, h=np.array([1e-5, -2.5e-5, 3e-5]))
+    assert "row 2: -2.5e-05 is not" in str(info.value) and "np." not in str(info.value)
+
+
+def test_cli_plot_without_suffix_reports_the_file_written(tmp_path, capsys):
+    csv_path = m.write_csv(m.synthetic_data(5, 0), tmp_path / "d.csv")
+    target = tmp_path / "new" / "figA"
+    assert cli.main(["metrology", str(csv_path), "--plot", str(target)]) == 0
+    written = capsys.readouterr().out.strip().splitlines()[-1]
+    assert written == f"wrote {target}.png"
+    assert (tmp_path / "new" / "figA.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not target.exists()
+    assert cli.main(["metrology", str(csv_path), "--plot", str(tmp_path / "fig.v2")]) == 2
+    assert "unknown image format '.v2'" in capsys.readouterr().err

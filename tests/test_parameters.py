@@ -1,12 +1,22 @@
 """System files: loading, defaults, and one-line errors for bad input."""
 
 import math
+import subprocess
+import sys
 
 import pytest
 
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.parameters import (
+    DEFAULT_SYSTEM,
+    MEMORY_LIMIT_VARIABLE,
     SYSTEMS_DIR,
+    estimated_memory_bytes,
     ModelParameters,
     SystemParameters,
     load_system,
@@ -15,10 +25,24 @@ from mdwrinkle.parameters import (
 
 
 def test_every_shipped_system_loads():
-    files = sorted(SYSTEMS_DIR.glob("*.toml"))
-    assert files, "no system files shipped"
+    """Each shipped file loads, and every value it sets is the value the system holds."""
+    files = sorted(SYSTEMS_DIR.glob("*.toml")) + [DEFAULT_SYSTEM]
+    assert len(files) >= 5, files
+    defaults = SystemParameters().to_dict()
     for path in files:
-        assert isinstance(load_system(path), SystemParameters)
+        system = load_system(path)
+        with path.open("rb") as handle:
+            written = tomllib.load(handle)
+        loaded = system.to_dict()
+        assert written, f"{path} sets nothing"
+        for section, values in written.items():
+            for key, value in values.items():
+                assert loaded[section][key] == value, f"{path}: {section}.{key}"
+        # keys the file leaves out keep their documented defaults
+        for section, values in defaults.items():
+            for key, value in values.items():
+                if key not in written.get(section, {}):
+                    assert loaded[section][key] == value, f"{path}: {section}.{key}"
 
 
 def test_fig5_numbers():
@@ -62,7 +86,7 @@ def test_integers_are_accepted_for_floats():
     ({"protocol": {"delta": 1.0}}, "protocol.delta", "0 < value < 1"),
     ({"protocol": {"max_strain": 1.0}}, "protocol.max_strain", "0 < value < 1"),
     ({"protocol": {"report_every": 0}}, "protocol.report_every", ">= 1"),
-    ({"protocol": {"symmetry_breaking": "none"}}, "protocol.symmetry_breaking", "kick"),
+    ({"noise": {"symmetry_breaking": "none"}}, "noise.symmetry_breaking", "kick"),
     ({"noise": {"seed": -1}}, "noise.seed", ">= 0"),
     ({"noise": {"amplitude": -1e-6}}, "noise.amplitude", ">= 0"),
     ({"nosie": {}}, "nosie", "unknown table"),
@@ -98,3 +122,78 @@ def test_unknown_platform_lists_the_available_ones():
 
     with pytest.raises(ParameterError, match=r"protocol.platform: no OpenMM platform 'Warp'; available: .*CPU"):
         get_platform("Warp")
+
+
+# ------------------------------------------------------------ cross-key checks
+def test_delta_larger_than_max_strain_is_refused():
+    with pytest.raises(ParameterError) as info:
+        system_from_dict({"protocol": {"delta": 0.3, "max_strain": 0.2}})
+    message = str(info.value)
+    assert message.startswith("protocol.delta") and "protocol.max_strain" in message
+    assert "0.3" in message and "0.2" in message and "\n" not in message
+    # delta = max_strain is one step, and allowed
+    assert system_from_dict({"protocol": {"delta": 0.2, "max_strain": 0.2}}).protocol.delta == 0.2
+
+
+# ------------------------------------------------------------ the size limit
+def test_a_huge_system_is_refused_before_any_allocation(monkeypatch):
+    monkeypatch.delenv(MEMORY_LIMIT_VARIABLE, raising=False)
+    with pytest.raises(ParameterError) as info:
+        system_from_dict({"model": {"N": 10_000_000}})
+    message = str(info.value)
+    assert message.startswith("model.N: got 10000000") and MEMORY_LIMIT_VARIABLE in message
+    assert "accepted: N <= " in message and "\n" not in message
+    largest = int(message.split("accepted: N <= ")[1].split()[0])
+    system_from_dict({"model": {"N": largest}})  # the stated bound is accepted ...
+    with pytest.raises(ParameterError, match="model.N"):
+        system_from_dict({"model": {"N": largest + 1}})  # ... and is the bound
+    # the user raises the limit
+    monkeypatch.setenv(MEMORY_LIMIT_VARIABLE, "1000")
+    assert system_from_dict({"model": {"N": 10_000_000}}).model.N == 10_000_000
+    monkeypatch.setenv(MEMORY_LIMIT_VARIABLE, "lots")
+    with pytest.raises(ParameterError, match=MEMORY_LIMIT_VARIABLE):
+        system_from_dict({})
+
+
+def test_huge_system_is_refused_by_the_commands(tmp_path, monkeypatch, capsys):
+    from mdwrinkle.cli import main
+
+    monkeypatch.delenv(MEMORY_LIMIT_VARIABLE, raising=False)
+    path = tmp_path / "huge.toml"
+    path.write_text("[model]\nN = 10000000\n")
+    for argv in (["stability", str(path)], ["run", str(path), "--out", str(tmp_path / "r")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "model.N: got 10000000" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()
+
+
+MEASURE = """
+import resource, sys
+from mdwrinkle.geometry import initial_positions
+from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.relaxation import QuasiStaticRelaxer
+from mdwrinkle.stability import dispersion
+m = ModelParameters(N=int(sys.argv[1]))
+r = QuasiStaticRelaxer(m, initial_positions(m), a2=m.a2_0, tolerance=1e-3, max_residual=1e-2,
+                       platform="CPU", max_iterations=0)
+r.relax(m.a2_at(1e-4))
+dispersion(m, 0.05)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+"""
+
+
+def test_memory_estimate_bounds_a_measured_peak():
+    """Peak RSS of one OpenMM relaxation plus one mode-spectrum scan, N = 1e5, stays below the estimate.
+
+    The estimate must refuse what cannot fit, so it has to be an upper bound
+    of what the big allocations need (here without the spectra and frames a
+    long run adds, which the estimate counts on top).
+    """
+    N = 100_000
+    done = subprocess.run([sys.executable, "-c", MEASURE, str(N)], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    peak = int(done.stdout.split()[-1])
+    system = system_from_dict({"model": {"N": N}, "protocol": {"delta": 0.1, "max_strain": 0.2}})
+    assert peak < estimated_memory_bytes(system)

@@ -29,11 +29,11 @@ def test_factor_two_in_k_is_caught(rings_setup):
     positions, a2 = rings_setup
     rings = OpenMMRings(MODEL, positions, a2=a2, platform="Reference")
     rings.set_a2(a2)
-    inner = rings.rings.inner_springs
+    outer = rings.rings.forces["outer_springs"]
     n = MODEL.N
     for i in range(n):  # k = V instead of 2V
-        inner.setBondParameters(i, n + i, n + (i + 1) % n, a2, MODEL.V2)
-    inner.updateParametersInContext(rings.context)
+        outer.setBondParameters(i, i, (i + 1) % n, MODEL.a1, MODEL.V1)
+    outer.updateParametersInContext(rings.context)
     assert energy_deviation(rings, positions, MODEL, a2) > MARGIN * ENERGY_RTOL
     assert force_deviation(rings, positions, MODEL, a2) > MARGIN * FORCE_RTOL
 
@@ -64,3 +64,18 @@ def test_sign_error_in_a_force_is_caught(rings_setup):
 
     deviation = finite_difference_deviation(positions, MODEL, a2, forces=forces_with_rung_sign_error)
     assert deviation > MARGIN * FD_RTOL
+
+
+def test_reordering_the_terms_changes_nothing(rings_setup, monkeypatch):
+    """Forces are built and labelled by name: another group order gives the same energy by term."""
+    positions, a2 = rings_setup
+    expected = reference.energy_terms(positions, MODEL, a2)
+    reordered = {term: group for group, term in enumerate(reversed(reference.TERMS))}
+    monkeypatch.setattr(openmm_system, "FORCE_GROUPS", reordered)
+    rings = OpenMMRings(MODEL, positions, a2=a2, platform="Reference")
+    got = rings.energy_terms()
+    assert set(got) == set(expected)
+    for term in expected:
+        assert got[term] == pytest.approx(expected[term], rel=ENERGY_RTOL, abs=ENERGY_RTOL * MODEL.N)
+    for term, force in rings.rings.forces.items():
+        assert force.getForceGroup() == reordered[term]

@@ -41,7 +41,7 @@ def test_short_run_writes_every_output(tmp_path):
     assert list(obs["step"]) == [0, 4, 8, 12, 16, 20, 24, 28]
     np.testing.assert_allclose(obs["strain"], obs["step"] * 1e-3)
     np.testing.assert_allclose(obs["a2"], SMALL.model.a2_0 * (1 - obs["strain"]), rtol=1e-12)
-    assert np.all(obs["rms_force"][1:] <= summary["tolerance"] * SMALL.protocol.max_residual_factor)
+    assert np.all(obs["rms_force"][1:] <= summary["stepper"]["tolerance"] * SMALL.protocol.max_residual_factor)
 
     with np.load(tmp_path / "spectra.npz") as spectra:
         assert spectra["outer"].shape == (8, SMALL.model.N // 2 + 1)
@@ -180,19 +180,20 @@ def test_relaxation_diverging_through_a_crossing_is_a_breakdown(tmp_path, monkey
     from mdwrinkle.events import chains_cross
 
     run = ShrinkRun(SMALL, tmp_path)
-    relax = run.relaxer.relax
+    relaxer = run.stepper.relaxer
+    relax = relaxer.relax
     n = SMALL.model.N
 
     def diverging(a2, kick=None):
-        if run.state.step < 9:
+        if run.step < 9:
             return relax(a2, kick)
-        crossed = run.relaxer.current.copy()
+        crossed = relaxer.current.copy()
         crossed[n + 3] = 1.3 * crossed[3]  # inner particle 3 beyond the outer chain
         assert chains_cross(crossed)
-        run.relaxer.rings.set_positions(crossed)
+        relaxer.rings.set_positions(crossed)
         raise RunFailure("the minimizer stopped at RMS force 3e+03")
 
-    monkeypatch.setattr(run.relaxer, "relax", diverging)
+    monkeypatch.setattr(relaxer, "relax", diverging)
     summary = run.run()
     assert summary["status"] == "breakdown" and "diverged" in summary["message"]
     assert summary["breakdown"]["strain"] == pytest.approx(9e-3)

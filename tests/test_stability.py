@@ -341,3 +341,34 @@ def test_cli_user_errors_are_one_line(argv, message, capsys):
     assert cli.main(["stability", *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_cli_max_strain_overrides_the_system(tmp_path, capsys):
+    path = system_file(tmp_path, N=200, J=0.5, bending="neighbor")  # onset 0.0780 < 0.2
+    assert cli.main(["stability", path, "--json", "--max-strain", "0.05"]) == 0
+    assert json.loads(capsys.readouterr().out) == {"onset_strain": None, "mode": None}
+    assert cli.main(["stability", path, "--json", "--max-strain", "0.1"]) == 0
+    expected = stability.linear_onset(ModelParameters(N=200, J=0.5, bending="neighbor"), 0.1)
+    assert json.loads(capsys.readouterr().out) == expected.as_json()
+    assert cli.main(["stability", path, "--max-strain", "1.5"]) == 2
+    assert "protocol.max_strain" in capsys.readouterr().err
+
+
+def test_cli_plot_into_a_missing_folder(tmp_path, capsys):
+    path = system_file(tmp_path, N=60, J=0.5, bending="neighbor")
+    prefix = tmp_path / "not" / "yet" / "maps"
+    assert cli.main(["stability", path, "--plot", str(prefix)]) == 0
+    assert f"wrote {prefix}_dispersion.png" in capsys.readouterr().out
+    assert (tmp_path / "not" / "yet" / "maps_dispersion.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_plots_live_apart_from_the_theory():
+    """stability and metrology compute; their figures and commands live in plots/ and cli/."""
+    import mdwrinkle.metrology as metrology
+    from mdwrinkle.plots import metrology as metrology_plots
+    from mdwrinkle.plots import stability as stability_plots
+
+    for module, names in ((stability, ("plot_dispersion", "plot_onset_map", "add_cli")),
+                          (metrology, ("plot_fit", "add_cli", "run_cli"))):
+        assert not [n for n in names if hasattr(module, n)], module.__name__
+    assert callable(stability_plots.plot_dispersion) and callable(metrology_plots.plot_fit)

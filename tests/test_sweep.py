@@ -2,8 +2,15 @@
 
 from __future__ import annotations
 
+import json
+import os
+import signal
+import subprocess
+import sys
 import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mdwrinkle import sweep
@@ -95,9 +102,34 @@ def test_unfinished_point_resumes(base, tmp_path):
     assert rows[0]["finished"] is True and rows[0]["steps"] == 25 and not rows[0]["reused"]
 
 
+#: Row columns that depend on where and when a point ran, not on its result.
+CIRCUMSTANCES = ("wall_seconds", "folder", "reused")
+
+
 def test_parallel_pool(base, tmp_path):
-    rows = sweep.run_sweep(base, sweep.grid({"model.J": [0.01, 0.1]}), tmp_path, workers=2)
+    """The pool's results are the serial run's, to the bit (Reference platform, same seeds)."""
+    points = sweep.grid({"model.J": [0.01, 0.1]})
+    rows = sweep.run_sweep(base, points, tmp_path / "pool", workers=2)
+    serial = sweep.run_sweep(base, points, tmp_path / "serial", workers=1)
     assert [r["status"] for r in rows] == ["completed", "completed"]
+    same = [c for c in sweep.COLUMNS if c not in CIRCUMSTANCES]
+    for pooled, alone in zip(rows, serial):
+        assert pooled["point"] == alone["point"]
+        assert {c: pooled[c] for c in same} == {c: alone[c] for c in same}
+        assert pooled["first_strain"] is not None and pooled["steps"] == 25
+        a, b = Path(pooled["folder"]), Path(alone["folder"])
+        assert json.loads((a / "summary.json").read_text())["events"] == \
+            json.loads((b / "summary.json").read_text())["events"]
+        with np.load(a / "final_state.npz") as x, np.load(b / "final_state.npz") as y:
+            assert x.files == y.files
+            for name in x.files:
+                assert np.array_equal(x[name], y[name]), name
+    assert sweep.read_table(tmp_path / "pool" / "sweep.csv") == [
+        {**row, "folder": row["folder"].replace("serial", "pool"),
+         "wall_seconds": pooled_row["wall_seconds"]}
+        for row, pooled_row in zip(sweep.read_table(tmp_path / "serial" / "sweep.csv"),
+                                   sweep.read_table(tmp_path / "pool" / "sweep.csv"))
+    ]
 
 
 @pytest.mark.parametrize("point, words", [
@@ -173,3 +205,160 @@ def test_missing_dask_message(base, tmp_path, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", fake_import)
     with pytest.raises(Exception, match="Dask distributed"):
         sweep.run_sweep(base, [{"model.J": 0.01}], tmp_path, scheduler="tcp://127.0.0.1:1")
+
+
+# ------------------------------------------------------------ one writer per point
+def test_set_refuses_an_empty_value():
+    for text in ("model.J=1,,2", "model.J=1,", "model.J=,1"):
+        with pytest.raises(ParameterError, match="is empty"):
+            sweep.parse_assignment(text)
+
+
+def test_numpy_values_give_plain_names():
+    point = {"model.J": np.float64(0.01), "model.N": np.int64(24)}
+    assert sweep.point_name(point) == "model.J=0.01__model.N=24"
+
+
+def test_a_held_point_is_not_touched(base, tmp_path, capsys):
+    point = {"model.J": 0.01}
+    folder = tmp_path / sweep.point_name(point)
+    with sweep.point_lock(folder):
+        assert sweep.lock_holder(folder)["pid"] == os.getpid()
+        rows = sweep.run_sweep(base, [point], tmp_path, workers=1)
+        assert rows[0]["status"] == sweep.LOCKED and rows[0]["finished"] is False
+        assert f"PID {os.getpid()}" in rows[0]["message"]
+        assert [p.name for p in folder.iterdir()] == [sweep.LOCK_FILE]  # nothing written
+        system = tmp_path / "tiny.toml"
+        system.write_text(TINY_TOML)
+        assert main(["sweep", str(system), "--set", "model.J=0.01", "--out", str(tmp_path),
+                     "--workers", "1"]) == 1
+        assert "being run by PID" in capsys.readouterr().out
+    assert sweep.lock_holder(folder) == {}
+    rows = sweep.run_sweep(base, [point], tmp_path, workers=1)
+    assert rows[0]["status"] == "completed"
+
+
+HOLD_LOCK = """
+import sys, time
+from mdwrinkle import sweep
+with sweep.point_lock(sys.argv[1]):
+    print("held", flush=True)
+    time.sleep(600)
+"""
+
+
+def test_a_killed_writer_leaves_the_point_free(tmp_path):
+    folder = tmp_path / "point"
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(folder)], stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        with pytest.raises(sweep.PointLocked, match=f"PID {holder.pid}"):
+            with sweep.point_lock(folder):
+                pass
+    finally:
+        holder.kill()
+        holder.wait(timeout=30)
+    with sweep.point_lock(folder):  # the kernel released the dead holder's lock
+        assert sweep.lock_holder(folder)["pid"] == os.getpid()
+
+
+# ------------------------------------------------------------ no orphan workers
+psutil = pytest.importorskip("psutil")
+
+BUSY_POOL = """
+import time
+from mdwrinkle import sweep
+pool = sweep.local_pool(2)
+futures = [pool.submit(time.sleep, 600) for _ in range(3)]
+print("submitted", flush=True)
+time.sleep(600)
+"""
+
+
+def workers_of(parent: "psutil.Process", count: int, timeout: float = 60.0) -> list:
+    """The spawned worker processes of ``parent`` once ``count`` of them run."""
+    deadline = time.monotonic() + timeout
+    while True:
+        found = [p for p in parent.children(recursive=True)
+                 if "spawn_main" in " ".join(p.cmdline())]
+        if len(found) >= count:
+            return found
+        assert time.monotonic() < deadline, "the workers never started"
+        time.sleep(0.1)
+
+
+def assert_all_gone(processes, timeout: float = 10.0) -> None:
+    gone, alive = psutil.wait_procs(processes, timeout=timeout)
+    for p in alive:
+        p.kill()
+    assert not alive, f"{len(alive)} worker(s) outlived their parent"
+
+
+def test_busy_workers_die_with_a_killed_parent():
+    proc = subprocess.Popen([sys.executable, "-c", BUSY_POOL], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline() == "submitted\n"
+        workers = workers_of(psutil.Process(proc.pid), 2)
+        time.sleep(1.0)  # the initializers have run: the workers sleep in their tasks
+    finally:
+        proc.kill()  # SIGKILL: no cleanup in the parent
+        proc.wait(timeout=30)
+    assert_all_gone(workers)
+
+
+LONG = TINY_TOML.replace("delta = 1e-3", "delta = 1e-5").replace("max_strain = 0.025",
+                                                                 "max_strain = 0.2")
+
+
+def start_long_sweep(tmp_path):
+    system = tmp_path / "long.toml"
+    system.write_text(LONG)
+    out = tmp_path / "sw"
+    proc = subprocess.Popen([sys.executable, "-m", "mdwrinkle.cli", "sweep", str(system), "--set",
+                             "model.J=0.01,0.02,0.03", "--out", str(out), "--workers", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return proc, out
+
+
+def busy_points(out: Path, count: int, timeout: float = 90.0) -> dict:
+    """``{folder: holder pid}`` once ``count`` points are held (their lock files name a PID)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        held = {p.parent: sweep.lock_holder(p.parent).get("pid") for p in out.glob(f"*/{sweep.LOCK_FILE}")}
+        held = {k: v for k, v in held.items() if v}
+        if len(held) >= count:
+            return held
+        assert time.monotonic() < deadline, "the points never started"
+        time.sleep(0.1)
+
+
+def test_sigkill_of_a_parallel_sweep_leaves_no_process(tmp_path):
+    proc, out = start_long_sweep(tmp_path)
+    try:
+        held = busy_points(out, 2)
+        workers = workers_of(psutil.Process(proc.pid), 2)
+        assert set(held.values()) <= {w.pid for w in workers}  # the lock names the writer
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    assert_all_gone(workers)
+    # the dead writers' locks are free: a restart could take every point at once
+    for folder in held:
+        with sweep.point_lock(folder):
+            pass
+
+
+def test_ctrl_c_of_a_parallel_sweep_stops_its_workers(tmp_path):
+    proc, out = start_long_sweep(tmp_path)
+    try:
+        busy_points(out, 2)
+        workers = workers_of(psutil.Process(proc.pid), 2)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert err.strip() == "mdwrinkle sweep: interrupted (Ctrl-C)"
+    assert_all_gone(workers, timeout=5.0)

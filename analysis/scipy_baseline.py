@@ -55,7 +55,8 @@ from scipy.optimize import minimize
 from mdwrinkle import reference
 from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.parameters import ModelParameters
-from mdwrinkle.relaxation import MAX_RESTARTS, StepReport, residuals, starting_guesses
+from mdwrinkle.relaxation import MAX_RESTARTS, StepReport, starting_guesses
+from mdwrinkle.steppers.base import residuals
 
 #: Minimizers of :class:`BaselineRelaxer`.
 METHODS = ("L-BFGS-B", "CG", "reference-CG")

@@ -1,0 +1,122 @@
+"""The ``mdwrinkle`` command line: ``run``, ``stability``, ``metrology``, ``sweep``, ``plot``.
+
+Each subcommand lives in its own module (mostly :mod:`mdwrinkle.cli.*`); that
+module exposes ``add_cli(subparsers)``, which adds its parser and sets
+``func`` to a callable taking the parsed arguments and returning an exit
+status.
+
+:func:`main` is the one place where errors become messages: whatever a
+subcommand raises of the kinds below is printed as one line on stderr,
+``mdwrinkle COMMAND: error: ...``, and turned into an exit status:
+
+=========================================  ======  ==============================
+raised                                     status  meaning
+=========================================  ======  ==============================
+:class:`~mdwrinkle.errors.ParameterError`  2       bad input (key, value, file)
+:class:`OSError`                           2       a path that cannot be read or
+                                                   written (the message names it)
+:class:`~mdwrinkle.errors.RunFailure` and  1       the work itself failed
+other :class:`~mdwrinkle.errors.MdwrinkleError`
+:class:`KeyboardInterrupt` (Ctrl-C)        130     interrupted (128 + SIGINT)
+=========================================  ======  ==============================
+
+Anything else is a bug and keeps its traceback.  ``MDWRINKLE_TRACEBACK=1`` in
+the environment shows the traceback of the handled kinds too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+from mdwrinkle import __version__
+
+#: Modules that contribute a subcommand, in the order ``--help`` lists them
+#: (a module that does not exist yet is skipped).
+SUBCOMMAND_MODULES = (
+    "mdwrinkle.run_command",
+    "mdwrinkle.cli.stability",
+    "mdwrinkle.cli.metrology",
+    "mdwrinkle.cli.sweep",
+    "mdwrinkle.cli.plot",
+)
+
+#: Exit status of an interrupted command: 128 + SIGINT, as a shell reports it.
+EXIT_INTERRUPTED = 130
+#: Exit status of bad input (also argparse's).
+EXIT_BAD_INPUT = 2
+#: Exit status of a run that failed.
+EXIT_FAILURE = 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mdwrinkle",
+        description="Wrinkling of a bilayer membrane (Concha et al.): simulation and theory.",
+    )
+    parser.add_argument("--version", action="version", version=f"mdwrinkle {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:  # a subcommand not built yet
+            if exc.name != name:
+                raise
+            continue
+        module.add_cli(subparsers)
+    return parser
+
+
+def describe_os_error(exc: OSError) -> str:
+    """One line for an OSError: the path(s) it concerns and the system's reason."""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    paths = [str(p) for p in (exc.filename, exc.filename2) if p is not None]
+    if not paths:
+        return reason
+    return f"{' -> '.join(paths)}: {reason}"
+
+
+def error_status(exc: BaseException) -> tuple[int, str] | None:
+    """``(exit status, one-line message)`` of a handled exception, or None (a bug)."""
+    from mdwrinkle.errors import MdwrinkleError, ParameterError
+
+    if isinstance(exc, KeyboardInterrupt):
+        return EXIT_INTERRUPTED, "interrupted (Ctrl-C)"
+    if isinstance(exc, ParameterError):
+        return EXIT_BAD_INPUT, _one_line(str(exc))
+    if isinstance(exc, MdwrinkleError):
+        return EXIT_FAILURE, _one_line(str(exc))
+    if isinstance(exc, OSError):
+        return EXIT_BAD_INPUT, _one_line(describe_os_error(exc))
+    return None
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split()) or "(no message)"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status (see the module docstring)."""
+    command = "mdwrinkle"
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return EXIT_BAD_INPUT
+        command = f"mdwrinkle {args.command}"
+        return int(args.func(args) or 0)
+    except (Exception, KeyboardInterrupt) as exc:
+        handled = error_status(exc)
+        if handled is None or os.environ.get("MDWRINKLE_TRACEBACK"):
+            raise
+        status, message = handled
+        print(f"{command}: error: {message}" if status != EXIT_INTERRUPTED
+              else f"{command}: {message}", file=sys.stderr, flush=True)
+        return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,69 @@
+"""``mdwrinkle metrology data.csv``: a strip's Young's modulus from wrinkle wavelengths (Fig. 2).
+
+Reads balloon measurements (:func:`mdwrinkle.metrology.read_csv`), fits
+Eq. (lambda) (:func:`mdwrinkle.metrology.fit_metrology`), prints the report
+and optionally draws Fig. 2 (:func:`mdwrinkle.plots.metrology.plot_fit`).
+``--synthetic N`` first writes N balloons drawn with the paper's numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from mdwrinkle.errors import ParameterError
+from mdwrinkle.metrology import (
+    OPTIONAL_COLUMNS,
+    PAPER,
+    REQUIRED_COLUMNS,
+    fit_metrology,
+    read_csv,
+    synthetic_data,
+    write_csv,
+)
+
+__all__ = ["add_cli", "run_cli"]
+
+
+def add_cli(subparsers) -> None:
+    """Add the ``metrology`` subcommand to the ``mdwrinkle`` command line."""
+    parser = subparsers.add_parser(
+        "metrology",
+        help="fit a strip's Young's modulus from wrinkle wavelengths (Fig. 2)",
+        description="Fit E (Fig. 2(b)) and the power-law exponent (Fig. 2(a)) from balloon "
+                    "measurements in a CSV file with columns " + ", ".join(REQUIRED_COLUMNS)
+                    + " (optional " + ", ".join(OPTIONAL_COLUMNS) + "), SI units.",
+    )
+    parser.add_argument("csv", type=Path, help="measurements; with --synthetic, the file to create")
+    parser.add_argument("--plot", type=Path, metavar="IMAGE",
+                        help="draw Fig. 2 (a) and (b) to this file (.png appended if it has no suffix)")
+    parser.add_argument("--synthetic", type=int, metavar="N",
+                        help="first write N synthetic balloons (paper's numbers) to CSV")
+    parser.add_argument("--seed", type=int, metavar="S", help="seed of --synthetic (default 0)")
+    parser.add_argument("--width", type=float, default=PAPER.w, metavar="W",
+                        help=f"strip width w in m (default {PAPER.w:g})")
+    parser.add_argument("--poisson", type=float, default=PAPER.nu, metavar="NU",
+                        help=f"Poisson ratio nu (default {PAPER.nu:g})")
+    parser.add_argument("--h-min", type=float, default=0.0, metavar="H",
+                        help="leave out strips thinner than H metres (default 0)")
+    parser.set_defaults(func=run_cli)
+
+
+def run_cli(args: argparse.Namespace) -> int:
+    """Run ``mdwrinkle metrology``; returns the exit status."""
+    from mdwrinkle.plots.metrology import plot_fit
+
+    if args.synthetic is not None:
+        if args.csv.exists():
+            raise ParameterError(f"--synthetic: {args.csv} exists; refusing to overwrite it")
+        seed = 0 if args.seed is None else args.seed
+        write_csv(synthetic_data(args.synthetic, seed), args.csv)
+        print(f"wrote {args.synthetic} synthetic balloons (seed {seed}) to {args.csv}")
+    elif args.seed is not None:
+        raise ParameterError("--seed is only used with --synthetic")
+    data = read_csv(args.csv)
+    result = fit_metrology(data, w=args.width, nu=args.poisson, h_min=args.h_min)
+    print(result.summary())
+    if args.plot is not None:
+        print(f"wrote {plot_fit(data, result, args.plot)}")
+    return 0

@@ -1,0 +1,90 @@
+"""``mdwrinkle sweep SYSTEM.toml --set KEY=V1,V2 ... --out DIR``: a grid of shrink runs.
+
+The cartesian product of the ``--set`` lists, each point run into its own
+subfolder of ``--out`` by :func:`mdwrinkle.sweep.run_sweep` (locally, or on a
+Dask scheduler), gathered into ``OUT/sweep.csv``.  Rerunning skips finished
+points.  Exit status 1 if a point failed or was held by another process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+from mdwrinkle.errors import ParameterError
+from mdwrinkle.parameters import load_system
+from mdwrinkle.sweep import (
+    LOCKED,
+    check_out_folder,
+    format_value,
+    grid,
+    parse_assignment,
+    prepare,
+    run_sweep,
+)
+
+__all__ = ["add_cli", "format_row", "sweep_main"]
+
+
+def format_row(row: dict) -> str:
+    """One point's result as printed by ``mdwrinkle sweep`` (and analysis/common.py)."""
+    point = ", ".join(f"{k} = {format_value(v)}" for k, v in row["point"].items()) or "base"
+
+    def num(value, fmt):
+        return "-" if value is None else format(value, fmt)
+
+    text = (f"[{row['index']}] {point}: {row['status']}; first {num(row['first_strain'], '.5f')}"
+            f" n = {num(row['first_mode'], 'd')} (growing {num(row['first_growing_mode'], 'd')}),"
+            f" second {num(row['second_strain'], '.5f')} n = {num(row['second_mode'], 'd')},"
+            f" breakdown {num(row['breakdown_strain'], '.5f')}; linear"
+            f" {num(row['linear_onset_strain'], '.5f')} n = {num(row['linear_mode'], 'd')};"
+            f" {num(row['wall_seconds'], '.1f')} s{' (reused)' if row['reused'] else ''}")
+    if row.get("message"):
+        text += f"\n    {row['message']}"
+    return text
+
+
+def sweep_main(args: argparse.Namespace) -> int:
+    """Run ``mdwrinkle sweep``; returns the exit status."""
+    base = load_system(args.system)
+    if not args.set:
+        raise ParameterError("give at least one --set KEY=VALUES (e.g. --set model.J=0.01,0.1,1)")
+    points = grid([parse_assignment(text) for text in args.set])
+    prepare(base, points)  # validate everything before anything runs
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f"--workers: got {args.workers}; accepted: an integer >= 1")
+    check_out_folder(args.out)
+    where = (f"Dask scheduler {args.scheduler}" if args.scheduler
+             else f"{min(args.workers or os.cpu_count() or 1, len(points))} local worker(s)")
+    print(f"mdwrinkle sweep: {len(points)} point(s) of {args.system} -> {args.out} ({where})",
+          flush=True)
+    started = time.perf_counter()
+    rows = run_sweep(base, points, args.out, workers=args.workers, scheduler=args.scheduler,
+                     on_result=lambda i, row: print(format_row(row), flush=True))
+    failed = sum(row["status"] == "failed" for row in rows)
+    locked = sum(row["status"] == LOCKED for row in rows)
+    print(f"table: {Path(args.out) / 'sweep.csv'} ({len(rows)} rows, {failed} failed, "
+          f"{locked} held by another process, {time.perf_counter() - started:.1f} s)")
+    return 1 if failed or locked else 0
+
+
+def add_cli(subparsers) -> None:
+    """Add the ``sweep`` subcommand to the ``mdwrinkle`` command line."""
+    parser = subparsers.add_parser(
+        "sweep", help="run a system over a grid of parameter values and tabulate the events",
+        description="Run SYSTEM.toml for every combination of the --set lists (cartesian "
+                    "product), each point into its own subfolder of --out, and gather first/"
+                    "second generation, breakdown and the linear-stability prediction into "
+                    "OUT/sweep.csv. Rerunning skips finished points.",
+    )
+    parser.add_argument("system", help="base system file (TOML)")
+    parser.add_argument("--set", action="append", metavar="KEY=V1[,V2...]",
+                        help="a dotted key and its values, e.g. model.J=0.01,0.1,1 (repeatable)")
+    parser.add_argument("--out", required=True, help="sweep folder")
+    parser.add_argument("--workers", type=int,
+                        help="local worker processes (default: the number of cores)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="Dask distributed scheduler address (e.g. tcp://host:8786) to run on")
+    parser.set_defaults(func=sweep_main)

@@ -1,0 +1,231 @@
+"""Reporters of a run: each owns one output and says when it next wants a report.
+
+In the style of OpenMM's ``app`` reporters (``describeNextReport`` /
+``report``): the run (:class:`mdwrinkle.run.ShrinkRun`) asks each reporter
+for the next step it wants (:meth:`Reporter.next_report`) and calls
+:meth:`Reporter.report` then, and also at every step where an event fired
+when the reporter's :attr:`Reporter.on_events` is set (so each event's state
+is in the observables, the spectra and the trajectory).  At a checkpoint the
+run collects each reporter's :meth:`Reporter.checkpoint` and later hands it
+back to :meth:`Reporter.resume`, which checks the reporter's file against it,
+repairs what it can and says what it did.
+
+A new observable is a column of :data:`mdwrinkle.outputs.OBSERVABLE_COLUMNS`
+filled in :meth:`ObservablesReporter.report`; a new output is a new reporter
+added in :meth:`mdwrinkle.run.ShrinkRun.make_reporters`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from mdwrinkle.errors import ParameterError
+from mdwrinkle.geometry import split_chains
+from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npz
+from mdwrinkle.spectra import defect_measure, dominant_mode
+
+if TYPE_CHECKING:  # pragma: no cover
+    from mdwrinkle.run import ShrinkRun
+    from mdwrinkle.steppers.base import StepReport
+
+
+class Reporter:
+    """Base class: a report every ``every`` steps (and at events if ``on_events``)."""
+
+    #: Key of this reporter's part of a checkpoint.
+    name = "reporter"
+    #: Also report at a step where an event fired.
+    on_events = True
+
+    def __init__(self, every: int):
+        self.every = int(every)
+
+    def next_report(self, step: int) -> int:
+        """The next step after ``step`` at which this reporter wants a report."""
+        return (step // self.every + 1) * self.every
+
+    def report(self, run: "ShrinkRun", step_report: "StepReport | None") -> None:
+        """Record the run's current state (``step_report`` is None for the start)."""
+
+    def checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """``(meta, arrays)`` this reporter needs to resume; flush its file first."""
+        self.save()
+        return {}, {}
+
+    def resume(self, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
+        """Continue from a checkpoint; returns notes on what was repaired."""
+        return []
+
+    def save(self) -> None:
+        """Bring the file up to date (at checkpoints and at the end)."""
+
+    def close(self) -> None:
+        """Release the file."""
+
+
+class ObservablesReporter(Reporter):
+    """``observables.csv``: a row of energies, residuals and modes (see its header)."""
+
+    name = "observables"
+
+    def __init__(self, folder: Path, every: int):
+        super().__init__(every)
+        self.path = Path(folder) / "observables.csv"
+        self.file: ObservablesFile | None = None
+
+    def start(self) -> None:
+        self.file = ObservablesFile(self.path, keep_rows=None)
+
+    def report(self, run, step_report) -> None:
+        stepper = run.stepper
+        positions = stepper.positions
+        outer, inner = split_chains(positions)
+        outer_peak, _ = dominant_mode(outer)
+        inner_peak, _ = dominant_mode(inner)
+        energies = stepper.energy_terms()
+        self.file.append({
+            "step": run.step, "strain": f"{stepper.strain:.10g}", "a2": repr(stepper.a2),
+            "time": repr(getattr(stepper, "time", float("nan"))),
+            "energy": repr(sum(energies.values())), **{k: repr(v) for k, v in energies.items()},
+            "rms_force": repr(step_report.rms_force) if step_report else "nan",
+            "max_force": repr(step_report.max_force) if step_report else "nan",
+            "work": step_report.work if step_report else 0,
+            "outer_mode": outer_peak.mode, "outer_amplitude": repr(outer_peak.amplitude),
+            "outer_wavelength": repr(outer_peak.wavelength), "inner_mode": inner_peak.mode,
+            "inner_amplitude": repr(inner_peak.amplitude),
+            "outer_radius": repr(outer_peak.radius), "inner_radius": repr(inner_peak.radius),
+            "defect": repr(defect_measure(outer)),
+        })
+
+    def checkpoint(self):
+        return {"rows": self.file.rows, "last_step": self.file.last_step}, {}
+
+    def resume(self, meta, arrays) -> list[str]:
+        self.file, notes = ObservablesFile.resume(self.path, meta["rows"], meta.get("last_step"))
+        return notes
+
+    def close(self) -> None:
+        if self.file is not None:
+            self.file.close()
+
+
+class SpectraReporter(Reporter):
+    """``spectra.npz``: power spectra of both chains' radial displacement per recorded state."""
+
+    name = "spectra"
+
+    def __init__(self, folder: Path, every: int, n_particles: int):
+        super().__init__(every)
+        self.path = Path(folder) / "spectra.npz"
+        self.n_modes = n_particles // 2 + 1
+        self.strain: list[float] = []
+        self.step: list[int] = []
+        self.outer: list[np.ndarray] = []
+        self.inner: list[np.ndarray] = []
+
+    def report(self, run, step_report) -> None:
+        outer, inner = split_chains(run.stepper.positions)
+        self.strain.append(run.stepper.strain)
+        self.step.append(run.step)
+        self.outer.append(dominant_mode(outer)[1])
+        self.inner.append(dominant_mode(inner)[1])
+
+    def _array(self, rows) -> np.ndarray:
+        return np.array(rows) if rows else np.zeros((0, self.n_modes))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"mode": np.arange(self.n_modes), "strain": np.array(self.strain, dtype=float),
+                "step": np.array(self.step, dtype=np.int64),
+                "outer": self._array(self.outer), "inner": self._array(self.inner)}
+
+    def save(self) -> None:
+        save_npz(self.path, **self.arrays())
+
+    def checkpoint(self):
+        self.save()
+        return {}, {f"spectra_{k}": v for k, v in self.arrays().items()}
+
+    def resume(self, meta, arrays) -> list[str]:
+        self.strain = list(arrays["spectra_strain"])
+        self.step = [int(s) for s in arrays["spectra_step"]]
+        self.outer = list(arrays["spectra_outer"])
+        self.inner = list(arrays["spectra_inner"])
+        self.save()
+        return []
+
+
+class TrajectoryReporter(Reporter):
+    """``trajectory.dcd`` + ``topology.pdb`` (mdtraj), and ``trajectory_strain.npy``
+    (the strain of each frame)."""
+
+    name = "trajectory"
+
+    def __init__(self, folder: Path, every: int):
+        super().__init__(every)
+        self.folder = Path(folder)
+        self.trajectory: Trajectory | None = None
+        self.strain: list[float] = []
+
+    def start(self, positions: np.ndarray) -> None:
+        self.trajectory = Trajectory(self.folder, positions, keep_frames=None)
+
+    def report(self, run, step_report) -> None:
+        self.trajectory.append(run.stepper.positions)
+        self.strain.append(run.stepper.strain)
+
+    def save(self) -> None:
+        self.trajectory.save()
+        np.save(self.folder / "trajectory_strain.npy.tmp.npy", np.array(self.strain))
+        (self.folder / "trajectory_strain.npy.tmp.npy").replace(self.folder / "trajectory_strain.npy")
+
+    def checkpoint(self):
+        self.save()
+        return {"frames": len(self.trajectory.frames)}, {"trajectory_strain": np.array(self.strain)}
+
+    def resume(self, meta, arrays) -> list[str]:
+        self.trajectory, notes = Trajectory.resume(self.folder, meta["frames"])
+        self.strain = list(arrays["trajectory_strain"])
+        return notes
+
+
+class CheckpointReporter(Reporter):
+    """``checkpoint.npz`` every ``every`` steps (the run writes it; see ``ShrinkRun.write_checkpoint``)."""
+
+    name = "checkpoint"
+    on_events = False
+
+    def report(self, run, step_report) -> None:
+        run.write_checkpoint()
+
+
+class ProgressReporter(Reporter):
+    """A progress bar (tqdm) on the terminal, with a line per event."""
+
+    name = "progress"
+
+    def __init__(self, total: int, initial: int):
+        super().__init__(1)
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, initial=initial, unit="step", desc="shrink", dynamic_ncols=True)
+        self.seen: set[str] = set()
+
+    def report(self, run, step_report) -> None:
+        self.bar.update(run.step - self.bar.n)
+        for name, event in run.detector.events.items():
+            if name not in self.seen:
+                self.seen.add(name)
+                mode = f", mode n = {event['mode']}" if "mode" in event else ""
+                self.bar.write(f"  {name} at strain {event['strain']:.5f}{mode}")
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def checked(condition: bool, message: str) -> None:
+    """Raise a one-line ParameterError (a resume that cannot continue) unless ``condition``."""
+    if not condition:
+        raise ParameterError(message)

@@ -1,0 +1,327 @@
+"""The run: the shrink of the inner chain, step by step, with events and reporters.
+
+The paper's numerical experiment (section "Second Generation Wrinkling"):
+from the stress-free circular start (plus seeded noise) the inner rest
+length a2 shrinks, and the rings follow it.  *How* they follow is the
+protocol (``protocol.kind``, a :class:`~mdwrinkle.steppers.base.Stepper`):
+quasi-static minimization after each shrink step, overdamped dynamics at a
+finite rate, or the paper's conjugate gradients.  The run owns the rest, the
+same for every protocol:
+
+* the schedule: step ``k`` brings the rings to strain ``k * delta``
+  (``protocol.delta``) up to ``max_strain`` or the breakdown;
+* the symmetry-breaking kicks (``noise.symmetry_breaking = "kick"``, for the
+  protocols that relax to minima; see :mod:`mdwrinkle.steppers.quasistatic`);
+* the events (:class:`~mdwrinkle.events.EventDetector`, after every step);
+* the reporters (:mod:`mdwrinkle.reporters`): observables, spectra,
+  trajectory, checkpoints, progress;
+* the summary (:class:`~mdwrinkle.summary.RunSummary`).
+
+Run folder (README "Outputs"): parameters.json, observables.csv,
+spectra.npz, trajectory.dcd + topology.pdb + trajectory_strain.npy,
+final_state.npz, summary.json, checkpoint.npz, plots/.  A rerun into the
+same folder resumes from the last checkpoint (checking every output against
+it) and ends with the same events and final state as an uninterrupted run;
+it refuses to resume under different parameters.
+"""
+
+from __future__ import annotations
+
+import math
+import platform as _platform
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from mdwrinkle import __version__
+from mdwrinkle.errors import MdwrinkleError, RunFailure
+from mdwrinkle.events import EventDetector, chains_cross
+from mdwrinkle.geometry import initial_positions, seeded_noise, split_chains
+from mdwrinkle.openmm_system import get_platform
+from mdwrinkle.outputs import save_npz, write_json
+from mdwrinkle.parameters import SystemParameters
+from mdwrinkle.reporters import (
+    CheckpointReporter,
+    ObservablesReporter,
+    ProgressReporter,
+    Reporter,
+    SpectraReporter,
+    TrajectoryReporter,
+)
+from mdwrinkle.run_folder import RunFolder
+from mdwrinkle.spectra import dominant_mode
+from mdwrinkle.stability import linear_onset
+from mdwrinkle.steppers import make_stepper
+from mdwrinkle.steppers.base import StepReport
+from mdwrinkle.summary import RunSummary
+
+#: Relative slack of the step count: ``max_strain / delta`` computed in floating
+#: point may fall just below the integer it should be.
+STEP_COUNT_SLACK = 1e-12
+
+
+def number_of_steps(system: SystemParameters) -> int:
+    """Steps from zero strain to ``max_strain``: the largest ``k`` with ``k delta <= max_strain``."""
+    p = system.protocol
+    steps = int(math.floor(p.max_strain / p.delta * (1.0 + STEP_COUNT_SLACK)))
+    while steps > 0 and steps * p.delta > p.max_strain * (1.0 + STEP_COUNT_SLACK):
+        steps -= 1
+    return steps
+
+
+def kick_every(system: SystemParameters) -> int:
+    """Steps between two kicks: ``kick_interval / delta``, at least one."""
+    return max(1, int(round(system.noise.kick_interval / system.protocol.delta)))
+
+
+def versions() -> dict[str, str]:
+    """Versions of mdwrinkle and the libraries a result depends on."""
+    import mdtraj
+    import openmm
+    import scipy
+
+    return {"mdwrinkle": __version__, "openmm": openmm.__version__, "numpy": np.__version__,
+            "scipy": scipy.__version__, "mdtraj": mdtraj.__version__,
+            "python": _platform.python_version()}
+
+
+def conventions(system: SystemParameters, takes_kicks: bool = True) -> dict[str, str]:
+    """Which reading of the two ambiguities of the paper a result uses, and the protocol."""
+    breaking = system.noise.symmetry_breaking if takes_kicks else (
+        f"temperature (kT = {system.noise.temperature:g}) and the initial noise")
+    return {
+        "V_pairing": "equation: V1 on the outer chain 1, V2 on the inner chain 2 (swap V1 and V2 "
+                     "in the system file for the text's reading)",
+        "bending": system.model.bending,
+        "protocol": system.protocol.kind,
+        "symmetry_breaking": breaking,
+    }
+
+
+def linear_prediction(system: SystemParameters) -> dict[str, Any]:
+    """The linear-stability onset of the circular state (``mdwrinkle.stability``)."""
+    onset = linear_onset(system.model, max_strain=system.protocol.max_strain)
+    return {"onset_strain": onset.onset_strain, "mode": onset.mode}
+
+
+class ShrinkRun:
+    """A shrink run writing into ``folder``.
+
+    Parameters
+    ----------
+    system : SystemParameters
+    folder : path
+        Run folder; created if missing.  If it holds a checkpoint of the same
+        parameters the run continues from it.
+    overwrite : bool
+        Start afresh even if the folder holds a run.
+    progress : bool
+        Show a progress bar (tqdm) on the terminal.
+
+    Attributes
+    ----------
+    stepper : Stepper
+        The protocol; the one owner of the positions and of a2.
+    detector : EventDetector
+    step : int
+        Steps done; the state is at strain ``step * delta``.
+    """
+
+    def __init__(self, system: SystemParameters, folder: str | Path, overwrite: bool = False,
+                 progress: bool = False):
+        get_platform(system.protocol.platform)  # fail before any work
+        self.system = system
+        self.folder = RunFolder(folder)
+        self.progress = progress
+        self.n_steps = number_of_steps(system)
+        checkpoint = None if overwrite else self.folder.load_checkpoint(system)
+        model = system.model
+        start = initial_positions(model) + seeded_noise(2 * model.N, system.noise.amplitude,
+                                                        system.noise.seed, draw=0)
+        self.stepper = make_stepper(system, start)
+        self.kick_every = (kick_every(system) if self.stepper.takes_kicks
+                           and system.noise.symmetry_breaking == "kick" else None)
+        self.detector = EventDetector(system)
+        self.reporters = self.make_reporters()
+        self.step, self.status, self.message, self.finished = 0, "running", "", False
+        self.resume_notes: list[str] = []
+        self.started_fresh = checkpoint is None
+        if checkpoint is None:
+            self.folder.write_parameters(system, versions())
+            self.observables.start()
+            self.trajectory.start(start)
+        else:
+            self._restore(*checkpoint)
+        self.prediction = linear_prediction(system)
+
+    def make_reporters(self) -> list[Reporter]:
+        """The reporters of every run (a progress bar is added by :meth:`run`)."""
+        p, folder = self.system.protocol, self.folder.path
+        self.observables = ObservablesReporter(folder, p.report_every)
+        self.spectra = SpectraReporter(folder, p.report_every, self.system.model.N)
+        self.trajectory = TrajectoryReporter(folder, p.trajectory_every)
+        return [self.observables, self.spectra, self.trajectory,
+                CheckpointReporter(p.checkpoint_every)]
+
+    def strain_of(self, step: int) -> float:
+        """Strain of the run's step ``step``."""
+        return step * self.system.protocol.delta
+
+    # ------------------------------------------------------------ checkpoints
+    def write_checkpoint(self) -> None:
+        """Save everything needed to continue bit for bit (atomic)."""
+        detector_meta, arrays = self.detector.state()
+        reporters = {}
+        for reporter in self.reporters:
+            meta, more = reporter.checkpoint()
+            reporters[reporter.name] = meta
+            arrays.update(more)
+        arrays.update({f"stepper_{k}": v for k, v in self.stepper.state().items()})
+        meta = {"step": self.step, "status": self.status, "message": self.message,
+                "finished": self.finished, "detector": detector_meta, "reporters": reporters}
+        self.folder.save_checkpoint(meta, arrays)
+
+    def _restore(self, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+        self.step, self.status = meta["step"], meta["status"]
+        self.message, self.finished = meta["message"], meta["finished"]
+        self.detector.restore(meta["detector"], arrays)
+        prefix = "stepper_"
+        self.stepper.restore({k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)})
+        for reporter in self.reporters:
+            self.resume_notes += reporter.resume(meta["reporters"].get(reporter.name, {}), arrays)
+
+    # ------------------------------------------------------------ one step
+    def _kick(self, step: int) -> np.ndarray | None:
+        if self.kick_every is None or step % self.kick_every:
+            return None
+        return seeded_noise(2 * self.system.model.N, self.system.noise.kick_amplitude,
+                            self.system.noise.seed, draw=step)
+
+    def _record_growing_mode(self, before: np.ndarray) -> None:
+        """Add the mode that went unstable (if the protocol can tell) to the first generation."""
+        event = self.detector.events["first_generation"]
+        soft = self.stepper.growing_mode(before)
+        event["growing_mode"] = event["mode"] if soft is None else soft.mode
+        event["growing_eigenvalue"] = None if soft is None else soft.eigenvalue
+
+    def _diverged_through_crossing(self, before: np.ndarray, message: str) -> list[str] | None:
+        """A failed step whose state has crossed chains is the breakdown, not a failure.
+
+        When the circle goes unstable with little bending stiffness (e.g. the
+        zigzag of the "neighbor" definition at small J), L-BFGS can run
+        through the crossing into a singular state where it cannot converge.
+        If the state it stopped in has crossed chains, the breakdown is
+        recorded there (and the first generation at the same step if it had
+        not fired, its mode the growing mode) and the run ends: a failed
+        relaxation cannot be continued, whatever ``stop_at_breakdown`` says.
+        Returns the events that fired, or None if the chains do not cross.
+        """
+        failed = self.stepper.failed_positions()
+        if not np.all(np.isfinite(failed)) or not chains_cross(failed):
+            return None
+        strain, a2 = self.strain_of(self.step), self.system.model.a2_at(self.strain_of(self.step))
+        fired = []
+        if "first_generation" not in self.detector.events:
+            self.detector.record("first_generation", failed, strain, self.step, a2,
+                                 dominant_mode(split_chains(failed)[0])[0], relaxation="diverged")
+            self._record_growing_mode(before)
+            event = self.detector.events["first_generation"]
+            event["mode"] = event["growing_mode"]
+            fired.append("first_generation")
+        self.detector.record("breakdown", failed, strain, self.step, a2, relaxation="diverged")
+        fired.append("breakdown")
+        recover = getattr(self.stepper, "recover", None)
+        if recover is not None:
+            recover()
+        self.finished, self.status = True, "breakdown"
+        self.message = f"the relaxation of this step diverged through the chains crossing ({message})"
+        return fired
+
+    # ------------------------------------------------------------ the loop
+    def run(self, max_steps: int | None = None,
+            on_step: Callable[[int], None] | None = None) -> dict[str, Any]:
+        """Shrink until ``max_strain`` (or breakdown); returns the summary as a dict.
+
+        ``max_steps`` stops this call after that many steps with a checkpoint
+        (as an interruption would), for tests and for splitting long runs.
+        """
+        started = time.perf_counter()
+        reporters = list(self.reporters)
+        if self.progress:
+            reporters.append(ProgressReporter(self.n_steps, self.step))
+        if self.started_fresh and self.step == 0 and self.observables.file.rows == 0:
+            self.stepper.settle()
+            for reporter in reporters:
+                if reporter.on_events:
+                    reporter.report(self, None)
+        last = self.n_steps if max_steps is None else min(self.n_steps, self.step + max_steps)
+        due = {id(r): r.next_report(self.step) for r in reporters}
+        p = self.system.protocol
+        try:
+            while not self.finished and self.step < last:
+                self.step += 1
+                before = self.stepper.positions  # replaced by the stepper, never changed in place
+                report: StepReport | None = None
+                try:
+                    report = self.stepper.advance(self.strain_of(self.step), self._kick(self.step))
+                    fired = self.detector.detect(self.stepper.positions, self.stepper.strain,
+                                                 self.step, self.stepper.a2)
+                    if "first_generation" in fired:
+                        self._record_growing_mode(before)
+                except RunFailure as exc:
+                    fired = self._diverged_through_crossing(before, str(exc))
+                    if fired is None:
+                        raise
+                if "breakdown" in fired and p.stop_at_breakdown:
+                    self.finished, self.status = True, "breakdown"
+                if self.step >= self.n_steps and not self.finished:
+                    self.finished, self.status = True, "completed"
+                for reporter in reporters:
+                    if (fired and reporter.on_events) or self.step >= due[id(reporter)]:
+                        if not (self.finished and isinstance(reporter, CheckpointReporter)):
+                            reporter.report(self, report)
+                        due[id(reporter)] = reporter.next_report(self.step)
+                if self.finished:
+                    self.write_checkpoint()
+                if on_step is not None:
+                    on_step(self.step)
+        except MdwrinkleError as exc:
+            self.finished, self.status, self.message = True, "failed", str(exc)
+            self.write_checkpoint()
+            self.finish(time.perf_counter() - started)
+            raise RunFailure(f"step {self.step} (strain {self.strain_of(self.step):.6g}): {exc}") from exc
+        finally:
+            for reporter in reporters[len(self.reporters):]:
+                reporter.close()
+        if not self.finished:
+            self.write_checkpoint()
+        return self.finish(time.perf_counter() - started).to_json()
+
+    def finish(self, seconds: float) -> RunSummary:
+        """Write final_state.npz and summary.json (also for an unfinished or failed run)."""
+        events = self.detector.events
+        stepper = self.stepper
+        save_npz(self.folder / "final_state.npz", positions=stepper.positions, a2=stepper.a2,
+                 strain=stepper.strain, step=self.step,
+                 **{f"{k}_positions": v for k, v in self.detector.positions.items()},
+                 **{f"{k}_a2": events[k]["a2"] for k in events})
+        for reporter in self.reporters:
+            reporter.save()
+        summary = RunSummary.from_events(
+            events, status=self.status, message=self.message, finished=self.finished,
+            steps=self.step, final_strain=stepper.strain, linear_stability=self.prediction,
+            stepper={**stepper.describe(), "kick_every_steps": self.kick_every},
+            conventions=conventions(self.system, stepper.takes_kicks),
+            parameters=self.system.to_dict(), versions=versions(),
+            wall_seconds_this_call=seconds, resume_notes=self.resume_notes,
+        )
+        write_json(self.folder / "summary.json", summary.to_json())
+        return summary
+
+
+def run_shrink(system: SystemParameters, folder: str | Path, **options) -> dict[str, Any]:
+    """Run (or resume) a shrink into ``folder``; returns the summary dict."""
+    run_options = {k: options.pop(k) for k in ("max_steps", "on_step") if k in options}
+    return ShrinkRun(system, folder, **options).run(**run_options)

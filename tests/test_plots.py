@@ -1,0 +1,239 @@
+"""The figures of a run folder: spectrogram.png and rings.gif, and ``mdwrinkle plot``.
+
+Real (small) runs are made into tmp_path on the Reference platform: one where
+nothing happens and one with a first generation and a breakdown.
+"""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from mdwrinkle.cli import main
+from mdwrinkle.errors import ParameterError
+from mdwrinkle.outputs import read_observables
+from mdwrinkle.parameters import system_from_dict
+from mdwrinkle.plots import plot_run
+from mdwrinkle.plots.animation import MAX_FRAMES, choose_frames, common_magnification
+from mdwrinkle.plots.run import (
+    FRAME_STRAIN_FILE, frame_strains, onset_threshold, plot_animation, read_events, read_frames, read_summary,
+)
+from mdwrinkle.plots.spectrogram import spectrogram_array
+from mdwrinkle.protocol import run_shrink
+from mdwrinkle.spectra import radial_displacement
+
+#: Circle stable up to max_strain (tests/test_run.py SMALL): no event, 7 frames.
+QUIET = {
+    "model": {"N": 24, "R0": 3.0, "J": 0.5},
+    "protocol": {"delta": 1e-3, "max_strain": 0.03, "report_every": 4, "trajectory_every": 5,
+                 "checkpoint_every": 7, "platform": "Reference"},
+}
+
+#: The literal model at N = 32 (R0 = 15): linear onset s_c = 0.080 (n = 16); the run leaves
+#: the circle near s = 0.09 and the chains cross at once (first generation and breakdown).
+#: trajectory_every = 3 is not a multiple of report_every = 2, so that the frame strains
+#: cannot be read off the observables rows one to one.
+EVENTFUL = {
+    "model": {"N": 32, "R0": 15.0, "J": 0.5},
+    "protocol": {"delta": 1e-3, "max_strain": 0.12, "report_every": 2, "trajectory_every": 3,
+                 "checkpoint_every": 1000, "platform": "Reference"},
+}
+
+
+@pytest.fixture(scope="module")
+def quiet_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("quiet")
+    run_shrink(system_from_dict(QUIET), folder)
+    plot_run(folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def eventful_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("eventful")
+    run_shrink(system_from_dict(EVENTFUL), folder)
+    plot_run(folder)
+    return folder
+
+
+def n_frames(path) -> int:
+    with Image.open(path) as image:
+        return image.n_frames
+
+
+def dcd_frames(folder) -> int:
+    return len(read_frames(folder))
+
+
+def test_eventful_run_has_events(eventful_run):
+    """The test system does what its comment says (else the event tests below test nothing)."""
+    events = read_events(eventful_run)
+    assert "first_generation" in events and "breakdown" in events
+    assert "mode" in events["first_generation"]
+
+
+@pytest.mark.parametrize("run", ["quiet_run", "eventful_run"])
+def test_every_run_gets_a_spectrogram_and_an_animation(run, request):
+    folder = request.getfixturevalue(run)
+    plots = folder / "plots"
+    with Image.open(plots / "spectrogram.png") as image:
+        assert image.format == "PNG" and min(image.size) > 300
+    with Image.open(plots / "rings.gif") as image:
+        assert image.format == "GIF"
+    assert n_frames(plots / "rings.gif") == min(MAX_FRAMES, dcd_frames(folder))
+    assert (plots / "rings.gif").stat().st_size < 3e6
+
+
+def test_animation_caps_its_frames(eventful_run, tmp_path):
+    total = dcd_frames(eventful_run)
+    assert total > 12
+    written = plot_animation(eventful_run, tmp_path / "capped.gif", cap=12)
+    assert written == 12 == n_frames(tmp_path / "capped.gif")
+
+
+def test_choose_frames_spreads_evenly_and_keeps_requested_frames():
+    chosen = choose_frames(500, cap=120, keep=[7, 333])
+    assert len(chosen) == 120 and np.all(np.diff(chosen) > 0)
+    assert chosen[0] == 0 and chosen[-1] == 499 and 7 in chosen and 333 in chosen
+    np.testing.assert_array_equal(choose_frames(30, cap=120), np.arange(30))
+
+
+def test_spectrogram_array_is_log10_of_the_recorded_spectra(eventful_run):
+    with np.load(eventful_run / "spectra.npz") as data:
+        strain, mode, outer = data["strain"], data["mode"], data["outer"]
+    spectrogram = spectrogram_array(strain, mode, outer)
+    np.testing.assert_array_equal(spectrogram.mode, mode[2:])
+    np.testing.assert_array_equal(spectrogram.strain, strain)
+    shape = outer[:, 2:].T
+    positive = shape > 0
+    assert positive.mean() > 0.9
+    np.testing.assert_array_equal(spectrogram.log_power[positive], np.log10(shape[positive]))
+    assert spectrogram.floor == shape[positive].min()
+
+
+def test_spectrogram_array_clips_zero_powers_to_a_floor():
+    power = np.zeros((1, 7))
+    power[0, 3] = 1e-12
+    spectrogram = spectrogram_array(np.array([0.0]), np.arange(7), power)
+    assert spectrogram.log_power.shape == (5, 1)
+    assert spectrogram.floor == 1e-12
+    np.testing.assert_array_equal(spectrogram.log_power[:, 0], [-12.0] * 5)
+    everything_zero = spectrogram_array(np.array([0.0, 0.1]), np.arange(7), np.zeros((2, 7)))
+    assert np.all(np.isfinite(everything_zero.log_power))
+    explicit = spectrogram_array(np.array([0.0]), np.arange(7), power, floor=1e-20)
+    np.testing.assert_array_equal(explicit.log_power[:, 0], [-20.0, -12.0, -20.0, -20.0, -20.0])
+
+
+def test_spectrogram_of_one_zero_row_without_events(quiet_run, tmp_path):
+    """A run folder cut to one spectrum of zero power and no events still plots."""
+    folder = tmp_path / "one_row"
+    shutil.copytree(quiet_run, folder)
+    with np.load(folder / "spectra.npz") as data:
+        mode = data["mode"]
+    np.savez(folder / "spectra.npz", mode=mode, strain=np.array([0.0]),
+             outer=np.zeros((1, len(mode))), inner=np.zeros((1, len(mode))))
+    summary = read_summary(folder)
+    summary["events"] = {}
+    (folder / "summary.json").write_text(json.dumps(summary))
+    shutil.rmtree(folder / "plots")
+    plot_run(folder)
+    with Image.open(folder / "plots" / "spectrogram.png") as image:
+        assert image.format == "PNG"
+
+
+def test_frame_strains_label_the_right_frames(eventful_run, tmp_path):
+    """Frames at an event and the last frame are those states (final_state.npz, double
+    precision; the DCD is float32 Angstrom, so 1e-5 nm)."""
+    strains = frame_strains(eventful_run)
+    frames = read_frames(eventful_run)
+    assert len(strains) == len(frames) and np.all(np.diff(strains) > 0)
+    with np.load(eventful_run / "final_state.npz") as final:
+        for name, event in read_events(eventful_run).items():
+            if f"{name}_positions" not in final.files or event.get("relaxation") == "diverged":
+                continue
+            at = np.flatnonzero(np.isclose(strains, event["strain"], rtol=0, atol=1e-12))
+            assert len(at) == 1, name
+            np.testing.assert_allclose(frames[at[0]], final[f"{name}_positions"], atol=1e-5)
+        last = np.isclose(strains, float(final["strain"]), rtol=0, atol=1e-12)
+        if last.any():
+            np.testing.assert_allclose(frames[np.flatnonzero(last)[0]], final["positions"], atol=1e-5)
+    # the reconstruction from observables.csv agrees with a stored per-frame file, if any
+    folder = tmp_path / "copy"
+    shutil.copytree(eventful_run, folder)
+    (folder / FRAME_STRAIN_FILE).unlink(missing_ok=True)
+    np.testing.assert_allclose(frame_strains(folder), strains, rtol=0, atol=1e-12)
+    obs = read_observables(folder / "observables.csv")
+    assert not set(np.round(strains, 9)) <= set(np.round(obs["strain"], 9))  # not just a lookup
+
+
+def test_magnification_is_one_factor_for_every_frame(eventful_run, tmp_path):
+    frames = read_frames(eventful_run)
+    n = frames.shape[1] // 2
+    factors, labels = {}, {}
+
+    def record(k, drawn, label):
+        chain = frames[k][:n]
+        u, radius = radial_displacement(chain)
+        shown = np.linalg.norm(drawn[0] - chain.mean(axis=0), axis=1) - radius
+        factors[k] = float(shown @ u / (u @ u))  # least squares: shown = f u
+        np.testing.assert_allclose(shown, factors[k] * u, rtol=0, atol=1e-9 * radius)
+        labels[k] = label
+
+    written = plot_animation(eventful_run, tmp_path / "rings.gif", on_frame=record)
+    assert written == len(frames) and sorted(factors) == list(range(len(frames)))
+    values = np.array(list(factors.values()))
+    np.testing.assert_allclose(values, values[0], rtol=1e-6)
+    assert values[0] > 1.0  # the wrinkles are magnified, so growth is visible
+    assert len(set(label.split("x ")[-1] for label in labels.values())) == 1
+    assert f"x {values[0]:.3g}" in labels[0]
+    # and it is the factor that shows the largest displacement before breakdown as 8 % of R
+    strains = frame_strains(eventful_run)
+    before = [f[:n] for f, s in zip(frames, strains) if s < read_events(eventful_run)["breakdown"]["strain"]]
+    every = [c for f in frames for c in (f[:n], f[n:])]
+    threshold = onset_threshold(read_summary(eventful_run))
+    assert values[0] == pytest.approx(common_magnification(before, threshold, every_chain=every), rel=1e-6)
+
+
+def test_common_magnification_does_not_blow_up_round_off():
+    ring = np.stack([np.cos(np.linspace(0, 2 * np.pi, 24, endpoint=False)),
+                     np.sin(np.linspace(0, 2 * np.pi, 24, endpoint=False))], axis=1) * 3.0
+    noisy = ring * (1 + 1e-12 * np.cos(5 * np.arange(24)))[:, None]
+    assert common_magnification([noisy], smallest_shown=0.003) == pytest.approx(0.08 * 3.0 / 0.003)
+    assert common_magnification([ring * (1 + 0.5 * np.cos(2 * np.arange(24)))[:, None]]) == 1.0
+    # a frame with a deep inward displacement (breakdown) lowers the factor: no radius < R/10
+    dent = ring.copy()
+    dent[0] *= 0.5  # u_0 = -1.5 + 1.5/24 about the mean radius
+    u, radius = radial_displacement(dent)
+    factor = common_magnification([noisy], smallest_shown=0.003, every_chain=[dent])
+    assert factor == pytest.approx(0.9 * radius / -u.min())
+    assert np.all(radius + factor * u >= 0.1 * radius - 1e-12)
+
+
+def test_plot_command_draws_an_existing_run(quiet_run, tmp_path, capsys):
+    folder = tmp_path / "again"
+    shutil.copytree(quiet_run, folder)
+    shutil.rmtree(folder / "plots")
+    assert main(["plot", str(folder)]) == 0
+    assert {"spectrogram.png", "rings.gif"} <= {p.name for p in (folder / "plots").iterdir()}
+    assert "spectrogram.png" in capsys.readouterr().out
+
+
+def test_plot_command_refuses_a_folder_without_a_summary(tmp_path, capsys):
+    empty = tmp_path / "not_a_run"
+    empty.mkdir()
+    assert main(["plot", str(empty)]) != 0
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(empty) in err and "summary.json" in err
+    with pytest.raises(ParameterError, match="summary.json"):
+        read_summary(empty)
+
+
+def test_run_command_draws_the_spectrogram_and_the_animation(tmp_path):
+    path = tmp_path / "quiet.toml"
+    path.write_text("".join(f"[{section}]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in values.items())
+                            for section, values in QUIET.items()))
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    plots = tmp_path / "run" / "plots"
+    assert (plots / "spectrogram.png").is_file() and (plots / "rings.gif").is_file()
