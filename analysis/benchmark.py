@@ -1,6 +1,10 @@
-"""Benchmark of the quasi-static step: mdwrinkle's OpenMM loop against NumPy/SciPy loops (issue 6).
+"""Benchmark: the quasi-static step against NumPy/SciPy loops (issue 6), the finite-rate shrink against LAMMPS (issue 12).
 
-What is timed.  Shrink steps ``a2 -> a2 - delta a2_0`` of the Fig. 5 model
+Only public names of the package are used (no private attributes, no
+monkey-patching); the hand-written SciPy loop is ``analysis/scipy_baseline.py``
+and the finite-rate engines are ``analysis/finite_rate_engines.py``.
+
+Quasi-static part.  What is timed.  Shrink steps ``a2 -> a2 - delta a2_0`` of the Fig. 5 model
 (``ModelParameters()``: R0 = 15, a3 = 0.3, J = 0.5, V = 50, 2, 30, bending
 "neighbor") with N particles per chain, in the regime that matters:
 
@@ -34,10 +38,9 @@ and max force over the steps.  Methods:
 
 Each case is repeated (``--repeats``; the start state is restored, so every
 repeat does the same work) and the median is reported with the range.  Force
-evaluations per step are exact for the NumPy methods; for OpenMM they are
-counted in a separate, untimed replay (L-BFGS iterations through a
-``MinimizationReporter``, plus one per minimizer call, plus the relaxer's own
-evaluations).  Also measured: where the OpenMM loop's time goes (cProfile),
+evaluations per step are exact for the NumPy methods (their public
+``evaluations`` counter); the OpenMM relaxer exposes no such counter, so its
+column reads n/a (the earlier replay patched private methods).  Also measured: where the OpenMM loop's time goes (cProfile),
 its resident memory over a long loop, the Reference/CPU crossover and the
 lowest RMS force OpenMM's L-BFGS reaches (``--floor``).
 
@@ -45,10 +48,22 @@ BLAS is limited to one thread (set below, before NumPy loads): SciPy's
 L-BFGS-B calls BLAS on tiny matrices, and on this 2-core machine shared with
 other jobs a multi-threaded OpenBLAS made each of its iterations ~20x slower.
 
+Finite-rate part (:func:`finite_rate`).  Issue 9's finite-mode system
+(R0 = 15 N / 200, a3 = 0.3, V = 50, 2, 1, J = 0.01, bond normals, rate 2e-4,
+kT = 1.6667e-16) on every engine of ``finite_rate_engines``: the run's
+explicit OpenMM ``CustomIntegrator`` (Reference, CPU), LAMMPS ``fix
+brownian`` (when ``pip install lammps mpich`` is done; skipped with the
+reason otherwise) at dt = 0.003, and the linearly implicit stepper at its
+automatic dt (:func:`mdwrinkle.implicit.automatic_time_step`).  Full mode:
+whole runs at N = 200 from the circle to the end of the first generation
+(events and wall time, 4 seeds), and timed windows at N = 200, 2000, 20000
+extrapolated to the same strain.  Quick mode: the N = 200 windows only.
+
 Usage::
 
-    .venv/bin/python analysis/benchmark.py --quick      # CI: N = 200, 600, few steps (< 1 min)
-    .venv/bin/python analysis/benchmark.py              # N = 200, 600, 2000, 10^4
+    .venv/bin/python analysis/benchmark.py --quick      # CI: N = 200, 600, few steps (< 1.5 min)
+    .venv/bin/python analysis/benchmark.py              # N = 200, 600, 2000, 10^4 (~15 min)
+    .venv/bin/python analysis/benchmark.py --finite-only   # the finite-rate part only (~4 min)
 
 Writes ``<out>/benchmark.md`` (the tables) and ``<out>/benchmark.json`` (the
 raw numbers); ``--out`` defaults to analysis/output.  Timings are wall clock
@@ -476,7 +491,7 @@ class FiniteSettings:
 
 
 FINITE_QUICK = FiniteSettings(sizes=(200,), full_runs=(), seeds=(0,), window={200: 0.003})
-FINITE_FULL = FiniteSettings(sizes=(200, 2000, 20_000), full_runs=(200,), seeds=(0, 1),
+FINITE_FULL = FiniteSettings(sizes=(200, 2000, 20_000), full_runs=(200,), seeds=(0, 1, 2, 3),
                              window={200: 0.01, 2000: 0.003, 20_000: 0.0003})
 
 
@@ -519,7 +534,7 @@ def finite_rate(settings: FiniteSettings, platforms: list[str]) -> dict:
                 result["runs"].append(row)
                 print(f"finite N={n} {engine['name']:18s} seed {seed}: s1 {row['first_strain']} "
                       f"n1 {row['first_mode']} s2 {row['second_strain']} n2 {row['second_mode']} "
-                      f"sL {row['long_wave_strain']} nL {row['long_wave_mode']} "
+                      f"end {row['end_kind']} sE {row['end_strain']} nE {row['end_mode']} "
                       f"{row['total_s']:.1f} s", flush=True)
     for n in settings.sizes:
         model = finite.model_for(n)
@@ -545,9 +560,9 @@ def finite_rate(settings: FiniteSettings, platforms: list[str]) -> dict:
 
 
 def finite_second_strain(result: dict) -> float:
-    """Strain of the second generation to extrapolate to: the mean long-wave takeover of the
-    full runs (issue 9's system), else 0.17 (issue 9)."""
-    strains = [r["long_wave_strain"] for r in result["runs"] if r["long_wave_strain"] is not None]
+    """Strain the first generation ends at, to extrapolate to: the mean ``end_strain`` of the
+    whole runs (the earlier of the long-wave takeover and the breakdown), else 0.17 (issue 9)."""
+    strains = [r["end_strain"] for r in result["runs"] if r["end_strain"] is not None]
     return float(np.mean(strains)) if strains else 0.17
 
 
@@ -566,21 +581,27 @@ def finite_markdown(result: dict) -> list[str]:
     if result["runs"]:
         lines += ["### Whole runs: events and wall time", "",
                   "Events read every 2e-4 of strain by the run's `EventDetector` (s1, n1: first "
-                  "generation; s2, n2: its second generation) and the long-wave takeover (sL, nL: "
-                  "dominant mode <= n1/4). Wall time: setup plus the run to the later of s2 and sL, "
-                  "event checks included.", "",
-                  "| N | engine | seed | dt | steps | s1 | n1 | s2 | n2 | sL | nL | wall s | x LAMMPS |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "generation; s2, n2: its second generation) and the end of the first generation "
+                  "(sE, nE, kind: the earlier of the long-wave takeover, dominant mode <= n1/4, and "
+                  "the breakdown, chains crossing; nE the dominant mode then). Wall time: setup plus "
+                  "the run to the end (breakdown, or both s2 and the long-wave takeover), event "
+                  "checks included (the same work for every engine).", "",
+                  "| N | engine | seed | dt | steps | s1 | n1 | s2 | n2 | sE | nE | kind | wall s | x LAMMPS |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         peer = {(r["n"], r["seed"]): r["total_s"] for r in result["runs"] if r["engine"] == "lammps-brownian"}
         for r in result["runs"]:
             ratio = r["total_s"] / peer[(r["n"], r["seed"])] if (r["n"], r["seed"]) in peer else math.nan
+            def show(value, digits=4):
+                return "-" if value is None else (str(value) if isinstance(value, (int, str))
+                                                  else _fmt(value, digits))
             lines.append(f"| {r['n']} | {r['engine']} | {r['seed']} | {r['dt']:.4g} | {r['steps']} | "
-                         f"{_fmt(r['first_strain'], 4)} | {r['first_mode']} | {_fmt(r['second_strain'], 4)} | "
-                         f"{r['second_mode']} | {_fmt(r['long_wave_strain'], 4)} | {r['long_wave_mode']} | "
+                         f"{show(r['first_strain'])} | {show(r['first_mode'])} | "
+                         f"{show(r['second_strain'])} | {show(r['second_mode'])} | "
+                         f"{show(r['end_strain'])} | {show(r['end_mode'])} | {show(r['end_kind'])} | "
                          f"{r['total_s']:.2f} | {_fmt(ratio)} |")
     lines += ["", "### Cost per step and time to the second generation", "",
               f"Timed window from the start (first step excluded); time to s = {s2:.4f} (the whole "
-              "runs' mean sL, else issue 9's 0.17) = setup + steps to it x time per step, "
+              "runs' mean sE, else issue 9's 0.17) = setup + steps to it x time per step, "
               "extrapolated for N > 200 (the cost of a step does not depend on the state for these "
               "engines).", "",
               "| N | engine | dt | steps/s | us per particle-step | setup s | steps to s2 | est. s to s2 "

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import common
+from mdwrinkle.summary import RunSummary  # noqa: E402
 from mdwrinkle.stability import linear_onset
 
 TINY_MODEL = {"N": 24, "R0": 3.0, "V3": 1.0}
@@ -47,10 +48,10 @@ def growing_eigenvalue(row: dict) -> float | None:
     Negative: the mode was unstable where it was computed (mdwrinkle.softmode);
     positive: that state was stable and the "growing mode" is only its softest mode.
     """
-    path = Path(row.get("folder") or "") / "summary.json"
-    if not path.is_file():
+    folder = Path(row.get("folder") or "")
+    if not (folder / "summary.json").is_file():
         return None
-    event = (json.loads(path.read_text()).get("events") or {}).get("first_generation") or {}
+    event = RunSummary.read(folder).events.get("first_generation") or {}
     return event.get("growing_eigenvalue")
 
 

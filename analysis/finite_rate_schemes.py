@@ -27,7 +27,10 @@ Usage::
     .venv/bin/python analysis/finite_rate_schemes.py           # 6 seeds, plus the NumPy explicit at dt and dt/2 (2 seeds)
 
 Writes ``<out>/finite_rate_schemes.json`` and ``.md`` (``--out``, default
-analysis/output).
+analysis/output).  Every run is cached in ``<out>/finite_rate_schemes_runs_*.jsonl``
+and reused by later invocations; ``--seeds 3,4,5 --only-run`` runs a piece
+of the full mode (the full mode is ~10 min on 2 cores, so it is run in
+pieces of a few minutes).
 """
 
 from __future__ import annotations
@@ -66,8 +69,13 @@ def run_scheme(model, scheme: str, dt: float, seed: int, *, jacobian_every: int 
 
 
 def _mean(rows, key):
+    """(centre, min, max) over the runs: the mean for strains, the median for modes (a run can
+    end its first generation by breakdown at the wrinkle's mode or by the long wave, n = 2)."""
     values = [r[key] for r in rows if r[key] is not None]
-    return (float(np.mean(values)), float(np.min(values)), float(np.max(values))) if values else None
+    if not values:
+        return None
+    centre = np.median(values) if key.endswith("_mode") else np.mean(values)
+    return float(centre), float(np.min(values)), float(np.max(values))
 
 
 def _std(rows, key):
@@ -136,8 +144,8 @@ def markdown(table: list[dict], command: str, seeds, reference) -> str:
         "shown, not judged: it also fires on a peak hopping inside the first band); sE, nE: "
         "end of the first generation, the earlier of the long-wave takeover (dominant mode <= "
         "n1/4) and the breakdown (chains cross), with the dominant mode then; kind: which. "
-        "Strains and modes: mean [min, max] over seeds, (sd) the seed standard deviation; d = "
-        "mean minus the reference's mean. Equal accuracy: "
+        "Strains: mean [min, max] over seeds, (sd) the seed standard deviation; modes: median "
+        "[min, max]; d = scheme minus reference. Equal accuracy: "
         f"|d s1|, |d sE| <= {STRAIN_TOLERANCE} and |d n1|, |d nE| <= the reference's seed range "
         "(at least 1).",
         "",
@@ -175,6 +183,11 @@ def main(argv=None) -> int:
     mode.add_argument("--tiny", action="store_true", help="1 seed, to the first generation (seconds)")
     p.add_argument("--out", type=Path, default=OUTPUT)
     p.add_argument("--workers", type=int, default=1, help="ignored (serial); for the script tests")
+    p.add_argument("--seeds", default=None,
+                   help="comma-separated seeds (default: 0 (tiny), 0-2 (quick), 0-5 (full))")
+    p.add_argument("--only-run", action="store_true",
+                   help="run (and cache) the seeds given, write no table: to split a full run "
+                        "into pieces of a few minutes")
     args = p.parse_args(argv)
     model = model_for(MODEL["N"])
     if args.tiny:
@@ -190,16 +203,35 @@ def main(argv=None) -> int:
         if not args.quick:
             plan[1:1] = [("explicit", 0.003, 1), ("explicit", 0.0015, 1)]
         stop_after = "second"
+    if args.seeds:
+        seeds = tuple(int(v) for v in args.seeds.split(","))
     command = " ".join(["analysis/finite_rate_schemes.py"] + (argv if argv is not None else sys.argv[1:]))
+    # runs are cached (one JSON line each), so a rerun or a piece of a full run reuses them
+    args.out.mkdir(parents=True, exist_ok=True)
+    cache_path = args.out / f"finite_rate_schemes_runs_{'tiny' if args.tiny else 'events'}.jsonl"
+    cache = {}
+    if cache_path.exists():
+        for line in cache_path.read_text().splitlines():
+            r = json.loads(line)
+            cache[(r["scheme"], r["dt"], r["jacobian_every"], r["seed"])] = r
     rows = []
     began = time.perf_counter()
     for scheme, dt, every in plan:
         for seed in seeds:
-            if scheme == "explicit" and seed not in seeds[:2]:
+            if scheme == "explicit" and seed not in (0, 1):
                 continue  # the NumPy check of the reference and its dt/2: two seeds
+            key = (scheme, dt, every, seed)
+            if key in cache:
+                rows.append(cache[key])
+                continue
             row = run_scheme(model, scheme, dt, seed, jacobian_every=every, stop_after=stop_after)
             rows.append(row)
+            with cache_path.open("a") as handle:
+                handle.write(json.dumps(row) + "\n")
             print(json.dumps(row), flush=True)
+    if args.only_run:
+        print(f"cached {len(rows)} run(s) in {cache_path}")
+        return 0
     table = summarize(rows, reference)
     args.out.mkdir(parents=True, exist_ok=True)
     text = markdown(table, command, seeds, reference)

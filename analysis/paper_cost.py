@@ -3,7 +3,7 @@
 Measured on the literal Fig. 5 system (systems/fig5.toml: N = 200, J = 0.5,
 "neighbor", V = 50, 2, 30) with the protocol of the sweeps
 (``common.QUICK_PROTOCOL``, platform Reference) at delta = 1e-5.  "run" is
-``ShrinkRun.run`` (mdwrinkle.protocol): the relaxer's starting guesses, OpenMM
+``ShrinkRun.run`` (mdwrinkle.run): the relaxer's starting guesses, OpenMM
 L-BFGS where they are not converged, the kicks, events and observables.
 
 1. **run from s = 0**: a few hundred steps from the stress-free start.
@@ -65,7 +65,8 @@ if str(ROOT) not in sys.path:
 import common  # noqa: E402
 from mdwrinkle.geometry import initial_positions, ring, seeded_noise, split_chains  # noqa: E402
 from mdwrinkle.parameters import SystemParameters  # noqa: E402
-from mdwrinkle.protocol import ShrinkRun, automatic_tolerance, kick_every  # noqa: E402
+from mdwrinkle.run import ShrinkRun, kick_every  # noqa: E402
+from mdwrinkle.steppers.quasistatic import automatic_tolerance  # noqa: E402
 from mdwrinkle.reference import conjugate_gradient  # noqa: E402
 from mdwrinkle.spectra import dominant_mode  # noqa: E402
 from mdwrinkle.stability import circular_equilibrium, linear_onset  # noqa: E402
@@ -120,10 +121,10 @@ def place_on_circle(run: ShrinkRun, step: int) -> int:
     system = run.system
     a2 = system.model.a2_at(step * system.protocol.delta)
     positions, response = kicked_circle(system, step)
-    run.relaxer.restore({"current": positions, "previous": positions, "a2": a2})
-    run.relaxer.relax(a2)  # the kick's stable part relaxes, as in a run
-    run.relaxer.previous = run.relaxer.current - response
-    run.state.step = step  # skips the zero-strain relaxation of run()
+    run.start_at(step, positions)  # skips the zero-strain relaxation of run()
+    relaxer = run.stepper.relaxer
+    relaxer.relax(a2)  # the kick's stable part relaxes, as in a run
+    run.stepper.place(relaxer.current, step * system.protocol.delta, relaxer.current - response)
     return step
 
 
@@ -135,12 +136,8 @@ def place_after_onset(run: ShrinkRun, final_state: Path) -> int:
     model, delta = run.system.model, run.system.protocol.delta
     strain = 1.0 - a2 / model.a2_0
     step = int(round(strain / delta))
-    run.relaxer.restore({"current": positions, "previous": positions, "a2": model.a2_at(step * delta)})
-    run.state.step = step
     mode = dominant_mode(split_chains(positions)[0])[0].mode
-    run.state.events["first_generation"] = {"strain": step * delta, "step": step, "a2": a2,
-                                            "mode": int(mode)}
-    run.state.event_positions["first_generation"] = positions.copy()
+    run.start_at(step, positions, events={"first_generation": ({"mode": int(mode), "a2": a2}, positions)})
     return step
 
 
@@ -177,7 +174,7 @@ def time_run(system: SystemParameters, steps: int, place=None) -> dict:
         seconds = time.perf_counter() - t0
         with (folder / "observables.csv").open() as handle:
             body = (line for line in handle if not line.startswith("#"))  # 2nd header line
-            calls = [int(row["minimizer_calls"]) for row in csv.DictReader(body)
+            calls = [int(row["work"]) for row in csv.DictReader(body)
                      if int(row["step"]) > start_step]
     finally:
         shutil.rmtree(folder, ignore_errors=True)

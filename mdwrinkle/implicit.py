@@ -69,8 +69,9 @@ except ImportError:  # pragma: no cover - depends on the environment
 SCHEME = "linearly_implicit_euler"
 
 #: Automatic step: ``dt sigma_max = ACCURACY`` (relative growth-rate error of the fastest
-#: mode about ``ACCURACY / 2``); see :func:`automatic_time_step`.
-ACCURACY = 0.2
+#: mode about ``ACCURACY / 2``); see :func:`automatic_time_step`.  0.3 gives dt = 0.30 for
+#: issue 9's system, where dt = 0.3 and 0.5 both kept explicit Euler's events (BENCHMARK.md).
+ACCURACY = 0.3
 
 #: Automatic step: at most this strain per step (a tenth of the events' 1e-3 resolution).
 MAX_STRAIN_PER_STEP = 1e-4
@@ -269,8 +270,8 @@ def automatic_time_step(model: ModelParameters, rate: float, max_strain: float,
     rate off by about ``dt sigma / 2 <= accuracy / 2`` and ``I + dt H``
     stays positive definite on the circle (``dt sigma < 1``).  For issue 9's
     system (rate 2e-4, ``max_strain = 0.2``: ``sigma_max = 0.99``) this is
-    dt = 0.20; analysis/BENCHMARK.md shows events equal to explicit Euler's
-    up to dt = 0.3 .. 0.5 there.
+    dt = 0.30; analysis/BENCHMARK.md shows events equal to explicit Euler's
+    (dt = 0.003) up to dt = 0.5 there, and a first bias at dt = 1.
 
     Raises
     ------

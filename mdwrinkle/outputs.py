@@ -186,12 +186,12 @@ class Trajectory:
             raise ParameterError(f"{trajectory.pdb_path}: missing; {advice}")
         if frames == 0:
             return trajectory, []
+        if not trajectory.dcd_path.exists():
+            raise ParameterError(f"{trajectory.dcd_path}: missing, the checkpoint has {frames} "
+                                 f"frames; {advice}")
         try:
             with DCDTrajectoryFile(str(trajectory.dcd_path), "r") as handle:
                 xyz = handle.read()[0]
-        except FileNotFoundError:
-            raise ParameterError(f"{trajectory.dcd_path}: missing, the checkpoint has {frames} "
-                                 f"frames; {advice}") from None
         except Exception as exc:  # mdtraj raises IOError, ValueError, ... on damaged files
             raise ParameterError(f"{trajectory.dcd_path}: unreadable ({exc}); {advice}") from None
         if len(xyz) < frames:

@@ -192,6 +192,22 @@ class ShrinkRun:
         for reporter in self.reporters:
             self.resume_notes += reporter.resume(meta["reporters"].get(reporter.name, {}), arrays)
 
+    def start_at(self, step: int, positions: np.ndarray, previous: np.ndarray | None = None,
+                 events: dict[str, tuple[dict, np.ndarray]] | None = None) -> None:
+        """Place a fresh run at ``step`` holding ``positions`` (what-if studies, benchmarks).
+
+        The zero-strain start is skipped; ``events`` ``{name: (record, positions)}``
+        count as fired already (a record needs at least ``mode`` for a first generation).
+        """
+        strain = self.strain_of(step)
+        self.stepper.place(positions, strain, previous)
+        self.step, self.started_fresh = int(step), False
+        for name, (record, where) in (events or {}).items():
+            self.detector.record(name, where, strain, step, self.system.model.a2_at(strain))
+            self.detector.events[name].update(record)
+            if name == "first_generation":
+                self.detector.band_mode = int(record["mode"])
+
     # ------------------------------------------------------------ one step
     def _kick(self, step: int) -> np.ndarray | None:
         if self.kick_every is None or step % self.kick_every:

@@ -71,6 +71,7 @@ except ImportError:  # pragma: no cover - not POSIX: points are not locked
     fcntl = None
 
 from mdwrinkle.errors import MdwrinkleError, ParameterError, RunFailure
+from mdwrinkle.summary import RunSummary
 from mdwrinkle.parameters import SECTIONS, SystemParameters, system_from_dict
 
 #: Columns of sweep.csv after the swept keys.
@@ -183,39 +184,42 @@ def point_name(point: Mapping[str, Any]) -> str:
 # ------------------------------------------------------------------ one point
 def finished_summary(folder: str | Path, system: SystemParameters) -> dict | None:
     """The summary of a finished run of ``system`` in ``folder``, or None."""
-    path = Path(folder) / "summary.json"
     try:
-        summary = json.loads(path.read_text())
-    except (OSError, ValueError):
+        summary = RunSummary.read(folder)
+    except MdwrinkleError:
         return None
-    if summary.get("finished") is True and summary.get("parameters") == system.to_dict():
-        return summary
+    if summary.finished is True and summary.parameters == system.to_dict():
+        return summary.to_json()
     return None
 
 
-def _event(summary: dict, name: str) -> dict:
-    return summary.get(name) or {}
+def summary_row(summary: dict | RunSummary) -> dict[str, Any]:
+    """The table columns of one run's summary (a :class:`~mdwrinkle.summary.RunSummary`
+    or its JSON)."""
+    if not isinstance(summary, RunSummary):
+        summary = RunSummary.from_json(summary)
+    first, second, down = summary.first_generation, summary.second_generation, summary.breakdown
+    first_full = summary.events.get("first_generation") or {}
+    prediction = summary.linear_stability or {}
 
+    def of(brief, name):
+        return None if brief is None else getattr(brief, name)
 
-def summary_row(summary: dict) -> dict[str, Any]:
-    """The table columns of one run's summary."""
-    first, second = _event(summary, "first_generation"), _event(summary, "second_generation")
-    first_full = (summary.get("events") or {}).get("first_generation") or {}
-    prediction = summary.get("linear_stability") or {}
     return {
-        "first_strain": first.get("strain"), "first_mode": first.get("mode"),
-        "first_growing_mode": first.get("growing_mode"),
+        "first_strain": of(first, "strain"), "first_mode": of(first, "mode"),
+        "first_growing_mode": of(first, "growing_mode"),
         "first_amplitude": first_full.get("amplitude"),
         "first_wavelength": first_full.get("wavelength"),
         "first_defect": first_full.get("defect"),
-        "second_strain": second.get("strain"), "second_mode": second.get("mode"),
-        "second_growing_mode": second.get("growing_mode"),
-        "breakdown_strain": _event(summary, "breakdown").get("strain"),
-        "status": summary.get("status"), "finished": summary.get("finished"),
-        "steps": summary.get("steps"), "final_strain": summary.get("final_strain"),
+        "second_strain": of(second, "strain"), "second_mode": of(second, "mode"),
+        "second_growing_mode": of(second, "growing_mode"),
+        "first_generation_life": summary.first_generation_life,
+        "breakdown_strain": of(down, "strain"),
+        "status": summary.status, "finished": summary.finished,
+        "steps": summary.steps, "final_strain": summary.final_strain,
         "linear_onset_strain": prediction.get("onset_strain"),
         "linear_mode": prediction.get("mode"),
-        "message": summary.get("message") or "",
+        "message": summary.message or "",
     }
 
 

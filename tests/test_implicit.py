@@ -21,7 +21,8 @@ import pytest
 from mdwrinkle import reference
 from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.geometry import initial_positions, ring
-from mdwrinkle.implicit import ExplicitEulerStepper, LinearlyImplicitStepper, RingHessian, hessian
+from mdwrinkle.implicit import (ACCURACY, ExplicitEulerStepper, LinearlyImplicitStepper, RingHessian,
+                                 automatic_time_step, hessian)
 from mdwrinkle.parameters import ModelParameters
 from mdwrinkle.stability import circular_equilibrium, dispersion, linear_onset, lowest_mode
 
@@ -186,3 +187,15 @@ def test_bad_parameters_name_the_key(key, value):
     model = ModelParameters(**{**FINITE_MODE, "N": 40, "R0": 3.0})
     with pytest.raises(ParameterError, match=key):
         noisy_stepper(model, **{key: value})
+
+
+def test_automatic_time_step_is_set_by_the_fastest_growth_rate():
+    model = ModelParameters(**FINITE_MODE)
+    sigma = -float(np.nanmin(dispersion(model, 0.2)))
+    dt = automatic_time_step(model, rate=2e-4, max_strain=0.2)
+    assert dt == pytest.approx(ACCURACY / sigma, rel=1e-12)
+    assert 0.25 < dt < 0.35  # 0.30 here: 60x the explicit stability limit 2 / lambda_max = 0.005
+    # a stable circle up to max_strain: the strain per step caps it
+    assert automatic_time_step(model, rate=2e-4, max_strain=0.05) == pytest.approx(1e-4 / 2e-4)
+    with pytest.raises(ParameterError, match="protocol.rate"):
+        automatic_time_step(model, rate=0.0, max_strain=0.2)

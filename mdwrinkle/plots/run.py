@@ -26,7 +26,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from mdtraj.formats import DCDTrajectoryFile  # noqa: E402
 
-from mdwrinkle.errors import ParameterError  # noqa: E402
+from mdwrinkle.errors import ParameterError
+from mdwrinkle.summary import RunSummary  # noqa: E402
 from mdwrinkle.geometry import split_chains  # noqa: E402
 from mdwrinkle.outputs import read_observables  # noqa: E402
 from mdwrinkle.plots.animation import (  # noqa: E402
@@ -62,12 +63,9 @@ def draw_rings(ax, positions: np.ndarray, title: str) -> None:
 
 
 def read_summary(folder: str | Path) -> dict:
-    """``summary.json`` of a run folder; a :class:`ParameterError` naming the folder if absent."""
-    path = Path(folder) / "summary.json"
-    if not path.is_file():
-        raise ParameterError(f"{folder}: no summary.json, so not a run folder "
-                             "(made by `mdwrinkle run`)")
-    return json.loads(path.read_text())
+    """``summary.json`` of a run folder (through :class:`~mdwrinkle.summary.RunSummary`);
+    a :class:`ParameterError` naming the folder if absent."""
+    return RunSummary.read(folder).to_json()
 
 
 def read_events(folder: str | Path) -> dict[str, dict]:

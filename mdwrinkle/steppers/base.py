@@ -107,6 +107,12 @@ class Stepper(ABC):
             holds the last good state, :meth:`failed_positions` where it failed.
         """
 
+    def place(self, positions: np.ndarray, strain: float, previous: np.ndarray | None = None) -> None:
+        """Hold ``positions`` at ``strain`` (a state prepared elsewhere: what-if studies,
+        benchmarks); ``previous`` is the state one step before, where the protocol
+        extrapolates from it."""
+        raise NotImplementedError(f"protocol {self.kind!r} cannot be placed at a state")
+
     def failed_positions(self) -> np.ndarray:
         """Where the last failed :meth:`advance` stopped (default: :attr:`positions`)."""
         return self.positions

@@ -173,6 +173,13 @@ class FiniteRateStepper(Stepper):
         self._positions = positions
         return StepReport(strain=self.strain, rms_force=rms, max_force=fmax, work=steps)
 
+    def place(self, positions, strain, previous=None) -> None:
+        step = int(round(strain / self.rate_dt))
+        self.integrator.setGlobalVariableByName("nstep", float(step))
+        self.rings.set_a2(self.model.a2_at(self.rate_dt * step))
+        self.rings.set_positions(positions)
+        self._positions = np.array(positions, dtype=float)
+
     def failed_positions(self) -> np.ndarray:
         return self._failed
 

@@ -84,6 +84,9 @@ class PaperCGStepper(Stepper):
         start = self._positions if kick is None else self._positions + kick
         return self._relax(start, strain)
 
+    def place(self, positions, strain, previous=None) -> None:
+        self._positions, self._strain = np.array(positions, dtype=float), float(strain)
+
     def failed_positions(self) -> np.ndarray:
         return self._failed
 

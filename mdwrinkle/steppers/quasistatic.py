@@ -117,6 +117,13 @@ class QuasiStaticStepper(Stepper):
         return StepReport(strain=self._strain, rms_force=report.rms_force,
                           max_force=report.max_force, work=report.minimizer_calls)
 
+    def place(self, positions, strain, previous=None) -> None:
+        positions = np.array(positions, dtype=float)
+        self.relaxer.restore({"current": positions,
+                              "previous": positions if previous is None else np.array(previous, dtype=float),
+                              "a2": self.model.a2_at(strain)})
+        self._strain = float(strain)
+
     def failed_positions(self) -> np.ndarray:
         return self.relaxer.rings.positions()
 

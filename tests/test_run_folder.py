@@ -1,0 +1,142 @@
+"""A run folder that is damaged, resumed or odd: every case one line, nothing lost (issue 11)."""
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+from mdwrinkle.cli import main
+from mdwrinkle.errors import ParameterError
+from mdwrinkle.outputs import OBSERVABLE_COLUMNS
+from mdwrinkle.parameters import system_from_dict
+from mdwrinkle.run import ShrinkRun, number_of_steps, run_shrink
+
+SMALL = system_from_dict({
+    "model": {"N": 24, "R0": 3.0, "J": 0.5},
+    "protocol": {"delta": 1e-3, "max_strain": 0.03, "report_every": 4, "trajectory_every": 5,
+                 "checkpoint_every": 7, "platform": "Reference"},
+})
+
+
+@pytest.fixture
+def interrupted(tmp_path):
+    """A run stopped at step 11 (last checkpoint at step 11, as ``max_steps`` writes one)."""
+    run_shrink(SMALL, tmp_path / "run", max_steps=11)
+    return tmp_path / "run"
+
+
+def test_observables_csv_is_plain_csv_with_one_line_ending(interrupted):
+    run_shrink(SMALL, interrupted)  # resume to the end
+    data = (interrupted / "observables.csv").read_bytes()
+    assert b"\r" not in data
+    table = np.genfromtxt(interrupted / "observables.csv", delimiter=",", names=True)
+    assert table.dtype.names == tuple(OBSERVABLE_COLUMNS)
+    assert list(table["step"]) == [0, 4, 8, 12, 16, 20, 24, 28]
+    pandas = pytest.importorskip("pandas")
+    frame = pandas.read_csv(interrupted / "observables.csv", comment="#")
+    assert all(frame[c].dtype.kind in "fi" for c in OBSERVABLE_COLUMNS)
+
+
+def test_resume_is_byte_identical(interrupted, tmp_path):
+    run_shrink(SMALL, interrupted)
+    run_shrink(SMALL, tmp_path / "whole")
+    for name in ("observables.csv", "trajectory.dcd", "spectra.npz", "final_state.npz"):
+        assert (interrupted / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
+
+
+def test_rows_written_after_the_checkpoint_are_cut_and_said(tmp_path):
+    run = ShrinkRun(SMALL, tmp_path)
+    run.run(max_steps=7)  # checkpoint at 7, rows 0 and 4
+    with (tmp_path / "observables.csv").open("a") as handle:  # as a killed run leaves it
+        handle.write("8,0.008,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1\n9,0.00")
+    resumed = ShrinkRun(SMALL, tmp_path)
+    assert any("cut 2 row(s)" in note for note in resumed.resume_notes)
+    summary = resumed.run()
+    assert any("cut 2 row(s)" in note for note in summary["resume_notes"])
+    run_shrink(SMALL, tmp_path / "whole")
+    assert (tmp_path / "observables.csv").read_bytes() == (tmp_path / "whole" / "observables.csv").read_bytes()
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda f: (f / "observables.csv").unlink(), "observables.csv: missing"),
+    (lambda f: (f / "observables.csv").write_text(",".join(OBSERVABLE_COLUMNS) + "\n"), "has 0 complete rows"),
+    (lambda f: (f / "trajectory.dcd").unlink(), "trajectory.dcd: missing"),
+    (lambda f: (f / "trajectory.dcd").write_bytes((f / "trajectory.dcd").read_bytes()[:300]), "trajectory.dcd"),
+    (lambda f: (f / "checkpoint.npz").write_bytes((f / "checkpoint.npz").read_bytes()[:200]), "checkpoint.npz: damaged"),
+    (lambda f: (f / "parameters.json").write_text("{not json"), "parameters.json: damaged"),
+    (lambda f: (f / "parameters.json").write_text("[1, 2]"), "not a parameters file"),
+    (lambda f: (f / "parameters.json").unlink(), "parameters.json: missing"),
+])
+def test_a_damaged_folder_is_refused_in_one_line(interrupted, capsys, damage, message):
+    damage(interrupted)
+    with pytest.raises(ParameterError, match=message):
+        ShrinkRun(SMALL, interrupted)
+    toml = interrupted.parent / "small.toml"
+    toml.write_text("".join(f"[{s}]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in t.items())
+                            for s, t in SMALL.to_dict().items()))
+    assert main(["run", str(toml), "--out", str(interrupted), "--quiet", "--no-plots"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and message.split(":")[0] in err
+
+
+def test_overwrite_starts_afresh_in_a_damaged_folder(interrupted):
+    (interrupted / "checkpoint.npz").write_bytes(b"garbage")
+    summary = run_shrink(SMALL, interrupted, overwrite=True)
+    assert summary["status"] == "completed"
+    with zipfile.ZipFile(interrupted / "checkpoint.npz"):
+        pass
+
+
+def test_out_that_is_a_file_is_refused(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ParameterError, match="is a file, not a folder"):
+        ShrinkRun(SMALL, tmp_path / "file")
+    assert main(["run", "--out", str(tmp_path / "file")]) == 2
+
+
+@pytest.mark.parametrize("max_strain, delta", [(0.99999999, 1e-5), (0.9999999999, 0.1), (0.12, 5e-4),
+                                               (0.3, 0.1), (0.03, 1e-3)])
+def test_the_last_step_never_passes_max_strain(max_strain, delta):
+    system = SMALL.replace(protocol={"max_strain": max_strain, "delta": delta})
+    steps = number_of_steps(system)
+    assert steps * delta <= max_strain * (1 + 1e-12)
+    assert (steps + 1) * delta > max_strain * (1 + 1e-12)
+    assert system.model.a2_at(steps * delta) > 0
+
+
+def test_a_run_up_to_nearly_full_strain_keeps_its_results(tmp_path):
+    """max_strain close to 1: the steps stop short of a2 = 0, and the run ends with its outputs."""
+    system = SMALL.replace(protocol={"max_strain": 0.9999999999, "delta": 0.1, "report_every": 1},
+                           events={"crossing_window": 3})
+    try:
+        summary = run_shrink(system, tmp_path)
+        assert summary["final_strain"] < 1
+    except Exception as exc:  # a failure midway must still have written everything
+        from mdwrinkle.errors import RunFailure
+
+        assert isinstance(exc, RunFailure)
+    for name in ("summary.json", "final_state.npz", "checkpoint.npz", "observables.csv"):
+        assert (tmp_path / name).exists()
+
+
+def test_stop_at_breakdown_false_runs_past_a_crossing(tmp_path, monkeypatch):
+    """With stop_at_breakdown = false a crossing that the relaxation survives is recorded
+    and the run goes on to max_strain."""
+    from mdwrinkle import events as events_module
+
+    calls = {"n": 0}
+    real = events_module.chains_cross
+
+    def crossing_at_step_5(positions, window=None):
+        calls["n"] += 1
+        return calls["n"] == 5 or real(positions, window)
+
+    monkeypatch.setattr(events_module, "chains_cross", crossing_at_step_5)
+    keep_going = SMALL.replace(protocol={"stop_at_breakdown": False})
+    summary = run_shrink(keep_going, tmp_path / "go")
+    assert summary["breakdown"]["strain"] == pytest.approx(5e-3)
+    assert summary["status"] == "completed" and summary["steps"] == 30
+    calls["n"] = 0
+    stop = run_shrink(SMALL, tmp_path / "stop")
+    assert stop["status"] == "breakdown" and stop["steps"] == 5
