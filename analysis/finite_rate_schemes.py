@@ -83,6 +83,15 @@ def _std(rows, key):
     return float(np.std(values, ddof=1)) if len(values) > 1 else None
 
 
+def _difference_se(rows, ref_rows, key):
+    """Standard error of the difference of the means of ``key`` (None with < 2 runs on a side)."""
+    a = [r[key] for r in rows if r[key] is not None]
+    b = [r[key] for r in ref_rows if r[key] is not None]
+    if len(a) < 2 or len(b) < 2:
+        return None
+    return float(np.sqrt(np.var(a, ddof=1) / len(a) + np.var(b, ddof=1) / len(b)))
+
+
 def summarize(rows: list[dict], reference: tuple[str, float, int]) -> list[dict]:
     """Per scheme: mean/range of the events, differences to the reference, verdict."""
     groups: dict[tuple, list[dict]] = {}
@@ -105,6 +114,8 @@ def summarize(rows: list[dict], reference: tuple[str, float, int]) -> list[dict]
         for event in ("first", "second", "end"):
             s, m = _mean(group, f"{event}_strain"), _mean(group, f"{event}_mode")
             entry[f"{event}_strain"], entry[f"{event}_mode"] = s, m
+            se = _difference_se(group, ref_rows, f"{event}_strain")
+            entry[f"d_{event}_strain_se"] = se
             rs, rm = ref[f"{event}_strain"], ref[f"{event}_mode"]
             if s is None or rs is None:
                 entry[f"d_{event}_strain"] = entry[f"d_{event}_mode"] = None
@@ -118,6 +129,9 @@ def summarize(rows: list[dict], reference: tuple[str, float, int]) -> list[dict]
             if event != "second":  # the detector's second generation: shown, not judged (see notes)
                 ok = ok and abs(d_strain) <= STRAIN_TOLERANCE and abs(d_mode) <= spread
         entry["equal_accuracy"] = bool(ok)
+        d, se = entry.get("d_end_strain"), entry.get("d_end_strain_se")
+        entry["end_bias"] = bool(d is not None and se is not None and se > 0 and abs(d) > 2 * se
+                                 and len(group) >= 4)
         table.append(entry)
     return table
 
@@ -127,6 +141,10 @@ def _fmt(triple, digits):
         return "-"
     mean, lo, hi = triple
     return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def _se(value):
+    return "" if value is None else f" +- {value:.4f}"
 
 
 def _sd(value):
@@ -150,7 +168,7 @@ def markdown(table: list[dict], command: str, seeds, reference) -> str:
         "(at least 1).",
         "",
         "| scheme | dt | J every | steps | wall s/run | s1 | n1 | s2 | n2 | sE (sd) | nE | kind "
-        "| d s1 | d n1 | d sE | d nE | failures | equal accuracy |",
+        "| d s1 | d n1 | d sE +- se | d nE | failures | equal accuracy |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
@@ -165,14 +183,20 @@ def markdown(table: list[dict], command: str, seeds, reference) -> str:
             f"{_fmt(e['end_strain'], 4)} ({_sd(e['end_strain_std'])}) | "
             f"{_fmt(e['end_mode'], 1)} | {', '.join(e['end_kinds'])} | "
             f"{d(e['d_first_strain'], 4)} | {d(e['d_first_mode'], 1)} | "
-            f"{d(e['d_end_strain'], 4)} | {d(e['d_end_mode'], 1)} | {e['failures']} | "
+            f"{d(e['d_end_strain'], 4)}{_se(e.get('d_end_strain_se'))}{' (bias)' if e['end_bias'] else ''} | "
+            f"{d(e['d_end_mode'], 1)} | {e['failures']} | "
             f"{'yes' if e['equal_accuracy'] else 'no'} |")
     good = [e for e in table if e["equal_accuracy"] and e["scheme"] == "implicit"]
-    if good:
-        best = min(good, key=lambda e: e["wall_s"])
-        lines += ["", f"Fastest implicit scheme at equal accuracy: dt = {best['dt']:g}, "
-                      f"Hessian every {best['jacobian_every']} step(s): {best['steps']:.0f} steps, "
-                      f"{best['wall_s']:.2f} s per run."]
+    clean = [e for e in good if not e["end_bias"]]
+    lines += ["", "d sE: difference +- its standard error (seed scatter of both means); (bias): "
+                  "|d sE| > 2 standard errors with >= 4 seeds, a significant shift even where within the "
+                  "tolerance (with 2 seeds the seed scatter is too poorly known to say)."]
+    for label, rows in (("at equal accuracy", good), ("at equal accuracy and no significant bias", clean)):
+        if rows:
+            best = max(rows, key=lambda e: (e["dt"], e["jacobian_every"]))
+            lines += ["", f"Largest implicit dt {label}: dt = {best['dt']:g} (Hessian every "
+                          f"{best['jacobian_every']} step(s): {best['steps']:.0f} steps, "
+                          f"{best['wall_s']:.2f} s per run here)."]
     return "\n".join(lines) + "\n"
 
 

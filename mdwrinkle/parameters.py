@@ -145,10 +145,11 @@ class ProtocolParameters:
         "the Hessian at the start)",
     )
     scheme: str = _param(
-        "explicit",
+        "auto",
         _check(str, "one of 'auto', 'explicit', 'implicit'", choices=SCHEMES),
-        "finite_rate: 'explicit' Euler inside an OpenMM CustomIntegrator; 'implicit': "
-        "linearly implicit Euler (NumPy/SciPy) whose step is not limited by the stiff springs",
+        "finite_rate: 'explicit' Euler inside an OpenMM CustomIntegrator (dt < 2/lambda_max); "
+        "'implicit': linearly implicit Euler (NumPy/SciPy), dt set by the wrinkles' growth "
+        "rates; 'auto': the fastest at equal events, measured: implicit (analysis/BENCHMARK.md)",
     )
     ftol: float = _param(
         1e-10, POSITIVE,

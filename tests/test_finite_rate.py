@@ -38,7 +38,8 @@ DT_STRAIN_SHIFT = 0.002
 def finite_rate(**protocol):
     return system_from_dict({
         "model": MODEL,
-        "protocol": {"kind": "finite_rate", "rate": 1e-3, "delta": 1e-3, "max_strain": 0.2,
+        "protocol": {"kind": "finite_rate", "scheme": "explicit", "rate": 1e-3, "delta": 1e-3,
+                     "max_strain": 0.2,
                      "report_every": 5, "trajectory_every": 20, "checkpoint_every": 25,
                      "platform": "Reference", **protocol},
     })
@@ -203,3 +204,34 @@ def test_other_platforms_run_the_same_dynamics(platform):
     # the same equation, other noise streams (kT 1.7e-16: RMS 1e-9 per step) and round-off
     assert np.max(np.abs(reference.positions - other.positions)) < 1e-6
     assert math.isclose(reference.a2, other.a2, rel_tol=1e-14)
+
+
+def test_how_often_a_run_reports_does_not_change_its_dynamics(tmp_path):
+    finals = []
+    for every in (1, 3, 1000):
+        system = finite_rate(max_strain=0.01, rate=3e-3, report_every=every, trajectory_every=every)
+        run_shrink(system, tmp_path / str(every))
+        with np.load(tmp_path / str(every) / "final_state.npz") as final:
+            finals.append(final["positions"])
+    for other in finals[1:]:
+        np.testing.assert_array_equal(finals[0], other)
+
+
+def test_auto_scheme_is_the_implicit_one_and_resumes_bit_identically(tmp_path):
+    from mdwrinkle.steppers.finite_rate_implicit import ImplicitFiniteRateStepper
+
+    system = finite_rate(scheme="auto", rate=3e-3, max_strain=0.05, checkpoint_every=7)
+    whole = run_shrink(system, tmp_path / "whole")
+    assert whole["stepper"]["scheme"] == "implicit"
+    assert whole["stepper"]["dt"] > 5 * automatic_time_step(system.model)  # the explicit limit
+    run_shrink(system, tmp_path / "split", max_steps=17)
+    split = run_shrink(system, tmp_path / "split")
+    assert split["events"] == whole["events"]
+    for name in ("final_state.npz", "spectra.npz"):
+        with np.load(tmp_path / "whole" / name) as a, np.load(tmp_path / "split" / name) as b:
+            for key in a.files:
+                np.testing.assert_array_equal(a[key], b[key])
+    assert (tmp_path / "whole" / "observables.csv").read_bytes() == \
+        (tmp_path / "split" / "observables.csv").read_bytes()
+    from mdwrinkle.steppers import make_stepper
+    assert isinstance(make_stepper(system, _start(system)), ImplicitFiniteRateStepper)

@@ -15,16 +15,17 @@ import numpy as np
 from mdwrinkle.parameters import SystemParameters
 from mdwrinkle.steppers.base import StepReport, Stepper
 
-#: ``protocol.kind`` -> "module:class" of its stepper (imported on first use).
+#: ``protocol.kind`` -> "module:callable" making its stepper (imported on first use):
+#: a Stepper class, or a factory of one (finite_rate picks its scheme).
 STEPPERS = {
     "quasistatic": "mdwrinkle.steppers.quasistatic:QuasiStaticStepper",
-    "finite_rate": "mdwrinkle.steppers.finite_rate:FiniteRateStepper",
+    "finite_rate": "mdwrinkle.steppers.finite_rate_implicit:finite_rate_stepper",
     "paper_cg": "mdwrinkle.steppers.paper_cg:PaperCGStepper",
 }
 
 
-def stepper_class(kind: str) -> type[Stepper]:
-    """The stepper class registered for ``protocol.kind``."""
+def stepper_class(kind: str):
+    """The stepper class (or factory) registered for ``protocol.kind``."""
     module, name = STEPPERS[kind].split(":")
     return getattr(importlib.import_module(module), name)
 

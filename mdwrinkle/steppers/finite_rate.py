@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 import openmm
 
+from mdwrinkle import reference
 from mdwrinkle.errors import RunFailure
 from mdwrinkle.openmm_system import A2_PARAMETER, OpenMMRings
 from mdwrinkle.parameters import ModelParameters, SystemParameters
@@ -106,6 +107,7 @@ def overdamped_integrator(model: ModelParameters, dt: float, rate: float, temper
     integrator.addComputePerDof("x", "x + dt*f + sqrt(2*kT*dt)*gaussian*plane")
     integrator.addComputeGlobal("nstep", "nstep + 1")
     integrator.addComputeGlobal(A2_PARAMETER, "a2_0*(1 - rate_dt*nstep)")
+    integrator.setKineticEnergyExpression("0")  # an overdamped flow has none
     integrator.setRandomNumberSeed(seed)
     return integrator
 
@@ -155,7 +157,11 @@ class FiniteRateStepper(Stepper):
         return self.step * self.dt
 
     def energy_terms(self) -> dict[str, float]:
-        return self.rings.energy_terms()
+        """Energy by term from the NumPy reference (parity-tested against OpenMM): an
+        energy query of the integrator's context shifts OpenMM's random-number
+        stream on the Reference platform, which would make a run depend on how
+        often it reports (tests/test_finite_rate.py)."""
+        return reference.energy_terms(self._positions, self.model, self.a2)
 
     def advance(self, strain: float, kick: np.ndarray | None = None) -> StepReport:
         if kick is not None:
