@@ -59,10 +59,13 @@ from mdwrinkle.stability import dispersion, linear_onset  # noqa: E402
 
 #: The lead's rate-series system (/tmp/fr/base.toml): bond normals, equation's
 #: pairing V = 50, 2, 1, N = 200, R0 = 15, a3 = 0.3, J = 0.01, rate 2e-4.
+#: The explicit scheme (OpenMM CustomIntegrator, dt = 1/lambda_max) is the
+#: reference here; ``--scheme implicit`` reruns a candidate with the
+#: linearly implicit Euler of ``protocol.scheme = "auto"``.
 BASE = {
     "model": {"N": 200, "R0": 15.0, "a3": 0.3, "J": 0.01, "V1": 50.0, "V2": 2.0, "V3": 1.0,
               "bending": "bond"},
-    "protocol": {"kind": "finite_rate", "rate": 2e-4, "dt": 0.0, "delta": 5e-4,
+    "protocol": {"kind": "finite_rate", "scheme": "explicit", "rate": 2e-4, "dt": 0.0, "delta": 5e-4,
                  "max_strain": 0.25, "report_every": 2, "trajectory_every": 20,
                  "checkpoint_every": 100000, "platform": "Reference"},
     "noise": {"amplitude": 1e-6, "temperature": 1.6667e-16, "seed": 0},
@@ -145,6 +148,28 @@ CANDIDATES = {
     "base_a3_1": ({"model": {"a3": 1.0}, "protocol": {"max_strain": 0.22}},
                   "base with a thick a3 = 1"),
 }
+
+
+
+def _family(name: str, why: str, max_strain: float = 0.36, rate: float = 5e-5, **model) -> None:
+    """Add a variant of the few-wavelength family (V1 = V2 = 10, J = 1, V3 = 0.1, a3 = 2)."""
+    values = {"V1": 10.0, "V2": 10.0, "J": 1.0, "V3": 0.1, "a3": 2.0, **model}
+    CANDIDATES[name] = ({"model": values, "protocol": {"max_strain": max_strain, "rate": rate}}, why)
+
+
+_family("fam_J3", "family with J = 3", max_strain=0.4, J=3.0)
+_family("fam_J0.3", "family with J = 0.3", J=0.3)
+_family("fam_V3_0.3", "family with V3 = 0.3", V3=0.3)
+_family("fam_rate2e-4", "family at rate 2e-4", rate=2e-4)
+_family("fam_rate2e-5", "family at rate 2e-5", rate=2e-5)
+_family("fam_a3_1.5", "family with a3 = 1.5", a3=1.5)
+_family("fam_V3", "family with V1 = V2 = 3", V1=3.0, V2=3.0)
+_family("fam_V30", "family with V1 = V2 = 30", V1=30.0, V2=30.0)
+_family("fam_text", "family with the text pairing V1 = 2, V2 = 10", V1=2.0)
+_family("fam_a3_4", "family with a3 = 4", a3=4.0)
+_family("fam_rate1e-3", "family at rate 1e-3", rate=1e-3)
+_family("fam_J10_V3_0.03", "family with J = 10, V3 = 0.03 (n_c ~ 4)", J=10.0, V3=0.03)
+_family("fam_N100", "family at N = 100, R0 = 7.5", N=100, R0=7.5)
 
 #: Initial amplitude of each mode for the linear-growth prediction: the
 #: initial noise (RMS 1e-6 per coordinate) spread over ~N/2 modes at N = 200.
@@ -290,6 +315,8 @@ def main(argv=None) -> None:
     parser.add_argument("--tiny", action="store_true", help="one small fast run (CI, < 60 s)")
     parser.add_argument("--plot", nargs="*", help="only plot these finished runs")
     parser.add_argument("--list", action="store_true", help="list the candidates")
+    parser.add_argument("--scheme", choices=("explicit", "implicit", "auto"),
+                        help="rerun with this protocol.scheme (run folder NAME_SCHEME)")
     parser.add_argument("--out", type=Path, default=ROOT / "analysis" / "output" / "finite_rate_explore")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -310,7 +337,11 @@ def main(argv=None) -> None:
         return
     names = args.only or list(CANDIDATES)
     for name in names:
-        run_candidate(name, CANDIDATES[name][0], args.out)
+        if args.scheme:
+            run_candidate(f"{name}_{args.scheme}", CANDIDATES[name][0], args.out,
+                          {"protocol": {"scheme": args.scheme}})
+        else:
+            run_candidate(name, CANDIDATES[name][0], args.out)
 
 
 if __name__ == "__main__":

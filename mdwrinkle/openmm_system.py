@@ -69,7 +69,7 @@ def get_platform(name: str) -> openmm.Platform:
 
 
 @dataclass(frozen=True)
-class RingSystem:
+class BuiltForces:
     """An ``openmm.System`` for Eq. (sim) with its forces by term name."""
 
     system: openmm.System
@@ -77,7 +77,7 @@ class RingSystem:
     model: ModelParameters
 
 
-def build_system(model: ModelParameters, a2: float | None = None) -> RingSystem:
+def build_system(model: ModelParameters, a2: float | None = None) -> BuiltForces:
     """Build the OpenMM system of Eq. (sim).
 
     Parameters
@@ -121,7 +121,7 @@ def build_system(model: ModelParameters, a2: float | None = None) -> RingSystem:
     for term in sorted(forces, key=FORCE_GROUPS.__getitem__):
         forces[term].setForceGroup(FORCE_GROUPS[term])
         system.addForce(forces[term])
-    return RingSystem(system=system, forces=forces, model=model)
+    return BuiltForces(system=system, forces=forces, model=model)
 
 
 class OpenMMRings:
@@ -146,11 +146,11 @@ class OpenMMRings:
     def __init__(self, model: ModelParameters, positions: np.ndarray, a2: float | None = None,
                  platform: str = "CPU", integrator: openmm.Integrator | None = None):
         self.model = model
-        self.rings = build_system(model, a2)
+        self.built = build_system(model, a2)
         self.platform_name = platform
         self._integrator = (openmm.VerletIntegrator(1e-3) if integrator is None  # never stepped
                             else integrator)
-        self.context = openmm.Context(self.rings.system, self._integrator, get_platform(platform))
+        self.context = openmm.Context(self.built.system, self._integrator, get_platform(platform))
         self.set_positions(positions)
 
     @property
@@ -203,7 +203,7 @@ class OpenMMRings:
     def energy_terms(self) -> dict[str, float]:
         """Energy by term of Eq. (sim), in the paper's convention (see module docstring)."""
         terms = {}
-        for term, force in self.rings.forces.items():
+        for term, force in self.built.forces.items():
             state = self._state(getEnergy=True, groups={force.getForceGroup()})
             terms[term] = state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole)
         terms["bending"] -= self.bending_offset

@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.resources
 import math
+import numbers
 import os
 import sys
 from dataclasses import dataclass, field
@@ -32,6 +33,8 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
+
+import numpy as np
 
 from mdwrinkle.errors import ParameterError
 
@@ -297,6 +300,10 @@ def _coerce(section: str, spec: dataclasses.Field, value: Any) -> Any:
     name = f"{section}.{spec.name}"
     kind = meta["kind"]
     accepted = meta["accepted"]
+    if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
+        value = int(value)  # NumPy integers (from a sweep grid, a script) as plain ones
+    elif isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+        value = float(value)
     if kind is float:
         ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
         value = float(value) if ok_type else value

@@ -197,3 +197,18 @@ def test_memory_estimate_bounds_a_measured_peak():
     peak = int(done.stdout.split()[-1])
     system = system_from_dict({"model": {"N": N}, "protocol": {"delta": 0.1, "max_strain": 0.2}})
     assert peak < estimated_memory_bytes(system)
+
+
+def test_numpy_numbers_are_taken_as_plain_ones():
+    import numpy as np
+
+    from mdwrinkle.parameters import system_from_dict
+
+    system = system_from_dict({"model": {"N": np.int64(24), "J": np.float32(0.25)}})
+    assert system.model.N == 24 and type(system.model.N) is int
+    assert system.model.J == 0.25 and type(system.model.J) is float
+    import pytest as _pytest
+    from mdwrinkle.errors import ParameterError
+
+    with _pytest.raises(ParameterError, match=r"model.N: expected int, got float 24.5"):
+        system_from_dict({"model": {"N": np.float64(24.5)}})

@@ -29,7 +29,7 @@ def test_factor_two_in_k_is_caught(rings_setup):
     positions, a2 = rings_setup
     rings = OpenMMRings(MODEL, positions, a2=a2, platform="Reference")
     rings.set_a2(a2)
-    outer = rings.rings.forces["outer_springs"]
+    outer = rings.built.forces["outer_springs"]
     n = MODEL.N
     for i in range(n):  # k = V instead of 2V
         outer.setBondParameters(i, i, (i + 1) % n, MODEL.a1, MODEL.V1)
@@ -77,5 +77,5 @@ def test_reordering_the_terms_changes_nothing(rings_setup, monkeypatch):
     assert set(got) == set(expected)
     for term in expected:
         assert got[term] == pytest.approx(expected[term], rel=ENERGY_RTOL, abs=ENERGY_RTOL * MODEL.N)
-    for term, force in rings.rings.forces.items():
+    for term, force in rings.built.forces.items():
         assert force.getForceGroup() == reordered[term]
