@@ -105,7 +105,7 @@ from mdwrinkle.geometry import ring, seeded_noise  # noqa: E402
 from mdwrinkle.implicit import automatic_time_step  # noqa: E402
 from mdwrinkle.openmm_system import OpenMMRings, available_platforms  # noqa: E402
 from mdwrinkle.parameters import ModelParameters, NoiseParameters, ProtocolParameters, SystemParameters  # noqa: E402
-from mdwrinkle.protocol import automatic_tolerance  # noqa: E402
+from mdwrinkle.steppers.quasistatic import automatic_tolerance  # noqa: E402
 from mdwrinkle.relaxation import QuasiStaticRelaxer  # noqa: E402
 from mdwrinkle.stability import circular_equilibrium, linear_onset  # noqa: E402
 

@@ -264,7 +264,9 @@ def run_candidate(name: str, changes: dict, out: Path, overrides: dict | None = 
            "status": summary["status"], "first_generation": summary["first_generation"],
            "second_generation": summary["second_generation"], "breakdown": summary["breakdown"],
            "final_strain": summary["final_strain"], "dt": summary["stepper"]["dt"],
-           "wall_s": seconds, **verdict}
+           "scheme": summary["stepper"].get("scheme"), "wall_s": seconds,
+           "localization": {k: v for k, v in verdict.items() if isinstance(v, dict)},
+           "gap": verdict.get("gap"), "verdict": verdict["verdict"]}
     with (out / "explore.jsonl").open("a") as handle:
         handle.write(json.dumps(row, default=float) + "\n")
     loc2 = verdict.get("second_generation", {})

@@ -21,7 +21,7 @@ L-BFGS where they are not converged, the kicks, events and observables.
 4. **Conjugate gradients** (:func:`mdwrinkle.reference.conjugate_gradient`,
    the paper's minimizer, NumPy forces) for a few steps from the starts of
    (1) and (2), with the run's RMS-force tolerance
-   (:func:`mdwrinkle.protocol.automatic_tolerance`) and the extrapolated
+   (:func:`mdwrinkle.steppers.quasistatic.automatic_tolerance`) and the extrapolated
    guess ``2 x_k - x_{k-1}``, plus one step with a kick (the run kicks
    every ``kick_every`` steps).
 

@@ -37,6 +37,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 import numpy as np
 
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.protocol import STEPPERS
 
 #: Accepted values of ``model.bending``: the literal reading of the paper
 #: (normal to the line joining a particle's two neighbours, a 4-body term) and
@@ -47,8 +48,8 @@ BENDING_DEFINITIONS = ("neighbor", "bond")
 SYMMETRY_BREAKING = ("kick", "initial")
 
 #: Accepted values of ``protocol.kind``: how the rings follow the shrink
-#: (one stepper module each, registered in mdwrinkle.steppers).
-PROTOCOL_KINDS = ("quasistatic", "finite_rate", "paper_cg")
+#: (one stepper module each, registered in :data:`mdwrinkle.protocol.STEPPERS`).
+PROTOCOL_KINDS = tuple(STEPPERS)
 
 #: Accepted values of ``protocol.scheme`` (time stepping of ``finite_rate``).
 SCHEMES = ("auto", "explicit", "implicit")
@@ -129,7 +130,7 @@ class ProtocolParameters:
 
     kind: str = _param(
         "quasistatic",
-        _check(str, "one of 'quasistatic', 'finite_rate', 'paper_cg'", choices=PROTOCOL_KINDS),
+        _check(str, "one of " + ", ".join(repr(k) for k in PROTOCOL_KINDS), choices=PROTOCOL_KINDS),
         "'quasistatic': minimize after each shrink step; 'finite_rate': overdamped dynamics "
         "x <- x + dt F + sqrt(2 kT dt) xi while s = rate t; 'paper_cg': the paper's conjugate "
         "gradients after each shrink step, stopped by ftol",

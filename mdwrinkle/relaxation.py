@@ -1,7 +1,7 @@
 """One quasi-static step: shrink a2, guess the response, relax with OpenMM, check.
 
 This is the hot path of a run (10^4 to 10^5 calls), kept free of anything the
-step does not need.  The run loop (``mdwrinkle.protocol``) decides when to kick
+step does not need.  The run loop (``mdwrinkle.run``) decides when to kick
 and what to record.
 
 The starting guesses.  On the circular branch of Eq. (sim) the equilibrium

@@ -2,7 +2,7 @@
 
 A sweep is a base system plus a list of *points*, each a mapping of dotted
 keys (``"model.J"``, ``"protocol.delta"``, ``"model.bending"`` ...) to values.
-Each point is run with :func:`mdwrinkle.protocol.run_shrink` into its own
+Each point is run with :func:`mdwrinkle.run.run_shrink` into its own
 subfolder of the sweep folder, named after its values (``model.J=0.01`` ...),
 and the results are gathered into ``sweep.csv`` (one row per point, see
 :data:`COLUMNS`) and ``sweep.json``.
@@ -20,7 +20,7 @@ Where the runs execute:
 Restart.  A point whose folder holds a ``summary.json`` with
 ``finished = true`` and the same parameters is *not* run again (its files are
 not touched); an unfinished point resumes from its checkpoint
-(:class:`mdwrinkle.protocol.ShrinkRun`); a folder holding a run of other
+(:class:`mdwrinkle.run.ShrinkRun`); a folder holding a run of other
 parameters is an error of that point (status ``failed``, message in the
 table), not of the sweep.
 
@@ -303,7 +303,7 @@ def run_point(system_dict: dict, folder: str, options: dict | None = None) -> di
 
 def _run_locked(system: SystemParameters, folder_path: Path, options: dict | None) -> dict:
     """Run one point whose lock this process holds; returns its row."""
-    from mdwrinkle.protocol import run_shrink
+    from mdwrinkle.run import run_shrink
 
     done = finished_summary(folder_path, system)  # finished while we waited for the lock
     if done is not None:

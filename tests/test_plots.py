@@ -21,7 +21,7 @@ from mdwrinkle.plots.run import (
     FRAME_STRAIN_FILE, frame_strains, onset_threshold, plot_animation, read_events, read_frames, read_summary,
 )
 from mdwrinkle.plots.spectrogram import spectrogram_array
-from mdwrinkle.protocol import run_shrink
+from mdwrinkle.run import run_shrink
 from mdwrinkle.spectra import radial_displacement
 
 #: Circle stable up to max_strain (tests/test_run.py SMALL): no event, 7 frames.

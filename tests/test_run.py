@@ -15,7 +15,7 @@ from mdwrinkle.cli import main
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.outputs import OBSERVABLE_COLUMNS, read_observables
 from mdwrinkle.parameters import SystemParameters, system_from_dict
-from mdwrinkle.protocol import ShrinkRun, run_shrink
+from mdwrinkle.run import ShrinkRun, run_shrink
 from mdwrinkle.stability import linear_onset
 
 #: A small system whose circle is stable up to max_strain: fast, nothing fires.

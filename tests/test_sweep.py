@@ -92,7 +92,7 @@ def test_sweep_table_and_restart(base, tmp_path):
 
 
 def test_unfinished_point_resumes(base, tmp_path):
-    from mdwrinkle.protocol import run_shrink
+    from mdwrinkle.run import run_shrink
 
     system = sweep.point_system(base, {"model.J": 0.01})
     folder = tmp_path / sweep.point_name({"model.J": 0.01})

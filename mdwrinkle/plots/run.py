@@ -95,7 +95,7 @@ def frame_strains(folder: str | Path, n_frames: int | None = None) -> np.ndarray
 
     The one place that knows which step a frame was taken at.  If the run
     folder holds :data:`FRAME_STRAIN_FILE`, that is read.  Otherwise the
-    frames are those the quasi-static loop (``mdwrinkle.protocol``) writes: the
+    frames are those the run loop (``mdwrinkle.run``) writes: the
     start (step 0), every ``protocol.trajectory_every`` steps, and each step at
     which an event fired; not the last step if its relaxation failed or
     diverged (no state was kept).  The strain of step k is read from

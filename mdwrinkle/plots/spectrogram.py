@@ -8,7 +8,7 @@ is a bright band at large n that switches on suddenly and a second generation
 a bright band at smaller n that takes over later: both are seen at a glance.
 
 This module only draws arrays; :mod:`mdwrinkle.plots.run` reads them from the
-run folder (``spectra.npz``, written by :mod:`mdwrinkle.protocol`).
+run folder (``spectra.npz``, written by :mod:`mdwrinkle.run`).
 """
 
 from __future__ import annotations

@@ -1,9 +1,8 @@
 """Protocols: how the rings follow the shrink from one strain to the next.
 
 Each ``protocol.kind`` is one :class:`~mdwrinkle.steppers.base.Stepper`
-subclass in its own module; :data:`STEPPERS` maps the kind to it.  Adding a
-protocol is a new module plus one line here (and the kind's name in
-``mdwrinkle.parameters.PROTOCOL_KINDS``).
+subclass in its own module; :data:`mdwrinkle.protocol.STEPPERS` maps the kind
+to it.  Adding a protocol is a new module plus one line there.
 """
 
 from __future__ import annotations
@@ -13,15 +12,8 @@ import importlib
 import numpy as np
 
 from mdwrinkle.parameters import SystemParameters
+from mdwrinkle.protocol import STEPPERS
 from mdwrinkle.steppers.base import StepReport, Stepper
-
-#: ``protocol.kind`` -> "module:callable" making its stepper (imported on first use):
-#: a Stepper class, or a factory of one (finite_rate picks its scheme).
-STEPPERS = {
-    "quasistatic": "mdwrinkle.steppers.quasistatic:QuasiStaticStepper",
-    "finite_rate": "mdwrinkle.steppers.finite_rate_implicit:finite_rate_stepper",
-    "paper_cg": "mdwrinkle.steppers.paper_cg:PaperCGStepper",
-}
 
 
 def stepper_class(kind: str):
