@@ -27,18 +27,21 @@ Usage::
 
     .venv/bin/python analysis/finite_rate_explore.py            # every candidate
     .venv/bin/python analysis/finite_rate_explore.py --only A B  # some of them
-    .venv/bin/python analysis/finite_rate_explore.py --tiny      # CI smoke test, < 60 s
+    .venv/bin/python analysis/finite_rate_explore.py --tiny      # CI smoke test, ~5 s
     .venv/bin/python analysis/finite_rate_explore.py --plot NAME # rings + spectrogram of a run
 
 Results: ``OUT/NAME/`` run folders, ``OUT/explore.jsonl`` (one line per run),
 ``OUT/NAME.png`` with ``--plot``.  ``OUT`` is ``--out`` (default
+``$MDWRINKLE_ANALYSIS_OUT/finite_rate_explore``, else
 ``analysis/output/finite_rate_explore``).  One simulation runs at a time.
+Results and verdict: ``analysis/finite_rate_exploration.md``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -170,6 +173,14 @@ _family("fam_a3_4", "family with a3 = 4", a3=4.0)
 _family("fam_rate1e-3", "family at rate 1e-3", rate=1e-3)
 _family("fam_J10_V3_0.03", "family with J = 10, V3 = 0.03 (n_c ~ 4)", J=10.0, V3=0.03)
 _family("fam_N100", "family at N = 100, R0 = 7.5", N=100, R0=7.5)
+_family("fam_V2_50", "family with a stiff inner chain V2 = 50", V2=50.0)
+_family("fam_V1_50", "family with a stiff outer chain V1 = 50", V1=50.0)
+_family("fam_J10_V3_1", "family with J = 10, V3 = 1 (same V3/J)", J=10.0, V3=1.0, max_strain=0.5)
+_family("fam_hot", "family with a real temperature kT = 1e-8 (not round-off)")
+CANDIDATES["fam_hot"][0]["noise"] = {"temperature": 1e-8}
+
+#: Default output folder (the analysis scripts' MDWRINKLE_ANALYSIS_OUT convention).
+OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ROOT / "analysis" / "output")) / "finite_rate_explore"
 
 #: Initial amplitude of each mode for the linear-growth prediction: the
 #: initial noise (RMS 1e-6 per coordinate) spread over ~N/2 modes at N = 200.
@@ -319,7 +330,11 @@ def main(argv=None) -> None:
     parser.add_argument("--list", action="store_true", help="list the candidates")
     parser.add_argument("--scheme", choices=("explicit", "implicit", "auto"),
                         help="rerun with this protocol.scheme (run folder NAME_SCHEME)")
-    parser.add_argument("--out", type=Path, default=ROOT / "analysis" / "output" / "finite_rate_explore")
+    parser.add_argument("--out", type=Path, default=OUTPUT,
+                        help="output folder (default: $MDWRINKLE_ANALYSIS_OUT/finite_rate_explore "
+                             "or analysis/output/finite_rate_explore)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="accepted for the analysis-script tests; runs are always one at a time")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     if args.list:

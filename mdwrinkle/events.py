@@ -10,13 +10,15 @@ constructed configurations where the answer is known (tests/test_events.py).
   onset the relaxed circular state has shape modes at the round-off or
   residual-force level, orders of magnitude below.
 * **Second-generation onset**: "a second generation of longer-wavelength
-  wrinkles suddenly appears".  The first generation's *band* is followed from
-  state to state: its peak is looked for within ``band_width`` (relative) of
-  the mode it had in the last state, so a peak that drifts inside the band
-  (under dynamics, n 95 -> 71 over many states) stays the first generation.
-  Fires at the first state whose largest peak at ``n2 <= (1 - mode_gap) n1``
-  (``n1`` the band's mode now) has an amplitude above the band's peak, i.e. a
-  new long wave has overtaken the first generation.
+  wrinkles suddenly appears".  The first generation's *band* is fixed at its
+  onset: the modes around the peak whose amplitude is at least
+  ``band_floor`` of the peak's (:func:`band_edges`); a finite-rate onset
+  grows a whole band of unstable modes, and its peak may hop or drift inside
+  it afterwards (n 95 -> 71 between two looks): that is still the first
+  generation.  Fires at the first state whose largest peak at
+  ``n2 <= (1 - mode_gap) n_lo`` (``n_lo`` the band's lowest mode) has an
+  amplitude above the largest at ``n >= n_lo``, i.e. a new, longer wave has
+  overtaken the first generation.
 * **Breakdown**: "the inner chain passes through the outer chain".  Fires when
   an inner-chain segment intersects an outer-chain segment.
 """
@@ -37,14 +39,14 @@ class OnsetCriteria:
 
     threshold: float
     mode_gap: float = 0.2
-    band_width: float = 0.15
+    band_floor: float = 0.1
 
     @classmethod
     def of(cls, system) -> "OnsetCriteria":
         """The criteria of a :class:`~mdwrinkle.parameters.SystemParameters`."""
         e = system.events
         return cls(threshold=e.onset_fraction * system.model.a3, mode_gap=e.mode_gap,
-                   band_width=e.band_width)
+                   band_floor=e.band_floor)
 
 
 def first_generation(peak: Peak, criteria: OnsetCriteria) -> bool:
@@ -52,27 +54,32 @@ def first_generation(peak: Peak, criteria: OnsetCriteria) -> bool:
     return peak.amplitude > criteria.threshold
 
 
-def band_peak(power: np.ndarray, n_particles: int, band_mode: int, width: float) -> tuple[int, float]:
-    """``(mode, amplitude)`` of the largest peak within ``width`` (relative, at least one
-    mode) of ``band_mode``: where the first generation's band is now."""
+def band_edges(power: np.ndarray, n_particles: int, peak_mode: int, floor: float) -> tuple[int, int]:
+    """``(n_lo, n_hi)``: the contiguous modes around ``peak_mode`` whose amplitude is at
+    least ``floor`` times the peak's (the first generation's band)."""
     amplitudes = mode_amplitudes(power, n_particles)
-    reach = max(1, int(round(width * band_mode)))
-    lo, hi = max(FIRST_SHAPE_MODE, band_mode - reach), min(len(power) - 1, band_mode + reach)
-    mode = lo + int(np.argmax(amplitudes[lo:hi + 1]))
-    return mode, float(amplitudes[mode])
+    level = floor * amplitudes[peak_mode]
+    lo = hi = peak_mode
+    while lo - 1 >= FIRST_SHAPE_MODE and amplitudes[lo - 1] >= level:
+        lo -= 1
+    while hi + 1 < len(amplitudes) and amplitudes[hi + 1] >= level:
+        hi += 1
+    return lo, hi
 
 
-def second_generation(outer: np.ndarray, first_mode: int, criteria: OnsetCriteria) -> Peak | None:
+def second_generation(outer: np.ndarray, band_lowest_mode: int, criteria: OnsetCriteria) -> Peak | None:
     """The longer-wavelength peak that has overtaken the first generation, if any.
 
-    ``first_mode`` is the band's mode now (:class:`EventDetector` follows it);
-    the band's peak amplitude is the largest within ``band_width`` of it.
+    ``band_lowest_mode`` is ``n_lo`` of the first generation's band
+    (:func:`band_edges`; for a single-mode first generation, its mode).  The
+    peak must lie at ``n <= (1 - mode_gap) n_lo`` and exceed every mode at
+    ``n >= n_lo`` (and the onset threshold).
     """
-    longest_allowed = int(np.floor((1.0 - criteria.mode_gap) * first_mode))
+    longest_allowed = int(np.floor((1.0 - criteria.mode_gap) * band_lowest_mode))
     if longest_allowed < FIRST_SHAPE_MODE:
         return None
     long_peak, power = dominant_mode(outer, max_mode=longest_allowed)
-    _, band_amplitude = band_peak(power, len(outer), first_mode, criteria.band_width)
+    band_amplitude = float(np.max(mode_amplitudes(power, len(outer))[band_lowest_mode:]))
     if long_peak.amplitude > max(band_amplitude, criteria.threshold):
         return long_peak
     return None
@@ -150,7 +157,7 @@ class EventDetector:
         self.crossing_window = system.events.crossing_window
         self.events: dict[str, dict] = {}
         self.positions: dict[str, np.ndarray] = {}
-        self.band_mode: int | None = None
+        self.band_edge: int | None = None
 
     def record(self, name: str, positions: np.ndarray, strain: float, step: int, a2: float,
                peak: Peak | None = None, **extra) -> dict:
@@ -170,19 +177,18 @@ class EventDetector:
         outer = split_chains(positions)[0]
         crossed = "breakdown" not in events and chains_cross(positions, window=self.crossing_window)
         if "first_generation" not in events:
-            peak, _ = dominant_mode(outer)
+            peak, power = dominant_mode(outer)
             if first_generation(peak, self.criteria):
-                self.record("first_generation", positions, strain, step, a2, peak)
-                self.band_mode = peak.mode
+                lo, hi = band_edges(power, len(outer), peak.mode, self.criteria.band_floor)
+                self.record("first_generation", positions, strain, step, a2, peak,
+                            band_lowest_mode=lo, band_highest_mode=hi)
+                self.band_edge = lo
                 fired.append("first_generation")
         elif "second_generation" not in events and not crossed and "breakdown" not in events:
-            _, power = dominant_mode(outer)
-            self.band_mode, _ = band_peak(power, len(outer), self.band_mode, self.criteria.band_width)
-            peak = second_generation(outer, self.band_mode, self.criteria)
+            peak = second_generation(outer, self.band_edge, self.criteria)
             if peak is not None:
                 first = events["first_generation"]
                 self.record("second_generation", positions, strain, step, a2, peak,
-                            first_generation_mode_now=int(self.band_mode),
                             first_generation_life=float(strain) - first["strain"])
                 fired.append("second_generation")
         if crossed:
@@ -195,10 +201,10 @@ class EventDetector:
 
     def state(self) -> tuple[dict, dict[str, np.ndarray]]:
         """``(meta, arrays)``: JSON-able records and the events' positions."""
-        return ({"events": self.events, "band_mode": self.band_mode},
+        return ({"events": self.events, "band_edge": self.band_edge},
                 {f"event_{k}": v for k, v in self.positions.items()})
 
     def restore(self, meta: dict, arrays: dict[str, np.ndarray]) -> None:
         self.events = meta["events"]
-        self.band_mode = meta["band_mode"]
+        self.band_edge = meta["band_edge"]
         self.positions = {name: np.array(arrays[f"event_{name}"]) for name in self.events}

@@ -238,10 +238,10 @@ class EventParameters:
         0.2, UNIT_OPEN,
         "second generation: a peak at n <= (1 - mode_gap) n1 (n1: the first generation's band)",
     )
-    band_width: float = _param(
-        0.15, UNIT_OPEN,
-        "the first generation's band follows its peak: the peak is looked for within this "
-        "relative distance of its last mode, so drift inside the band is no second generation",
+    band_floor: float = _param(
+        0.1, UNIT_OPEN,
+        "the first generation's band: the modes around its peak, at its onset, whose amplitude "
+        "is at least this fraction of the peak's; n1 of mode_gap is the band's lowest mode",
     )
     crossing_window: int = _param(
         3, _check(int, "an integer >= 1", lambda v: v >= 1),

@@ -206,7 +206,7 @@ class ShrinkRun:
             self.detector.record(name, where, strain, step, self.system.model.a2_at(strain))
             self.detector.events[name].update(record)
             if name == "first_generation":
-                self.detector.band_mode = int(record["mode"])
+                self.detector.band_edge = int(record.get("band_lowest_mode", record["mode"]))
 
     # ------------------------------------------------------------ one step
     def _kick(self, step: int) -> np.ndarray | None:

@@ -105,3 +105,24 @@ def test_circle_shortcut_never_hides_a_crossing():
             _segments_cross(i, np.roll(i, -1, axis=0), np.roll(o, -k, axis=0), np.roll(o, -k - 1, axis=0)).any()
             for k in range(N))
         assert chains_cross(positions) == brute
+
+
+def test_a_peak_hopping_inside_the_first_band_is_no_second_generation():
+    """Under dynamics the first generation is a band of modes (here 70..110 at its onset);
+    its peak hopping from 95 to 71 stays the first generation, a longer wave does not."""
+    from mdwrinkle.events import EventDetector, band_edges
+    from mdwrinkle.parameters import system_from_dict
+
+    system = system_from_dict({"model": {"N": N, "R0": 15.0, "a3": 0.3}})
+    detector = EventDetector(system)
+    band = sum(np.exp(-((n - 95) / 12.0) ** 2) * np.cos(n * PHI + 0.3 * n) for n in range(60, 121))
+    onset = rings(0.004 * band)  # peak mode amplitude 0.004 > 0.01 a3
+    assert detector.detect(onset, 0.10, 1, 1.0) == ["first_generation"]
+    lo, hi = band_edges(dominant_mode(onset[:N])[1], N, detector.events["first_generation"]["mode"], 0.1)
+    assert detector.band_edge == lo and lo < 80 < 100 < hi
+    hopped = rings(0.001 * band + 0.02 * np.cos(71 * PHI))
+    assert detector.detect(hopped, 0.11, 2, 1.0) == []
+    longer = rings(0.001 * band + 0.02 * np.cos(71 * PHI) + 0.05 * np.cos(20 * PHI))
+    assert detector.detect(longer, 0.12, 3, 1.0) == ["second_generation"]
+    assert detector.events["second_generation"]["mode"] == 20
+    assert detector.events["second_generation"]["first_generation_life"] == pytest.approx(0.02)

@@ -22,6 +22,12 @@ from mdwrinkle.steppers.base import StepReport, Stepper, residuals
 from mdwrinkle.steppers.finite_rate import FiniteRateStepper, time_grid
 
 
+#: Refactor ``I + dt H`` every this many steps: measured to move no event by more
+#: than 0.0002 of strain against every step, at about half the cost per step
+#: (analysis/BENCHMARK.md, issue 12).
+JACOBIAN_EVERY = 5
+
+
 class ImplicitFiniteRateStepper(Stepper):
     """Linearly implicit Euler for the finite-rate shrink (see the module docstring)."""
 
@@ -37,7 +43,7 @@ class ImplicitFiniteRateStepper(Stepper):
         self.rate_dt = p.delta / self.steps_per_delta
         self.engine = implicit.LinearlyImplicitStepper(
             system.model, start, rate=p.rate, dt=self.dt, temperature=system.noise.temperature,
-            seed=system.noise.seed)
+            seed=system.noise.seed, jacobian_every=JACOBIAN_EVERY)
         self._positions = self.engine.positions
 
     @property
@@ -65,7 +71,8 @@ class ImplicitFiniteRateStepper(Stepper):
         return StepReport(strain=self.strain, rms_force=rms, max_force=fmax, work=max(0, steps))
 
     def place(self, positions, strain, previous=None) -> None:
-        state = self.engine.state()
+        state = {k: v for k, v in self.engine.state().items()
+                 if k not in ("factor_positions", "factor_step")}  # refactor at the new state
         state["positions"] = np.array(positions, dtype=float)
         state["step"] = np.array(int(round(strain / self.rate_dt)), dtype=np.int64)
         self.engine.restore(state)
@@ -84,6 +91,7 @@ class ImplicitFiniteRateStepper(Stepper):
                 "dt_requested": p.dt if p.dt > 0 else "automatic",
                 "steps_per_delta": self.steps_per_delta, "rate": p.rate,
                 "temperature": self.system.noise.temperature,
+                "jacobian_every": JACOBIAN_EVERY,
                 "integrator": "linearly implicit Euler (NumPy/SciPy banded Cholesky)"}
 
 
