@@ -88,12 +88,12 @@ def run_main(args: argparse.Namespace) -> int:
 
 def add_cli(subparsers) -> None:
     parser = subparsers.add_parser(
-        "run", help="shrink the inner chain quasi-statically and record the wrinkling",
-        description="Quasi-static shrink of the inner chain (section 'Second Generation "
-                    "Wrinkling'). Rerunning into the same --out folder resumes from its last "
-                    "checkpoint.",
+        "run", help="shrink the inner chain (any protocol) and record the wrinkling",
+        description="Shrink of the inner chain (section 'Second Generation Wrinkling') under "
+                    "the system's protocol.kind: quasistatic, finite_rate or paper_cg. "
+                    "Rerunning into the same --out folder resumes from its last checkpoint.",
     )
-    parser.add_argument("system", nargs="?", help="system file (TOML); default: systems/default.toml")
+    parser.add_argument("system", nargs="?", help="system file (TOML); default: the packaged mdwrinkle/systems/default.toml")
     parser.add_argument("--out", help="run folder (default: runs/<system name>)")
     parser.add_argument("--resume", action="store_true",
                         help="require a checkpoint in --out and continue from it")

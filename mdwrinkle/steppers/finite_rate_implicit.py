@@ -6,6 +6,10 @@ NumPy/SciPy: a banded Cholesky of ``I + dt H`` per step), whose step is set
 by the growth rates of the wrinkles, not by the stiff springs: ``dt = 0``
 picks :func:`mdwrinkle.implicit.automatic_time_step` (``dt sigma_max = 0.3``),
 shortened so that a whole number of steps spans each ``delta`` of strain.
+That automatic step is set by the fastest growth rate of the circle at
+``max_strain``, so two runs that differ only in ``max_strain`` take different
+steps (and noise realizations): set ``protocol.dt`` to compare them step for
+step.
 Its noise stream is NumPy's (``PCG64(noise.seed)``), not OpenMM's, so the
 two schemes give different realizations of the same physics.
 """

@@ -1,0 +1,225 @@
+"""Wavelength of the first generation against J under the finite-rate shrink (issue 10 item 2).
+
+The system is the default of ``mdwrinkle run`` (bond normals, V = 50, 2, 1,
+a3 = 0.3) at N = 600, R0 = 45 (the default's lattice spacing, three times
+its radius: three times as many modes, the same n/N), shrunk at a fixed rate
+(1e-4 and 1e-3 strain per unit time in --quick) for J = 0.01 .. 0.3 (1.5
+decades; the circle goes unstable below s = 0.5 for all of them).  The runs
+are one :func:`mdwrinkle.sweep.run_sweep` (analysis/common.py, cached).
+
+For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
+``lambda = 2 pi R1(s1) / n``, R1 the outer radius of the circular state
+(:func:`mdwrinkle.stability.circular_equilibrium`), for
+
+* ``n1``, the simulated mode (dominant outer-chain mode at the event);
+* ``n_fast``, the fastest-growing mode of the linear dispersion at ``s1``:
+  ``argmin_n lambda_n(s1)``, :func:`mdwrinkle.stability.dispersion` (Eq. sim);
+* ``n_acc``, the mode with the largest accumulated linear growth
+  ``int_0^s1 max(-lambda_n, 0) ds`` (:func:`fig5_rate.growth_table`), what
+  linear growth from a flat noise spectrum selects;
+* ``n_c`` at ``s_c``, the quasi-static linear onset
+  (:func:`mdwrinkle.stability.linear_onset`).
+
+Fits ``lambda = A J^beta`` (beta +- its standard error, analysis/common.py)
+of each, over all J and over the J with ``n1 < N/4`` (wavelength at least 4
+lattice spacings).  The right panel gives the exponent that the linear-growth
+prediction alone (:func:`fig5_rate.predicted_onset`) gives at each rate,
+with the simulated ones.  Paper: lambda ~ J^(1/2), not the Winkler J^(1/4).
+
+    .venv/bin/python analysis/wavelength_rate.py --quick --workers 1   # ~3 min
+    .venv/bin/python analysis/wavelength_rate.py --tiny --workers 1    # seconds (tests)
+
+Writes analysis/output/wavelength_rate.png (copy: analysis/figures/),
+wavelength_rate_table.csv and wavelength_rate_fits.txt.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+
+import common
+import fig5_rate
+from mdwrinkle.events import OnsetCriteria
+from mdwrinkle.stability import circular_equilibrium, dispersion, linear_onset, with_J
+
+#: Fraction of N below which a mode counts as off the lattice limit (lambda >= 4 spacings).
+OFF_LATTICE = 0.25
+
+
+def setups(args) -> dict:
+    """J values, rates, model changes and the rates of the theory curve, per mode."""
+    if args.tiny:  # the points of fig5_rate.py --tiny (reused when run after it)
+        tiny = fig5_rate.setups(args)
+        return {**tiny, "rates": tiny["rates"][:1], "theory_rates": [1e-4, 1e-3]}
+    J = [0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3] if args.quick else \
+        [float(j) for j in np.geomspace(0.01, 0.3, 11)]
+    return {"J": J, "rates": [1e-4, 1e-3] if args.quick else [3e-5, 1e-4, 3e-4, 1e-3],
+            "model": {"N": 600, "R0": 45.0}, "protocol": {},
+            "theory_rates": [float(r) for r in np.geomspace(1e-5, 1e-2, 13)]}
+
+
+def wavelength(model, strain: float, n) -> float:
+    """``2 pi R1(strain) / n`` (nan if n is None)."""
+    if n is None:
+        return math.nan
+    return 2.0 * math.pi * circular_equilibrium(model, strain)[0] / n
+
+
+def fastest_mode(model, strain: float) -> int:
+    """``argmin_n lambda_n(strain)`` over the shape modes n >= 2."""
+    eig = np.nan_to_num(dispersion(model, strain), nan=np.inf)
+    return 2 + int(np.argmin(eig[2:]))
+
+
+def accumulated_mode(table, strain: float) -> int:
+    """The mode with the largest accumulated growth up to ``strain`` (growth_table rows)."""
+    strains, _, growth = table
+    i = int(np.clip(np.searchsorted(strains, strain, side="right") - 1, 0, len(strains) - 1))
+    return int(np.argmax(growth[i]))
+
+
+def fit_text(label, J, lam) -> tuple[str, float, float]:
+    J, lam = np.asarray(J, float), np.asarray(lam, float)
+    ok = np.isfinite(lam)
+    if ok.sum() < 3:
+        return f"{label}: fewer than 3 points ({int(ok.sum())}), no fit", math.nan, math.nan
+    beta, err, A = common.fit_power(J[ok], lam[ok])
+    return (f"{label}: lambda = {A:.4g} J^beta, beta = {beta:.4f} +- {err:.4f} "
+            f"({int(ok.sum())} points, J {J[ok].min():g} .. {J[ok].max():g})", beta, err)
+
+
+def main(argv=None) -> int:
+    args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
+    clock = common.Clock("wavelength_rate.py", args)
+    setup = setups(args)
+    base = fig5_rate.base_system(setup["model"], setup["protocol"])
+    N = base.model.N
+    models = {J: with_J(base.model, J) for J in setup["J"]}
+    tables = {J: fig5_rate.growth_table(models[J], fig5_rate.MAX_STRAIN_CAP) for J in setup["J"]}
+    lin = {J: linear_onset(models[J], max_strain=0.99) for J in setup["J"]}
+    points = []
+    for rate in setup["rates"]:
+        for J in setup["J"]:
+            system = base.replace(model={"J": J}, protocol={"rate": rate})
+            points.append({"protocol.rate": rate, "model.J": J,
+                           "protocol.max_strain": fig5_rate.point_max_strain(system, tables[J])})
+    name = ("fig5_rate_tiny" if args.tiny else f"wavelength_rate_{common.mode_name(args)}")
+    rows = common.run(name, base, points, args)
+
+    table = []
+    for r in rows:
+        J, rate, s1, n1 = (r["point"]["model.J"], r["point"]["protocol.rate"], r["first_strain"],
+                           r["first_mode"])
+        model, p = models[J], lin[J]
+        row = {"rate": rate, "J": J, "first_strain": s1, "first_mode": n1,
+               "fastest_mode": None, "accumulated_mode": None, "s_c": p.onset_strain,
+               "n_c": p.mode, "lambda_first": math.nan, "lambda_fastest": math.nan,
+               "lambda_accumulated": math.nan,
+               "lambda_c": wavelength(model, p.onset_strain, p.mode) if p.mode else math.nan}
+        if s1 is not None:
+            row["fastest_mode"] = fastest_mode(model, s1)
+            row["accumulated_mode"] = accumulated_mode(tables[J], s1)
+            row["lambda_first"] = wavelength(model, s1, n1)
+            row["lambda_fastest"] = wavelength(model, s1, row["fastest_mode"])
+            row["lambda_accumulated"] = wavelength(model, s1, row["accumulated_mode"])
+        table.append(row)
+    common.OUTPUT.mkdir(parents=True, exist_ok=True)
+    out = common.OUTPUT / "wavelength_rate_table.csv"
+    with out.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(table[0]))
+        writer.writeheader()
+        writer.writerows(table)
+    print(f"wrote {out}")
+    for t in table:
+        print(f"rate {t['rate']:g} J {t['J']:g}: s1 = {t['first_strain']}, n1 = {t['first_mode']}, "
+              f"n_fast(s1) = {t['fastest_mode']}, n_acc(s1) = {t['accumulated_mode']}, "
+              f"s_c = {t['s_c']:.4f}, n_c = {t['n_c']}")
+
+    m = base.model
+    lines = [f"wavelength_rate ({common.mode_name(args)}): N = {N}, R0 = {m.R0:g}, a3 = {m.a3:g}, "
+             f"V = {m.V1:g}, {m.V2:g}, {m.V3:g}, bending {m.bending}; lambda = 2 pi R1(s) / n; "
+             "fits lambda = A J^beta (+- stderr)"]
+    J_all = np.array(setup["J"])
+    lines.append(fit_text("quasi-static n_c at s_c", J_all,
+                          [t["lambda_c"] for t in table if t["rate"] == setup["rates"][0]])[0])
+    plt = common.pyplot()
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 4.3))
+    lam_c = np.array([t["lambda_c"] for t in table if t["rate"] == setup["rates"][0]])
+    ax.plot(J_all, lam_c, "-", color="0.4", label="quasi-static $n_c$ at $s_c$")
+    simulated = {}
+    for k, rate in enumerate(setup["rates"]):
+        mine = [t for t in table if t["rate"] == rate]
+        J = np.array([t["J"] for t in mine])
+        off = np.array([t["first_mode"] is not None and t["first_mode"] < OFF_LATTICE * N
+                        for t in mine])
+        color = f"C{k}"
+        for key, marker, label in (("lambda_first", "o-", "simulated $n_1$"),
+                                   ("lambda_fastest", "^", "fastest at $s_1$"),
+                                   ("lambda_accumulated", "v", "most grown at $s_1$")):
+            lam = np.array([t[key] for t in mine])
+            ax.plot(J, lam, marker, color=color, mfc="none" if marker != "o-" else color,
+                    label=f"{label}, rate {rate:g}")
+            text, beta, err = fit_text(f"rate {rate:g} {key}, all J", J, lam)
+            lines.append(text)
+            text, beta, err = fit_text(f"rate {rate:g} {key}, n1 < {OFF_LATTICE:g} N",
+                                       J[off], lam[off])
+            lines.append(text)
+            if key == "lambda_first":
+                simulated[rate] = (beta, err)
+        lines.append(f"rate {rate:g}: selected mode n1 = n_fast(s1) in "
+                     f"{sum(t['first_mode'] == t['fastest_mode'] for t in mine)}, = n_acc(s1) in "
+                     f"{sum(t['first_mode'] == t['accumulated_mode'] for t in mine)} of {len(mine)}")
+    # theory: exponent of the linear-growth prediction at each rate (no simulation)
+    gain = math.log(OnsetCriteria.of(base).threshold / fig5_rate.A0)
+    theory = []
+    for rate in setup["theory_rates"]:
+        lam, Js = [], []
+        for J in setup["J"]:
+            found = fig5_rate.predicted_onset(tables[J][0], tables[J][2], rate, gain)
+            if found is not None and found[1] < OFF_LATTICE * N:
+                Js.append(J)
+                lam.append(wavelength(models[J], found[0], found[1]))
+        text, beta, err = fit_text(f"linear-growth prediction, rate {rate:.3g}, n < "
+                                   f"{OFF_LATTICE:g} N", Js, lam)
+        lines.append(text)
+        theory.append((rate, beta, err))
+    for text in lines:
+        print(text)
+    fits = common.OUTPUT / "wavelength_rate_fits.txt"
+    fits.write_text("\n".join(lines) + "\n")
+    print(f"wrote {fits}")
+
+    ref = np.array([J_all.min(), J_all.max()])
+    for slope, style in ((0.5, "--"), (0.25, ":")):
+        ax.plot(ref, lam_c[0] * 0.8 * (ref / ref[0]) ** slope, style, color="k", lw=0.8,
+                label=f"$J^{{{slope:g}}}$")
+    ax.axhline(2 * math.pi * circular_equilibrium(base.model, 0.0)[0] / (N / 2), color="0.7",
+               ls="-.", lw=0.8, label="lattice limit (n = N/2, s = 0)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("J")
+    ax.set_ylabel(r"$\lambda = 2\pi R_1 / n$")
+    ax.set_title(f"first generation, N={N}, R0={m.R0:g}, V={m.V1:g},{m.V2:g},{m.V3:g}", fontsize=9)
+    ax.legend(fontsize=6, ncol=2)
+    r, b, e = (np.array(v, float) for v in zip(*theory))
+    bx.errorbar(r, b, yerr=e, fmt="s-", color="0.4", ms=4, label="linear-growth prediction")
+    for k, (rate, (beta, err)) in enumerate(simulated.items()):
+        bx.errorbar([rate], [beta], yerr=[err], fmt="o", color=f"C{k}", label=f"simulated, rate {rate:g}")
+    for slope, style in ((0.5, "--"), (0.25, ":")):
+        bx.axhline(slope, ls=style, color="k", lw=0.8, label=f"{slope:g}")
+    bx.set_xscale("log")
+    bx.set_xlabel("rate (strain per unit time)")
+    bx.set_ylabel(r"fitted $\beta$ of $\lambda \propto J^\beta$")
+    bx.set_title(f"exponent against rate (n < {OFF_LATTICE:g} N)", fontsize=9)
+    bx.legend(fontsize=6)
+    fig.tight_layout()
+    common.save(fig, "wavelength_rate.png", args)
+    clock.done(None)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
