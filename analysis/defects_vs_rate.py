@@ -136,8 +136,12 @@ def main(argv=None) -> int:
     ok = [i for i, f in enumerate(found) if np.isfinite(f["defect"])]
     x = np.log10([rows[i]["point"]["protocol.rate"] for i in ok])
     if len(set(x)) >= 2:
-        (slope, _), cov = np.polyfit(x, [found[i]["defect"] for i in ok], 1, cov=len(ok) > 3)
-        err = float(np.sqrt(cov[0, 0])) if len(ok) > 3 else float("nan")
+        y = [found[i]["defect"] for i in ok]
+        if len(ok) > 3:
+            (slope, _), cov = np.polyfit(x, y, 1, cov=True)
+            err = float(np.sqrt(cov[0, 0]))
+        else:
+            slope, err = float(np.polyfit(x, y, 1)[0]), float("nan")
         lines.append(f"trend: d(defect)/d(log10 rate) = {slope:.3f} +- {err:.3f} ({len(ok)} runs)")
     text = "\n".join(lines)
     print(text)

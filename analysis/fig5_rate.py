@@ -8,7 +8,8 @@ rates spanning a decade (1e-4, 3e-4, 1e-3 strain per unit time) for J over
 :func:`mdwrinkle.sweep.run_sweep` (analysis/common.py; cached in
 analysis/output/sweeps/, a rerun reuses finished points).  Each point stops
 at the breakdown or at its own ``protocol.max_strain``, set from the
-linear-growth prediction (:func:`predicted_onset`) plus a margin, so that
+linear-growth prediction (:func:`predicted_onset`, with the lag of the
+mean compression behind a2(t), :func:`lagged_strain`) plus a margin, so that
 slow points do not run to needlessly large strains.
 
 Drawn and tabulated against J: the first-generation onset strain (Eq. sim's
@@ -39,7 +40,7 @@ import common
 from mdwrinkle.events import OnsetCriteria
 from mdwrinkle.parameters import ModelParameters, SystemParameters, load_system
 from mdwrinkle.spectra import FIRST_SHAPE_MODE
-from mdwrinkle.stability import dispersion, linear_onset, with_J
+from mdwrinkle.stability import dispersion, linear_onset, mode_eigenvalues, with_J
 
 SYSTEM = common.ROOT / "mdwrinkle" / "systems" / "default.toml"
 
@@ -48,7 +49,9 @@ SYSTEM = common.ROOT / "mdwrinkle" / "systems" / "default.toml"
 #: ``protocol.max_strain`` of each point, never as a result.
 A0 = 1e-7
 #: Strain past the predicted onset at which a point stops if it never breaks down.
-MARGIN = 0.08
+MARGIN = 0.12
+#: The same for the fold family, whose second event comes 0.03-0.1 after the first.
+FOLD_MARGIN = 0.16
 #: Largest max_strain of any point.
 MAX_STRAIN_CAP = 0.9
 #: A first-generation mode at or above this fraction of N is at the lattice limit (N/2).
@@ -62,43 +65,98 @@ def base_system(model: dict | None = None, protocol: dict | None = None) -> Syst
     return load_system(SYSTEM).replace(model=model or {}, protocol=protocol or {})
 
 
-def setups(args) -> dict:
-    """J values, rates and model changes of a mode (tiny / quick / full)."""
+#: The second reading: the few-wavelength family of analysis/finite_rate_exploration.md
+#: (V1 = V2 = 10, V3 = 0.1, a3 = 2), the only one there with detected second
+#: generations (trains of folds, not an extended wrinkle; see that file).
+FOLD_FAMILY = {"V1": 10.0, "V2": 10.0, "V3": 0.1, "a3": 2.0}
+
+
+def setups(args) -> list[dict]:
+    """The readings of a mode (tiny / quick / full): name, model changes, J values,
+    rates, protocol changes and MARGIN of each."""
     if args.tiny:
-        return {"J": [0.005, 0.01, 0.03], "rates": [3e-4, 1e-3], "model": TINY_MODEL,
-                "protocol": {"delta": 1e-3, "report_every": 1, "trajectory_every": 10,
-                             "checkpoint_every": 100}}
+        return [{"name": "default", "model": TINY_MODEL, "J": [0.005, 0.01, 0.03],
+                 "rates": [3e-4, 1e-3], "margin": MARGIN,
+                 "protocol": {"delta": 1e-3, "report_every": 1, "trajectory_every": 10,
+                              "checkpoint_every": 100}}]
     if args.quick:
-        return {"J": [0.003, 0.005, 0.01, 0.02, 0.03, 0.05, 0.1], "rates": [1e-4, 3e-4, 1e-3],
-                "model": {}, "protocol": {}}
-    return {"J": [float(j) for j in np.geomspace(0.003, 0.1, 11)],
-            "rates": [5e-5, 1e-4, 2e-4, 5e-4, 1e-3], "model": {}, "protocol": {}}
+        J_default, J_fold = [0.003, 0.005, 0.01, 0.02, 0.03, 0.05, 0.1], [0.1, 0.2, 0.3, 0.5, 1, 2, 3]
+        rates_default, rates_fold = [1e-4, 3e-4, 1e-3], [5e-5, 1.5e-4, 5e-4]
+    else:
+        J_default = [float(j) for j in np.geomspace(0.003, 0.1, 11)]
+        J_fold = [float(j) for j in np.geomspace(0.1, 3.0, 11)]
+        rates_default, rates_fold = [5e-5, 1e-4, 2e-4, 5e-4, 1e-3], [2e-5, 5e-5, 1.5e-4, 5e-4]
+    return [{"name": "default", "model": {}, "J": J_default, "rates": rates_default,
+             "margin": MARGIN, "protocol": {}},
+            {"name": "fold_family", "model": FOLD_FAMILY, "J": J_fold, "rates": rates_fold,
+             "margin": FOLD_MARGIN, "protocol": {}}]
 
 
-def growth_table(model: ModelParameters, max_strain: float, ds: float = 1e-3):
-    """Accumulated linear growth of every mode of the circular state.
+def dispersion_table(model: ModelParameters, max_strain: float, ds: float = 1e-3):
+    """``(strains, eigenvalues)``: ``lambda_n(s)`` of the circular state on ``0, ds, .. >= max_strain``.
+
+    ``lambda_n`` is the lowest Hessian eigenvalue of mode ``n``
+    (:func:`mdwrinkle.stability.dispersion`, Eq. sim); zero modes give +inf.
+    """
+    strains = np.arange(0.0, max_strain + ds * 1.5, ds)
+    return strains, np.array([np.nan_to_num(dispersion(model, s), nan=np.inf) for s in strains])
+
+
+def breathing_time(model: ModelParameters) -> float:
+    """Relaxation time ``1 / lambda`` of the uniform (n = 0) breathing of the stress-free rings.
+
+    ``lambda`` is the smallest n = 0 eigenvalue at s = 0 that is not a zero
+    mode (:func:`mdwrinkle.stability.mode_eigenvalues`; the relative rotation
+    of the two chains is free at s = 0).  It scales as ``1/R^2``: 0.0508 at
+    N = 200, R0 = 15, 0.0057 at N = 600, R0 = 45 (default springs).
+    """
+    values = np.sort(mode_eigenvalues(model, 0.0)[0])
+    values = values[np.isfinite(values)]
+    return float(1.0 / values[values > 1e-9 * values.max()][0])
+
+
+def lagged_strain(strain, rate: float, tau: float):
+    """The strain the circular state has reached when the inner ring has been shrunk to ``strain``.
+
+    The mean compression relaxes at ``1/tau`` (:func:`breathing_time`) behind
+    ``a2(t)``: ``d s_eff/dt = (s - s_eff)/tau`` with ``s = rate t``, so
+    ``s_eff = s - rate tau (1 - exp(-s / (rate tau)))``: a lag ``rate tau``
+    once ``s >> rate tau`` (measured, J = 0.1: 0.02 at N = 200, rate 1e-3;
+    0.018 at N = 600, rate 1e-4).
+    """
+    strain = np.asarray(strain, float)
+    lag = rate * tau
+    return strain - lag * (1.0 - np.exp(-strain / lag))
+
+
+def growth_table(table, rate: float, tau: float = 0.0):
+    """Accumulated linear growth of every mode of the circular state at a rate.
 
     In the overdamped flow (mobility 1) a small mode ``n`` of the circle grows
-    as ``exp(sigma_n t)`` with ``sigma_n = -lambda_n(s)``, ``lambda_n`` the
-    lowest Hessian eigenvalue of mode ``n`` (:func:`mdwrinkle.stability.dispersion`,
-    Eq. sim).  With ``s = rate t`` the log-amplitude gained up to strain ``s``
-    is ``G_n(s) / rate``, ``G_n(s) = int_0^s max(sigma_n, 0) ds'`` (decay is
+    as ``exp(sigma_n t)``, ``sigma_n = -lambda_n``, evaluated at the lagged
+    strain (:func:`lagged_strain`; ``tau = 0``: no lag).  With ``s = rate t``
+    the log-amplitude gained up to ``s`` is ``G_n(s) / rate``,
+    ``G_n(s) = int_0^s max(sigma_n, 0) ds'`` (rectangle rule; decay is
     neglected: the noise keeps every mode at its floor).
+
+    Parameters
+    ----------
+    table : (strains, eigenvalues) of :func:`dispersion_table`
 
     Returns
     -------
     strains : (K,) array
-        ``ds, 2 ds, ... <= max_strain``.
-    eigenvalues : (K, N//2 + 1) array
-        ``lambda_n(s)`` (zero modes: +inf).
     growth : (K, N//2 + 1) array
-        ``G_n(s)`` (rectangle rule), zero for ``n < 2`` (shift and drift).
+        ``G_n(s)``, zero for ``n < 2`` (shift and drift).
     """
-    strains = np.arange(ds, max_strain + ds / 2, ds)
-    eig = np.array([np.nan_to_num(dispersion(model, s), nan=np.inf) for s in strains])
-    sigma = np.clip(-eig, 0.0, None)
+    strains, eig = table
+    ds = strains[1] - strains[0]
+    effective = lagged_strain(strains, rate, tau) if tau > 0 else strains
+    lam = np.array([np.interp(effective, strains, np.clip(eig[:, n], -1e300, 1e300))
+                    for n in range(eig.shape[1])]).T
+    sigma = np.clip(-lam, 0.0, None)
     sigma[:, :FIRST_SHAPE_MODE] = 0.0
-    return strains, eig, np.cumsum(sigma, axis=0) * ds
+    return strains, np.cumsum(sigma, axis=0) * ds
 
 
 def predicted_onset(strains, growth, rate: float, gain: float):
@@ -111,16 +169,19 @@ def predicted_onset(strains, growth, rate: float, gain: float):
     return float(strains[i]), int(np.argmax(growth[i]))
 
 
-def point_max_strain(system: SystemParameters, table) -> float:
-    """``protocol.max_strain`` of a point: predicted onset + MARGIN (2 decimals)."""
+def point_max_strain(system: SystemParameters, table, margin: float = MARGIN) -> float:
+    """``protocol.max_strain`` of a point: predicted onset (with the breathing lag) + ``margin``
+    (rounded up, 2 decimals); ``table`` is the :func:`dispersion_table` of its model."""
     gain = math.log(OnsetCriteria.of(system).threshold / A0)
-    found = predicted_onset(table[0], table[2], system.protocol.rate, gain)
-    s = MAX_STRAIN_CAP if found is None else min(MAX_STRAIN_CAP, found[0] + MARGIN)
+    rate = system.protocol.rate
+    strains, growth = growth_table(table, rate, breathing_time(system.model))
+    found = predicted_onset(strains, growth, rate, gain)
+    s = MAX_STRAIN_CAP if found is None else min(MAX_STRAIN_CAP, found[0] + margin)
     return round(math.ceil(s * 100) / 100, 2)
 
 
 def no_second_generation_above(J, second) -> float | None:
-    """Smallest J of the run such that no J' >= J has a second generation, or None.
+    """Smallest J such that no J' >= J has a second generation (to breakdown or max_strain), or None.
 
     None if the largest J has one (no threshold in the range); the smallest J
     if no point has a second generation at all.
@@ -150,93 +211,114 @@ def nan(value) -> float:
     return math.nan if value is None else float(value)
 
 
-def main(argv=None) -> int:
-    args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("fig5_rate.py", args)
-    setup = setups(args)
-    base = base_system(setup["model"], setup["protocol"])
-    N = base.model.N
-    lin = {J: linear_onset(with_J(base.model, J), max_strain=0.99) for J in setup["J"]}
-    tables = {J: growth_table(with_J(base.model, J), MAX_STRAIN_CAP) for J in setup["J"]}
-    points = []
-    for rate in setup["rates"]:
-        for J in setup["J"]:
-            system = base.replace(model={"J": J}, protocol={"rate": rate})
-            points.append({"protocol.rate": rate, "model.J": J,
-                           "protocol.max_strain": point_max_strain(system, tables[J])})
-    rows = common.run(f"fig5_rate_{common.mode_name(args)}", base, points, args)
 
+def run_reading(reading: dict, args) -> tuple[SystemParameters, dict, list[dict]]:
+    """Sweep one reading over its (rate, J) grid; returns (base, linear onsets, table rows)."""
+    base = base_system(reading["model"], reading["protocol"])
+    lin = {J: linear_onset(with_J(base.model, J), max_strain=0.99) for J in reading["J"]}
+    tables = {J: dispersion_table(with_J(base.model, J), MAX_STRAIN_CAP) for J in reading["J"]}
+    points = []
+    for rate in reading["rates"]:
+        for J in reading["J"]:
+            system = base.replace(model={"J": J}, protocol={"rate": rate})
+            points.append({"protocol.rate": rate, "model.J": J, "protocol.max_strain":
+                           point_max_strain(system, tables[J], reading["margin"])})
+    name = f"fig5_rate_{common.mode_name(args)}"
+    if reading["name"] != "default":
+        name += f"_{reading['name']}"
+    rows = common.run(name, base, points, args)
     table = []
     for r in rows:
-        J, rate = r["point"]["model.J"], r["point"]["protocol.rate"]
-        table.append({"rate": rate, "J": J, "max_strain": r["point"]["protocol.max_strain"],
+        J = r["point"]["model.J"]
+        table.append({"reading": reading["name"], "rate": r["point"]["protocol.rate"], "J": J,
+                      "max_strain": r["point"]["protocol.max_strain"],
                       "first_strain": r["first_strain"], "first_mode": r["first_mode"],
                       "second_strain": r["second_strain"], "second_mode": r["second_mode"],
                       "breakdown_strain": r["breakdown_strain"], "status": r["status"],
+                      "final_strain": r["final_strain"],
                       "s_c": lin[J].onset_strain, "n_c": lin[J].mode})
-    out = common.OUTPUT / "fig5_rate_table.csv"
-    common.OUTPUT.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(table[0]))
-        writer.writeheader()
-        writer.writerows(table)
-    print(f"wrote {out}")
+    return base, lin, table
 
-    m = base.model
-    lines = [f"fig5_rate ({common.mode_name(args)}): N = {N}, R0 = {m.R0:g}, a3 = {m.a3:g}, "
-             f"V = {m.V1:g}, {m.V2:g}, {m.V3:g}, bending {m.bending}, scheme "
-             f"{base.protocol.scheme}; fits s = A J^beta (+- stderr)"]
-    J_all = np.array(setup["J"])
-    s_c = np.array([nan(lin[J].onset_strain) for J in J_all])
-    lines.append(fit_line("quasi-static s_c", J_all, s_c))
-    plt = common.pyplot()
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 4.3))
+
+def draw_reading(ax, bx, base, reading, table, lines) -> None:
+    """One reading's strains (ax) and modes (bx) against J; appends its fit lines."""
+    N, m = base.model.N, base.model
+    J_all = np.array(reading["J"])
     dense = np.geomspace(J_all.min(), J_all.max(), 30)
     dense_lin = [linear_onset(with_J(base.model, J), max_strain=0.99) for J in dense]
     ax.plot(dense, [nan(p.onset_strain) for p in dense_lin], "-", color="0.4",
             label="quasi-static $s_c$ (linear)")
     bx.plot(dense, [nan(p.mode) for p in dense_lin], "-", color="0.4", label="quasi-static $n_c$")
     bx.axhline(N / 2, color="0.7", ls=":", label="lattice limit N/2")
-    for k, rate in enumerate(setup["rates"]):
+    tag = reading["name"]
+    lines.append(f"[{tag}] N = {N}, R0 = {m.R0:g}, a3 = {m.a3:g}, V = {m.V1:g}, {m.V2:g}, "
+                 f"{m.V3:g}, bending {m.bending}, scheme {base.protocol.scheme}")
+    s_c = np.array([nan(t["s_c"]) for t in table if t["rate"] == reading["rates"][0]])
+    lines.append(fit_line(f"[{tag}] quasi-static s_c", J_all, s_c))
+    for k, rate in enumerate(reading["rates"]):
         mine = [t for t in table if t["rate"] == rate]
         J = np.array([t["J"] for t in mine])
         first = np.array([nan(t["first_strain"]) for t in mine])
         second = np.array([nan(t["second_strain"]) for t in mine])
         broke = np.array([nan(t["breakdown_strain"]) for t in mine])
         mode = np.array([nan(t["first_mode"]) for t in mine])
+        mode2 = np.array([nan(t["second_mode"]) for t in mine])
         color = f"C{k}"
         ax.plot(J, first, "o-", color=color, label=f"first gen., rate {rate:g}")
         if np.isfinite(second).any():
             ax.plot(J, second, "s--", mfc="none", color=color, label=f"second gen., rate {rate:g}")
-        ax.plot(J, broke, "x:", color=color, ms=7, label=f"breakdown, rate {rate:g}")
+            bx.plot(J, mode2, "s--", mfc="none", color=color, label=f"second-gen. mode, rate {rate:g}")
+        if np.isfinite(broke).any():
+            ax.plot(J, broke, "x:", color=color, ms=7, label=f"breakdown, rate {rate:g}")
         bx.plot(J, mode, "o-", color=color, label=f"first-gen. mode, rate {rate:g}")
         off = np.isfinite(mode) & (mode < LATTICE_FRACTION * N)
-        lines.append(fit_line(f"rate {rate:g} first generation, all J", J, first))
-        lines.append(fit_line(f"rate {rate:g} first generation, n < {LATTICE_FRACTION:g} N",
+        head = f"[{tag}] rate {rate:g}"
+        lines.append(fit_line(f"{head} first generation, all J", J, first))
+        lines.append(fit_line(f"{head} first generation, n < {LATTICE_FRACTION:g} N",
                               J[off], first[off]))
-        lines.append(fit_line(f"rate {rate:g} second generation", J, second))
-        lines.append(fit_line(f"rate {rate:g} breakdown", J, broke))
+        lines.append(fit_line(f"{head} second generation", J, second))
+        lines.append(fit_line(f"{head} breakdown", J, broke))
         above = no_second_generation_above(J, second)
-        lines.append(f"rate {rate:g}: second generation in {int(np.isfinite(second).sum())} of "
+        lines.append(f"{head}: second generation in {int(np.isfinite(second).sum())} of "
                      f"{len(J)} J values; " + (
                          "the largest J has one: no threshold in the range" if above is None else
-                         f"none before breakdown for J >= {above:g}"))
-    for text in lines:
-        print(text)
-    fits = common.OUTPUT / "fig5_rate_fits.txt"
-    fits.write_text("\n".join(lines) + "\n")
-    print(f"wrote {fits}")
+                         f"none before breakdown or max_strain for J >= {above:g}"))
     for axis in (ax, bx):
         axis.set_xscale("log")
         axis.set_yscale("log")
         axis.set_xlabel("J")
     ax.set_ylabel(r"strain $s = 1 - a_2/a_2^0$")
-    bx.set_ylabel("first-generation mode n")
-    ax.set_title(f"finite rate: N={N}, V={m.V1:g},{m.V2:g},{m.V3:g}, {m.bending} normals",
+    bx.set_ylabel("mode n at the event")
+    ax.set_title(f"{tag}: N={N}, a3={m.a3:g}, V={m.V1:g},{m.V2:g},{m.V3:g}, {m.bending} normals",
                  fontsize=9)
-    bx.set_title("selected mode (dominant at the first generation)", fontsize=9)
-    ax.legend(fontsize=6, ncol=2)
-    bx.legend(fontsize=6)
+    bx.set_title(f"{tag}: selected modes", fontsize=9)
+    ax.legend(fontsize=5.5, ncol=2)
+    bx.legend(fontsize=5.5, ncol=2)
+
+
+def main(argv=None) -> int:
+    args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
+    clock = common.Clock("fig5_rate.py", args)
+    readings = setups(args)
+    plt = common.pyplot()
+    fig, axes = plt.subplots(len(readings), 2, figsize=(10.5, 4.3 * len(readings)), squeeze=False)
+    table, lines = [], [f"fig5_rate ({common.mode_name(args)}): fits s = A J^beta (+- stderr)"]
+    for (ax, bx), reading in zip(axes, readings):
+        base, _, rows = run_reading(reading, args)
+        table += rows
+        draw_reading(ax, bx, base, reading, rows, lines)
+    common.OUTPUT.mkdir(parents=True, exist_ok=True)
+    out = common.OUTPUT / "fig5_rate_table.csv"
+    with out.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(table[0]))
+        writer.writeheader()
+        writer.writerows(table)
+    print(f"wrote {out}")
+    for text in lines:
+        print(text)
+    fits = common.OUTPUT / "fig5_rate_fits.txt"
+    fits.write_text("\n".join(lines) + "\n")
+    print(f"wrote {fits}")
     fig.tight_layout()
     common.save(fig, "fig5_rate.png", args)
     clock.done(None)

@@ -8,15 +8,19 @@ decades; the circle goes unstable below s = 0.5 for all of them).  The runs
 are one :func:`mdwrinkle.sweep.run_sweep` (analysis/common.py, cached).
 
 For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
-``lambda = 2 pi R1(s1) / n``, R1 the outer radius of the circular state
-(:func:`mdwrinkle.stability.circular_equilibrium`), for
+``lambda = 2 pi R1 / n``, R1 the outer radius the run measured there, for
 
 * ``n1``, the simulated mode (dominant outer-chain mode at the event);
 * ``n_fast``, the fastest-growing mode of the linear dispersion at ``s1``:
   ``argmin_n lambda_n(s1)``, :func:`mdwrinkle.stability.dispersion` (Eq. sim);
+* ``n_fast(s_eff)``, the same at the strain ``s_eff`` that the circular
+  state has really reached (its circular equilibrium has the run's measured
+  outer radius): the mean compression lags behind a2(t) by about
+  ``rate tau``, tau the breathing time ``~ R^2`` (:func:`fig5_rate.breathing_time`);
 * ``n_acc``, the mode with the largest accumulated linear growth
-  ``int_0^s1 max(-lambda_n, 0) ds`` (:func:`fig5_rate.growth_table`), what
-  linear growth from a flat noise spectrum selects;
+  ``int_0^s1 max(-lambda_n(s_eff(s)), 0) ds`` (:func:`fig5_rate.growth_table`,
+  lag model :func:`fig5_rate.lagged_strain`), what linear growth from a flat
+  noise spectrum selects;
 * ``n_c`` at ``s_c``, the quasi-static linear onset
   (:func:`mdwrinkle.stability.linear_onset`).
 
@@ -37,8 +41,10 @@ from __future__ import annotations
 
 import csv
 import math
+from pathlib import Path
 
 import numpy as np
+from scipy.optimize import brentq
 
 import common
 import fig5_rate
@@ -52,7 +58,7 @@ OFF_LATTICE = 0.25
 def setups(args) -> dict:
     """J values, rates, model changes and the rates of the theory curve, per mode."""
     if args.tiny:  # the points of fig5_rate.py --tiny (reused when run after it)
-        tiny = fig5_rate.setups(args)
+        tiny = fig5_rate.setups(args)[0]
         return {**tiny, "rates": tiny["rates"][:1], "theory_rates": [1e-4, 1e-3]}
     J = [0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3] if args.quick else \
         [float(j) for j in np.geomspace(0.01, 0.3, 11)]
@@ -74,9 +80,25 @@ def fastest_mode(model, strain: float) -> int:
     return 2 + int(np.argmin(eig[2:]))
 
 
-def accumulated_mode(table, strain: float) -> int:
-    """The mode with the largest accumulated growth up to ``strain`` (growth_table rows)."""
-    strains, _, growth = table
+def effective_strain(model, radius: float) -> float:
+    """The strain whose circular equilibrium has outer radius ``radius`` (the lagged state)."""
+    return float(brentq(lambda s: circular_equilibrium(model, s)[0] - radius, -0.5, 0.99,
+                        xtol=1e-12))
+
+
+def outer_radius_at(folder: str, strain: float) -> float:
+    """The outer chain's mean radius that the run recorded at ``strain`` (observables.csv)."""
+    data = np.genfromtxt(Path(folder) / "observables.csv", delimiter=",", names=True,
+                         comments="#")
+    i = int(np.argmin(np.abs(data["strain"] - strain)))
+    if abs(data["strain"][i] - strain) > 1e-9:
+        raise ValueError(f"{folder}: no observables row at strain {strain}")
+    return float(data["outer_radius"][i])
+
+
+def accumulated_mode(growth, strain: float) -> int:
+    """The mode with the largest accumulated growth up to ``strain`` (fig5_rate.growth_table)."""
+    strains, growth = growth
     i = int(np.clip(np.searchsorted(strains, strain, side="right") - 1, 0, len(strains) - 1))
     return int(np.argmax(growth[i]))
 
@@ -98,14 +120,16 @@ def main(argv=None) -> int:
     base = fig5_rate.base_system(setup["model"], setup["protocol"])
     N = base.model.N
     models = {J: with_J(base.model, J) for J in setup["J"]}
-    tables = {J: fig5_rate.growth_table(models[J], fig5_rate.MAX_STRAIN_CAP) for J in setup["J"]}
+    tables = {J: fig5_rate.dispersion_table(models[J], fig5_rate.MAX_STRAIN_CAP) for J in setup["J"]}
+    taus = {J: fig5_rate.breathing_time(models[J]) for J in setup["J"]}
     lin = {J: linear_onset(models[J], max_strain=0.99) for J in setup["J"]}
     points = []
     for rate in setup["rates"]:
         for J in setup["J"]:
             system = base.replace(model={"J": J}, protocol={"rate": rate})
             points.append({"protocol.rate": rate, "model.J": J,
-                           "protocol.max_strain": fig5_rate.point_max_strain(system, tables[J])})
+                           "protocol.max_strain": fig5_rate.point_max_strain(system, tables[J],
+                                                                          fig5_rate.MARGIN)})
     name = ("fig5_rate_tiny" if args.tiny else f"wavelength_rate_{common.mode_name(args)}")
     rows = common.run(name, base, points, args)
 
@@ -115,16 +139,23 @@ def main(argv=None) -> int:
                            r["first_mode"])
         model, p = models[J], lin[J]
         row = {"rate": rate, "J": J, "first_strain": s1, "first_mode": n1,
-               "fastest_mode": None, "accumulated_mode": None, "s_c": p.onset_strain,
-               "n_c": p.mode, "lambda_first": math.nan, "lambda_fastest": math.nan,
-               "lambda_accumulated": math.nan,
+               "effective_strain": None, "fastest_mode": None, "fastest_mode_lagged": None,
+               "accumulated_mode": None, "s_c": p.onset_strain, "n_c": p.mode,
+               "lambda_first": math.nan, "lambda_fastest": math.nan,
+               "lambda_fastest_lagged": math.nan, "lambda_accumulated": math.nan,
                "lambda_c": wavelength(model, p.onset_strain, p.mode) if p.mode else math.nan}
         if s1 is not None:
+            radius = outer_radius_at(r["folder"], s1)
+            s_eff = effective_strain(model, radius)
+            row["effective_strain"] = s_eff
             row["fastest_mode"] = fastest_mode(model, s1)
-            row["accumulated_mode"] = accumulated_mode(tables[J], s1)
-            row["lambda_first"] = wavelength(model, s1, n1)
-            row["lambda_fastest"] = wavelength(model, s1, row["fastest_mode"])
-            row["lambda_accumulated"] = wavelength(model, s1, row["accumulated_mode"])
+            row["fastest_mode_lagged"] = fastest_mode(model, s_eff)
+            row["accumulated_mode"] = accumulated_mode(
+                fig5_rate.growth_table(tables[J], rate, taus[J]), s1)
+            for key, n in (("lambda_first", n1), ("lambda_fastest", row["fastest_mode"]),
+                           ("lambda_fastest_lagged", row["fastest_mode_lagged"]),
+                           ("lambda_accumulated", row["accumulated_mode"])):
+                row[key] = 2.0 * math.pi * radius / n
         table.append(row)
     common.OUTPUT.mkdir(parents=True, exist_ok=True)
     out = common.OUTPUT / "wavelength_rate_table.csv"
@@ -135,12 +166,13 @@ def main(argv=None) -> int:
     print(f"wrote {out}")
     for t in table:
         print(f"rate {t['rate']:g} J {t['J']:g}: s1 = {t['first_strain']}, n1 = {t['first_mode']}, "
-              f"n_fast(s1) = {t['fastest_mode']}, n_acc(s1) = {t['accumulated_mode']}, "
+              f"s_eff = {t['effective_strain']}, n_fast(s1) = {t['fastest_mode']}, "
+              f"n_fast(s_eff) = {t['fastest_mode_lagged']}, n_acc(s1) = {t['accumulated_mode']}, "
               f"s_c = {t['s_c']:.4f}, n_c = {t['n_c']}")
 
     m = base.model
     lines = [f"wavelength_rate ({common.mode_name(args)}): N = {N}, R0 = {m.R0:g}, a3 = {m.a3:g}, "
-             f"V = {m.V1:g}, {m.V2:g}, {m.V3:g}, bending {m.bending}; lambda = 2 pi R1(s) / n; "
+             f"V = {m.V1:g}, {m.V2:g}, {m.V3:g}, bending {m.bending}; lambda = 2 pi R1 / n (R1 measured at s1); "
              "fits lambda = A J^beta (+- stderr)"]
     J_all = np.array(setup["J"])
     lines.append(fit_text("quasi-static n_c at s_c", J_all,
@@ -158,6 +190,7 @@ def main(argv=None) -> int:
         color = f"C{k}"
         for key, marker, label in (("lambda_first", "o-", "simulated $n_1$"),
                                    ("lambda_fastest", "^", "fastest at $s_1$"),
+                                   ("lambda_fastest_lagged", "<", "fastest, lagged state"),
                                    ("lambda_accumulated", "v", "most grown at $s_1$")):
             lam = np.array([t[key] for t in mine])
             ax.plot(J, lam, marker, color=color, mfc="none" if marker != "o-" else color,
@@ -169,16 +202,19 @@ def main(argv=None) -> int:
             lines.append(text)
             if key == "lambda_first":
                 simulated[rate] = (beta, err)
-        lines.append(f"rate {rate:g}: selected mode n1 = n_fast(s1) in "
-                     f"{sum(t['first_mode'] == t['fastest_mode'] for t in mine)}, = n_acc(s1) in "
-                     f"{sum(t['first_mode'] == t['accumulated_mode'] for t in mine)} of {len(mine)}")
+        seen = [t for t in mine if t["first_mode"] is not None]
+        for key in ("fastest_mode", "fastest_mode_lagged", "accumulated_mode"):
+            dev = [t[key] / t["first_mode"] - 1 for t in seen]
+            lines.append(f"rate {rate:g}: {key} / n1 - 1 over {len(seen)} runs: " + (
+                f"mean {np.mean(dev):+.3f}, range {min(dev):+.3f} .. {max(dev):+.3f}" if dev else "-"))
     # theory: exponent of the linear-growth prediction at each rate (no simulation)
     gain = math.log(OnsetCriteria.of(base).threshold / fig5_rate.A0)
     theory = []
     for rate in setup["theory_rates"]:
         lam, Js = [], []
         for J in setup["J"]:
-            found = fig5_rate.predicted_onset(tables[J][0], tables[J][2], rate, gain)
+            found = fig5_rate.predicted_onset(*fig5_rate.growth_table(tables[J], rate, taus[J]),
+                                              rate, gain)
             if found is not None and found[1] < OFF_LATTICE * N:
                 Js.append(J)
                 lam.append(wavelength(models[J], found[0], found[1]))
@@ -205,9 +241,14 @@ def main(argv=None) -> int:
     ax.set_title(f"first generation, N={N}, R0={m.R0:g}, V={m.V1:g},{m.V2:g},{m.V3:g}", fontsize=9)
     ax.legend(fontsize=6, ncol=2)
     r, b, e = (np.array(v, float) for v in zip(*theory))
-    bx.errorbar(r, b, yerr=e, fmt="s-", color="0.4", ms=4, label="linear-growth prediction")
+    ok = np.isfinite(b)
+    bx.errorbar(r[ok], b[ok], yerr=np.nan_to_num(e[ok]), fmt="s-", color="0.4", ms=4,
+                label="linear-growth prediction (with lag)")
     for k, (rate, (beta, err)) in enumerate(simulated.items()):
-        bx.errorbar([rate], [beta], yerr=[err], fmt="o", color=f"C{k}", label=f"simulated, rate {rate:g}")
+        if np.isfinite(beta):
+            bx.errorbar([rate], [beta], yerr=[err], fmt="o", color=f"C{k}",
+                        label=f"simulated, rate {rate:g}")
+    bx.set_xlim(min(setup["theory_rates"]) / 2, max(setup["theory_rates"]) * 2)
     for slope, style in ((0.5, "--"), (0.25, ":")):
         bx.axhline(slope, ls=style, color="k", lw=0.8, label=f"{slope:g}")
     bx.set_xscale("log")

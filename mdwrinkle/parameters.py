@@ -34,8 +34,6 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-import numpy as np
-
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.protocol import STEPPERS
 
@@ -192,7 +190,9 @@ class ProtocolParameters:
         "write a checkpoint every this many steps",
     )
     platform: str = _param(
-        "CPU", _check(str, "the name of an installed OpenMM platform"), "OpenMM platform"
+        "Reference", _check(str, "the name of an installed OpenMM platform"),
+        "OpenMM platform (Reference by default: measured at least as fast as CPU for both "
+        "protocols at N <= 2e4 on 2 cores, analysis/BENCHMARK.md; CUDA or OpenCL for a GPU)",
     )
     stop_at_breakdown: bool = _param(
         True, _check(bool, "true or false"), "stop when the inner chain crosses the outer chain"
@@ -301,9 +301,11 @@ def _coerce(section: str, spec: dataclasses.Field, value: Any) -> Any:
     name = f"{section}.{spec.name}"
     kind = meta["kind"]
     accepted = meta["accepted"]
-    if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
-        value = int(value)  # NumPy integers (from a sweep grid, a script) as plain ones
-    elif isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+    # NumPy numbers (from a sweep grid, a script) as plain ones (NumPy's bool is
+    # neither Integral nor Real; this module imports no NumPy: see tests/test_packaging.py)
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        value = int(value)
+    elif isinstance(value, numbers.Real) and not isinstance(value, bool):
         value = float(value)
     if kind is float:
         ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)

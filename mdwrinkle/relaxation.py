@@ -44,6 +44,7 @@ import numpy as np
 
 from mdwrinkle import reference
 from mdwrinkle.errors import ParameterError, RunFailure
+from mdwrinkle.newton import NewtonMinimizer
 from mdwrinkle.openmm_system import OpenMMRings
 from mdwrinkle.parameters import ModelParameters
 from mdwrinkle.stability import circular_equilibrium
@@ -51,6 +52,9 @@ from mdwrinkle.steppers.base import residuals
 
 #: Fresh restarts of the minimizer when it returns above the tolerance.
 MAX_RESTARTS = 3
+
+#: The minimizers of :class:`QuasiStaticRelaxer` (``minimizer``).
+MINIMIZERS = ("lbfgs", "newton")
 
 
 @dataclass(frozen=True)
@@ -65,13 +69,17 @@ class StepReport:
         Residual of the accepted state (NumPy forces for an accepted guess,
         OpenMM forces after the minimizer).
     minimizer_calls : int
-        Calls of ``LocalEnergyMinimizer`` (0: a starting guess was converged).
+        Minimizer calls: of ``LocalEnergyMinimizer``, plus one for a Newton
+        minimization (0: a starting guess was converged).
+    newton_iterations : int
+        Iterations of the Newton minimizer (0 with ``minimizer = "lbfgs"``).
     """
 
     a2: float
     rms_force: float
     max_force: float
     minimizer_calls: int
+    newton_iterations: int = 0
 
 
 
@@ -159,7 +167,13 @@ class QuasiStaticRelaxer:
     platform : str
         OpenMM platform name.
     max_iterations : int
-        Iterations per minimizer call, 0 = unlimited.
+        Iterations per L-BFGS call, 0 = unlimited.
+    minimizer : str
+        ``"lbfgs"``: OpenMM's ``LocalEnergyMinimizer``; ``"newton"``: damped
+        Newton with the analytic banded Hessian
+        (:class:`mdwrinkle.newton.NewtonMinimizer`), falling back to L-BFGS
+        from the state it reached when it does not converge.  Same
+        convergence rule (RMS force <= ``tolerance``) either way.
 
     Attributes
     ----------
@@ -174,8 +188,14 @@ class QuasiStaticRelaxer:
     """
 
     def __init__(self, model: ModelParameters, positions: np.ndarray, a2: float, tolerance: float,
-                 max_residual: float, platform: str = "CPU", max_iterations: int = 0):
+                 max_residual: float, platform: str = "CPU", max_iterations: int = 0,
+                 minimizer: str = "lbfgs"):
+        if minimizer not in MINIMIZERS:
+            raise ParameterError(f"minimizer: got {minimizer!r}; accepted: one of "
+                                 + ", ".join(repr(m) for m in MINIMIZERS))
         self.model = model
+        self.minimizer = minimizer
+        self._newton = NewtonMinimizer(model) if minimizer == "newton" else None
         self.tolerance = float(tolerance)
         self.max_residual = float(max_residual)
         self.max_iterations = int(max_iterations)
@@ -221,7 +241,26 @@ class QuasiStaticRelaxer:
         """Residual of a guess at the relaxer's a2, from the NumPy forces."""
         return residuals(reference.forces(guess, self.model, self.a2))
 
-    def _minimize(self, start: np.ndarray) -> tuple[np.ndarray, float, float, int]:
+    def _minimize(self, start: np.ndarray) -> tuple[np.ndarray, float, float, int, int]:
+        """Minimize from ``start``; ``(positions, rms, max, calls, newton iterations)``.
+
+        Newton first (``minimizer = "newton"``): accepted when converged (the
+        context is then stale); otherwise L-BFGS continues from the state it
+        reached (or from ``start`` if that is not finite).
+        """
+        calls, iterations = 0, 0
+        if self._newton is not None:
+            newton = self._newton.minimize(start, self.a2, self.tolerance)
+            calls, iterations = 1, newton.iterations
+            if newton.converged:
+                self._context_stale = True
+                return newton.positions, newton.rms_force, newton.max_force, calls, iterations
+            if np.all(np.isfinite(newton.positions)):
+                start = newton.positions
+        relaxed, rms, fmax, lbfgs_calls = self._minimize_lbfgs(start)
+        return relaxed, rms, fmax, calls + lbfgs_calls, iterations
+
+    def _minimize_lbfgs(self, start: np.ndarray) -> tuple[np.ndarray, float, float, int]:
         """Minimize from ``start`` in OpenMM; ``(positions, rms, max, calls)``."""
         rings = self._rings
         rings.set_positions(start)
@@ -262,12 +301,12 @@ class QuasiStaticRelaxer:
             for guess in guesses:
                 rms, fmax = self._guess_residuals(guess)
                 if rms <= self.tolerance:
-                    result = guess, rms, fmax, 0
+                    result = guess, rms, fmax, 0, 0
                     self._context_stale = True
                     break
         else:
             extrapolated += kick
-        relaxed, rms, fmax, calls = self._minimize(extrapolated) if result is None else result
+        relaxed, rms, fmax, calls, iterations = self._minimize(extrapolated) if result is None else result
         if not np.isfinite(rms):
             raise RunFailure(f"a2 = {a2:.10g}: the energy or forces became NaN")
         if rms > self.max_residual:
@@ -278,4 +317,5 @@ class QuasiStaticRelaxer:
         # after a kick, extrapolate the previous shrink response, not the relaxed kick
         self.previous = relaxed - (self.current - self.previous) if kick is not None else self.current
         self.current = relaxed
-        return StepReport(a2=a2, rms_force=rms, max_force=fmax, minimizer_calls=calls)
+        return StepReport(a2=a2, rms_force=rms, max_force=fmax, minimizer_calls=calls,
+                          newton_iterations=iterations)

@@ -1,0 +1,209 @@
+"""Damped Newton minimization of Eq. (sim) with the analytic banded Hessian.
+
+The quasi-static step (:mod:`mdwrinkle.relaxation`) must bring the rings to a
+local minimum of the energy F of Eq. (sim) (section "Second Generation
+Wrinkling": "after each step, the particle positions ... are adjusted to
+minimize the energy").  L-BFGS needs thousands of force evaluations where the
+Hessian has soft modes (a relaxing kick, a wrinkled state past the onset).
+Here every iteration solves
+
+.. math::
+
+    (H(x) + \\mu I)\\, \\Delta x = F(x),
+
+with ``H`` the analytic Hessian of Eq. (sim) and ``F = -grad`` the forces
+(:class:`mdwrinkle.implicit.RingHessian`: the ring folded into a band of
+half-width 17 (bond normals) or 25 (neighbour normals) degrees of freedom,
+factored by LAPACK's banded Cholesky in ``O(N)``).  The shift ``mu`` is a
+Levenberg-Marquardt damping: raised (x10) until the Cholesky factorization
+exists (``H + mu I`` positive definite, so ``Delta x`` is a descent
+direction even on a saddle, where it points down the unstable mode) and
+until the step lowers the energy; lowered (/10) after every accepted step,
+down to :data:`MU_FLOOR` times the largest diagonal entry of ``H``, so near
+a minimum the iteration is Newton's and converges quadratically.  Each step
+is also capped at :data:`MAX_DISPLACEMENT` of the shortest rest length per
+particle (a trust region: a step never jumps through the chains).
+
+Convergence is the relaxer's: RMS force per particle at most the tolerance,
+from :func:`mdwrinkle.reference.forces`.  A minimization that does not get
+there in ``max_iterations`` iterations, or that stalls (``mu`` above
+:data:`MU_CEILING` times the diagonal scale), returns ``converged = False``
+with the lowest-energy state it reached; the caller falls back to L-BFGS.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from mdwrinkle import reference
+from mdwrinkle.errors import ParameterError
+from mdwrinkle.implicit import RingHessian
+from mdwrinkle.parameters import ModelParameters
+
+try:  # optional: LAPACK's banded Cholesky is sequential, BLAS threads only spin
+    from threadpoolctl import ThreadpoolController
+except ImportError:  # pragma: no cover - depends on the environment
+    ThreadpoolController = None
+
+#: Smallest shift, relative to the largest diagonal entry of H: keeps the
+#: factorization defined on the exact zero modes (translations, rotation).
+MU_FLOOR = 1e-12
+
+#: Shift tried first after a failed factorization or a rejected step, relative to the diagonal scale.
+MU_RESTART = 1e-8
+
+#: Give up (fall back) when the shift exceeds this, relative to the diagonal scale.
+MU_CEILING = 1e3
+
+#: Trust radius: the largest displacement of a particle in one iteration, as a fraction of
+#: min(a1, a2, a3), at the start of a minimization, and the most it may grow to.
+TRUST_START = 0.1
+TRUST_MAX = 0.5
+
+#: Iterations of one minimization (each: one Hessian, one or more factorizations, one force evaluation).
+MAX_ITERATIONS = 200
+
+_CONTROLLER = []
+
+
+def _one_blas_thread():
+    """Limit BLAS to one thread around the banded solves (threadpoolctl), else a no-op."""
+    if ThreadpoolController is None:
+        return contextlib.nullcontext()
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1, user_api="blas")
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    """What one Newton minimization reached.
+
+    Attributes
+    ----------
+    positions : (2N, 2) array
+        The converged state, or the lowest-energy state reached.
+    rms_force, max_force : float
+        Its residual (NumPy reference forces).
+    iterations : int
+        Accepted and rejected iterations (each one Hessian or one refactorization).
+    factorizations : int
+        Banded Cholesky factorizations, failed ones included.
+    converged : bool
+        ``rms_force <= tolerance``.
+    """
+
+    positions: np.ndarray
+    rms_force: float
+    max_force: float
+    iterations: int
+    factorizations: int
+    converged: bool
+
+
+def _residuals(forces: np.ndarray) -> tuple[float, float]:
+    squared = np.einsum("ij,ij->i", forces, forces)
+    return float(np.sqrt(squared.mean())), float(np.sqrt(squared.max()))
+
+
+class NewtonMinimizer:
+    """Damped (Levenberg-Marquardt) Newton minimization of Eq. (sim) (module docstring).
+
+    Parameters
+    ----------
+    model : ModelParameters
+    max_iterations : int
+        Iterations per :meth:`minimize`, ``>= 1``.
+
+    Raises
+    ------
+    ParameterError
+        If ``max_iterations < 1``.
+    """
+
+    def __init__(self, model: ModelParameters, max_iterations: int = MAX_ITERATIONS):
+        if int(max_iterations) != max_iterations or max_iterations < 1:
+            raise ParameterError(f"max_iterations: got {max_iterations!r}; accepted: an integer >= 1")
+        self.model = model
+        self.max_iterations = int(max_iterations)
+        self.hessian = RingHessian(model)
+        self._kd = self.hessian.bandwidth
+
+    def _energy_noise(self, positions: np.ndarray, a2: float) -> float:
+        """Round-off of an energy of Eq. (sim): 64 eps times the sum of the terms' magnitudes."""
+        terms = reference.energy_terms(positions, self.model, a2)
+        return 64.0 * np.finfo(float).eps * (sum(abs(v) for v in terms.values()) + self.model.N * abs(self.model.J))
+
+    def minimize(self, start: np.ndarray, a2: float, tolerance: float) -> NewtonResult:
+        """Minimize from ``start`` at inner rest length ``a2`` to RMS force ``<= tolerance``.
+
+        Returns
+        -------
+        NewtonResult
+            ``converged`` False (never an exception) when the iteration limit
+            or the shift ceiling is reached, or the state stops being finite;
+            ``positions`` is then the lowest-energy finite state reached.
+        """
+        with _one_blas_thread():
+            return self._minimize(np.array(start, dtype=float), float(a2), float(tolerance))
+
+    def _minimize(self, x: np.ndarray, a2: float, tolerance: float) -> NewtonResult:
+        model, rings, kd = self.model, self.hessian, self._kd
+        order, shape = rings.order, x.shape
+        shortest = min(model.a1, a2, model.a3)
+        radius, radius_max = TRUST_START * shortest, TRUST_MAX * shortest
+        energy, forces = reference.energy_and_forces(x, model, a2)
+        rms, fmax = _residuals(forces)
+        noise = self._energy_noise(x, a2)
+        iterations = factorizations = 0
+        mu, band, scale = None, None, 1.0
+        while rms > tolerance and iterations < self.max_iterations and np.isfinite(rms):
+            if band is None:  # the Hessian at the current state
+                band = rings.banded(x, a2, 1.0)
+                band[kd] -= 1.0  # banded() gives I + dt H; keep H
+                scale = float(np.max(band[kd]))
+                mu = MU_FLOOR * scale if mu is None else max(mu, MU_FLOOR * scale)
+            iterations += 1
+            factor = None
+            while factor is None:
+                if mu > MU_CEILING * scale:
+                    break
+                shifted = band.copy()
+                shifted[kd] += mu
+                factorizations += 1
+                try:
+                    factor = scipy.linalg.cholesky_banded(shifted, lower=False, check_finite=False)
+                except np.linalg.LinAlgError:
+                    mu = max(10.0 * mu, MU_RESTART * scale)
+            if factor is None:
+                break
+            folded = scipy.linalg.cho_solve_banded((factor, False), forces.reshape(-1)[order],
+                                                   check_finite=False)
+            step = np.empty(x.size)
+            step[order] = folded
+            step = step.reshape(shape)
+            largest = float(np.sqrt(np.max(np.einsum("ij,ij->i", step, step))))
+            capped = largest > radius
+            if capped:
+                step *= radius / largest
+            trial = x + step
+            trial_energy, trial_forces = reference.energy_and_forces(trial, model, a2)
+            trial_rms, trial_max = _residuals(trial_forces)
+            accepted = np.isfinite(trial_rms) and (
+                trial_energy < energy - noise
+                or (trial_energy <= energy + noise and trial_rms < rms))
+            if accepted:
+                x, energy, forces, rms, fmax = trial, trial_energy, trial_forces, trial_rms, trial_max
+                mu, band = mu / 10.0, None
+                if capped:
+                    radius = min(2.0 * radius, radius_max)
+            elif capped:
+                radius /= 4.0
+            else:
+                mu = max(10.0 * mu, MU_RESTART * scale)
+        return NewtonResult(positions=x, rms_force=rms, max_force=fmax, iterations=iterations,
+                            factorizations=factorizations, converged=bool(rms <= tolerance))
