@@ -22,12 +22,12 @@ Writes analysis/output/defects_vs_delta.png, defects_rings.png, defects_table.tx
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 import common
+from mdwrinkle.summary import RunSummary  # noqa: E402
 from mdwrinkle.plots import draw_rings
 
 
@@ -63,8 +63,7 @@ def main(argv=None) -> int:
         d = np.array([r["point"]["protocol.delta"] for r in rows])
         events = []
         for r in rows:
-            summary = json.loads((Path(r["folder"]) / "summary.json").read_text())
-            events.append(summary["events"].get("first_generation") or {})
+            events.append(RunSummary.read(r["folder"]).events.get("first_generation") or {})
         defect = np.array([e.get("defect", np.nan) for e in events], float)
         strain = np.array([np.nan if r["first_strain"] is None else r["first_strain"] for r in rows])
         label = f"{variant}, J={J:g}"

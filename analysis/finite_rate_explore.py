@@ -53,6 +53,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from mdwrinkle.summary import RunSummary  # noqa: E402
 from mdwrinkle.events import OnsetCriteria  # noqa: E402
 from mdwrinkle.geometry import split_chains  # noqa: E402
 from mdwrinkle.parameters import system_from_dict  # noqa: E402
@@ -298,7 +299,7 @@ def plot(name: str, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     folder = out / name
-    summary = json.loads((folder / "summary.json").read_text())
+    summary = RunSummary.read(folder).to_json()
     final = np.load(folder / "final_state.npz")
     spectra = np.load(folder / "spectra.npz")
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))

@@ -64,6 +64,9 @@ MU_CEILING = 1e3
 TRUST_START = 0.1
 TRUST_MAX = 0.5
 
+#: On a saddle, give up escaping when the trust radius fell below this fraction of min(a1, a2, a3).
+SADDLE_GIVE_UP = 1e-6
+
 #: Iterations of one minimization (each: one Hessian, one or more factorizations, one force evaluation).
 MAX_ITERATIONS = 200
 
@@ -95,6 +98,10 @@ class NewtonResult:
         Banded Cholesky factorizations, failed ones included.
     converged : bool
         ``rms_force <= tolerance``.
+    saddle : bool
+        Converged, but ``H`` has a negative eigenvalue there and no step
+        along it lowered the energy beyond round-off (accepted as L-BFGS
+        would accept it).
     """
 
     positions: np.ndarray
@@ -103,6 +110,17 @@ class NewtonResult:
     iterations: int
     factorizations: int
     converged: bool
+    saddle: bool = False
+
+
+def _factor(band: np.ndarray, kd: int, mu: float):
+    """Banded Cholesky factor of ``H + mu I`` (upper band ``band`` of H), or None if not positive definite."""
+    shifted = band.copy()
+    shifted[kd] += mu
+    try:
+        return scipy.linalg.cholesky_banded(shifted, lower=False, check_finite=False)
+    except np.linalg.LinAlgError:
+        return None
 
 
 def _residuals(forces: np.ndarray) -> tuple[float, float]:
@@ -160,24 +178,27 @@ class NewtonMinimizer:
         rms, fmax = _residuals(forces)
         noise = self._energy_noise(x, a2)
         iterations = factorizations = 0
-        mu, band, scale = None, None, 1.0
-        while rms > tolerance and iterations < self.max_iterations and np.isfinite(rms):
+        mu, band, scale, saddle = None, None, 1.0, False
+        while iterations < self.max_iterations and np.isfinite(rms):
             if band is None:  # the Hessian at the current state
                 band = rings.banded(x, a2, 1.0)
                 band[kd] -= 1.0  # banded() gives I + dt H; keep H
                 scale = float(np.max(band[kd]))
                 mu = MU_FLOOR * scale if mu is None else max(mu, MU_FLOOR * scale)
+            if rms <= tolerance:  # converged, unless this is a saddle (module docstring)
+                factorizations += 1
+                if _factor(band, kd, MU_FLOOR * scale) is not None:
+                    saddle = False
+                    break
+                saddle = True
+                if radius < SADDLE_GIVE_UP * shortest:
+                    break
             iterations += 1
             factor = None
-            while factor is None:
-                if mu > MU_CEILING * scale:
-                    break
-                shifted = band.copy()
-                shifted[kd] += mu
+            while factor is None and mu <= MU_CEILING * scale:
                 factorizations += 1
-                try:
-                    factor = scipy.linalg.cholesky_banded(shifted, lower=False, check_finite=False)
-                except np.linalg.LinAlgError:
+                factor = _factor(band, kd, mu)
+                if factor is None:
                     mu = max(10.0 * mu, MU_RESTART * scale)
             if factor is None:
                 break
@@ -187,15 +208,15 @@ class NewtonMinimizer:
             step[order] = folded
             step = step.reshape(shape)
             largest = float(np.sqrt(np.max(np.einsum("ij,ij->i", step, step))))
-            capped = largest > radius
-            if capped:
-                step *= radius / largest
+            capped = saddle or largest > radius
+            if capped and largest > 0:
+                step *= radius / largest  # on a saddle: out to the trust radius
             trial = x + step
             trial_energy, trial_forces = reference.energy_and_forces(trial, model, a2)
             trial_rms, trial_max = _residuals(trial_forces)
             accepted = np.isfinite(trial_rms) and (
                 trial_energy < energy - noise
-                or (trial_energy <= energy + noise and trial_rms < rms))
+                or (not saddle and trial_energy <= energy + noise and trial_rms < rms))
             if accepted:
                 x, energy, forces, rms, fmax = trial, trial_energy, trial_forces, trial_rms, trial_max
                 mu, band = mu / 10.0, None
@@ -206,4 +227,5 @@ class NewtonMinimizer:
             else:
                 mu = max(10.0 * mu, MU_RESTART * scale)
         return NewtonResult(positions=x, rms_force=rms, max_force=fmax, iterations=iterations,
-                            factorizations=factorizations, converged=bool(rms <= tolerance))
+                            factorizations=factorizations, converged=bool(rms <= tolerance),
+                            saddle=saddle)

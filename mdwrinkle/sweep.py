@@ -77,7 +77,8 @@ from mdwrinkle.parameters import SECTIONS, SystemParameters, system_from_dict
 #: Columns of sweep.csv after the swept keys.
 COLUMNS = (
     "first_strain", "first_mode", "first_growing_mode", "first_amplitude", "first_wavelength",
-    "first_defect", "second_strain", "second_mode", "second_growing_mode", "breakdown_strain",
+    "first_defect", "second_strain", "second_mode", "second_growing_mode", "first_generation_life",
+    "breakdown_strain",
     "status", "finished", "steps", "final_strain", "linear_onset_strain", "linear_mode",
     "wall_seconds", "reused", "folder", "message",
 )
@@ -315,12 +316,11 @@ def _run_locked(system: SystemParameters, folder_path: Path, options: dict | Non
         summary = run_shrink(system, folder_path, **(options or {}))
         row = summary_row(summary)
     except Exception as exc:  # a failed point must not kill the sweep
-        summary_path = folder_path / "summary.json"
         row = {c: None for c in COLUMNS}
-        if summary_path.exists():
+        if (folder_path / "summary.json").exists():
             try:
-                row.update(summary_row(json.loads(summary_path.read_text())))
-            except ValueError:
+                row.update(summary_row(RunSummary.read(folder_path)))
+            except MdwrinkleError:
                 pass
         row.update(status="failed", finished=False, message=f"{type(exc).__name__}: {exc}")
     seconds = time.perf_counter() - started
