@@ -17,7 +17,7 @@ slowly (Hessian eigenvalue 0.011: time 91), so the rings lag the shrink by
 about ``rate * 91`` of strain: at 1e-3 the circle is still stable at
 s = 0.4 and nothing happens.  The chosen rate is **1e-5** (lag 0.001, 80 s
 of wall time): the slowest affordable, whose first-generation mode is the
-closest to the paper's n ~ 27 (1e-4 is run for comparison; the mode falls
+closest to the paper's n ~ 27 (time step 0.25, see ``FIXED_DT``; 1e-4 is run for comparison; the mode falls
 toward n_c = 26 as the rate falls, and the quasi-static limit collapses at
 onset, REPORT.md).
 
@@ -52,16 +52,23 @@ PAPER_RATIO = 1e7
 #: The rate whose spectra stand for the inset (see the module docstring).
 CHOSEN_RATE = 1e-5
 
+#: Time step of the linearly implicit scheme.  The automatic one (0.52 here,
+#: set by the circle's fastest growth rate at max_strain) fails in the fold
+#: after the first generation at rate 1e-5 ("I + dt H is not positive
+#: definite ... fastest growth rate reached 1", s = 0.2804): the fold grows
+#: faster than any mode of the circle.  0.25 gets through it to the breakdown.
+FIXED_DT = 0.25
+
 
 def setups(args):
     """(base system, rates, chosen rate)."""
     base = load_system(common.ROOT / "systems" / "fig5_inset_finite_mode.toml")
-    protocol = {"kind": "finite_rate", "scheme": "auto", "dt": 0.0, "delta": 2.5e-4,
+    protocol = {"kind": "finite_rate", "scheme": "auto", "dt": FIXED_DT, "delta": 2.5e-4,
                 "max_strain": 0.36, "report_every": 1, "trajectory_every": 100,
                 "checkpoint_every": 400}
     if args.tiny:  # N = 60, R0 = 1.5, J = 0.05: linear s_c = 0.110, n_c = 9
         base = base.replace(model={"N": 60, "R0": 1.5, "J": 0.05},
-                            protocol={**protocol, "delta": 5e-4, "max_strain": 0.3})
+                            protocol={**protocol, "dt": 0.0, "delta": 5e-4, "max_strain": 0.3})
         return base, [1e-3], 1e-3
     base = base.replace(protocol=protocol)
     if args.quick:
@@ -99,6 +106,11 @@ def chosen_rows(row: dict, strains: np.ndarray) -> list[tuple[int, str]]:
             seen.add(i)
             out.append((i, label))
     return out
+
+
+def short(strain) -> str:
+    """A strain for a title: 4 decimals, or None."""
+    return "None" if strain is None else f"{strain:.4f}"
 
 
 def main(argv=None) -> int:
@@ -149,8 +161,9 @@ def main(argv=None) -> int:
             ax.axvline(prediction.mode, color="0.5", ls=":", label=f"linear n_c = {prediction.mode}")
         ax.axvline(27, color="k", ls="--", lw=0.6, label="paper n ~ 27")
         ax.set_title(f"rate {rate:g}{' (chosen)' if rate == chosen_rate else ''}: first gen. "
-                     f"s = {row['first_strain']}, n = {row['first_mode']}\nsecond gen.: "
-                     f"{row['second_strain']}, breakdown: {row['breakdown_strain']}", fontsize=8)
+                     f"s = {short(row['first_strain'])}, n = {row['first_mode']}\nsecond gen.: "
+                     f"{short(row['second_strain'])}, breakdown: {short(row['breakdown_strain'])}",
+                     fontsize=8)
         ax.set_xlabel("mode n")
         ax.set_ylabel("outer-chain radial power")
         ax.set_xlim(0, min(n[-1], 4 * (prediction.mode or 30)))

@@ -16,8 +16,12 @@ and a category:
 
 * ``circle``: no kick, before the first generation: the breathing guess;
 * ``kick``: a kicked step before the first generation;
-* ``post-onset``: every step after the first generation (the run's
-  :class:`mdwrinkle.events.EventDetector`), kicked or not.
+* ``post-onset``: every step past the linear onset s_c
+  (:func:`mdwrinkle.stability.linear_onset`), kicked or not.  (The run's
+  event detector is not used for this: in this system the first unstable
+  step collapses the rings into a multiply wound coil, nearly circular about
+  its centre, that neither the spectral onset nor the local crossing test
+  sees.)
 
 :func:`replay` then relaxes chosen steps with any engine from exactly those
 states, timing each and checking the result with the reference forces
@@ -43,6 +47,7 @@ from mdwrinkle.events import EventDetector, chains_cross
 from mdwrinkle.geometry import initial_positions, seeded_noise
 from mdwrinkle.parameters import ModelParameters, SystemParameters
 from mdwrinkle.relaxation import QuasiStaticRelaxer
+from mdwrinkle.stability import linear_onset
 from mdwrinkle.steppers.quasistatic import automatic_tolerance
 
 #: tests/test_run.py::ONSET_SYSTEMS["finite_mode"] at N = 200.
@@ -102,9 +107,11 @@ def record_path(model: ModelParameters, minimizer: str = "newton", max_strain: f
     -------
     dict
         ``starts`` (list of :class:`StepStart`), ``seconds`` (per step, the
-        relaxation only), ``settle_s``, ``first_generation`` (strain, mode or
-        None), ``crossed`` (first strain where the chains cross, or None),
-        ``worst_rms`` (reference forces, over the steps).
+        relaxation only), ``settle_s``, ``onset`` (s_c), ``first_generation``
+        (strain, mode of the run's detector, or None), ``crossed`` (first
+        strain where the chains cross, or None), ``worst_rms`` (reference
+        forces, over the steps), ``minimizer_calls`` and ``newton_iterations``
+        (per step).
     """
     tol = tolerance_for(model)
     start = initial_positions(model) + seeded_noise(2 * model.N, NOISE, SEED, draw=0)
@@ -115,15 +122,18 @@ def record_path(model: ModelParameters, minimizer: str = "newton", max_strain: f
     relaxer.forget_history()
     settle = time.perf_counter() - began
     detector = EventDetector(SystemParameters(model=model))
-    starts, seconds, worst, onset, crossed = [], [], 0.0, None, None
+    s_c = linear_onset(model, max_strain=0.5).onset_strain
+    starts, seconds, worst, onset, crossed, calls, iterations = [], [], 0.0, None, None, [], []
     steps = int(round(max_strain / DELTA))
     for k in range(1, steps + 1):
         strain, kick = k * DELTA, kick_at(model, k)
-        category = "post-onset" if onset is not None else ("kick" if kick is not None else "circle")
+        category = "post-onset" if strain > s_c else ("kick" if kick is not None else "circle")
         starts.append(StepStart(k, strain, relaxer.current, relaxer.previous, kick, category))
         began = time.perf_counter()
-        relaxer.relax(model.a2_at(strain), kick)
+        report = relaxer.relax(model.a2_at(strain), kick)
         seconds.append(time.perf_counter() - began)
+        calls.append(report.minimizer_calls)
+        iterations.append(report.newton_iterations)
         worst = max(worst, rms_force(model, relaxer.current, relaxer.a2))
         fired = detector.detect(relaxer.current, strain, k, relaxer.a2)
         if "first_generation" in fired:
@@ -131,8 +141,9 @@ def record_path(model: ModelParameters, minimizer: str = "newton", max_strain: f
             onset = (event["strain"], event["mode"])
         if crossed is None and chains_cross(relaxer.current):
             crossed = strain
-    return {"starts": starts, "seconds": seconds, "settle_s": settle, "first_generation": onset,
-            "crossed": crossed, "worst_rms": worst}
+    return {"starts": starts, "seconds": seconds, "settle_s": settle, "onset": s_c,
+            "first_generation": onset, "crossed": crossed, "worst_rms": worst,
+            "minimizer_calls": calls, "newton_iterations": iterations}
 
 
 class LammpsCG:

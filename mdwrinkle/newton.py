@@ -62,13 +62,13 @@ MU_CEILING = 1e3
 #: Trust radius: the largest displacement of a particle in one iteration, as a fraction of
 #: min(a1, a2, a3), at the start of a minimization, and the most it may grow to.
 TRUST_START = 0.1
-TRUST_MAX = 0.5
+TRUST_MAX = 1.0
 
 #: On a saddle, give up escaping when the trust radius fell below this fraction of min(a1, a2, a3).
 SADDLE_GIVE_UP = 1e-6
 
 #: Iterations of one minimization (each: one Hessian, one or more factorizations, one force evaluation).
-MAX_ITERATIONS = 200
+MAX_ITERATIONS = 1000
 
 _CONTROLLER = []
 

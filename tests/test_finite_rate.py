@@ -26,9 +26,11 @@ MODEL = {"N": 200, "R0": 15.0, "a3": 0.3, "V1": 50.0, "V2": 2.0, "V3": 1.0, "J":
 
 #: Growth rate of the unstable mode measured in the dynamics vs minus the
 #: Hessian eigenvalue: explicit Euler multiplies the mode by (1 - dt lambda)
-#: per step, a relative error |dt lambda| / 2 ~ 1e-4 here; the mode is an
-#: exact eigenvector of the linearization, so the only other error is the
-#: nonlinearity at amplitude <= 1e-6 (relative ~1e-6).  The issue asks 2 %.
+#: per step, a relative error |dt lambda| / 2 ~ 1e-4 here, and the nonlinearity
+#: at amplitude <= 1e-6 is ~1e-6 relative.  Seen (s = 0.11, n = 67, lambda =
+#: -0.05609): 0.0565 over the first interval (+0.7 %: the start's small stable
+#: components, from the local-frame mapping, decay in it) and 0.05613 over the
+#: second (+0.08 %).  The issue asks 2 %.
 GROWTH_RATE_RTOL = 0.02
 
 #: Halving dt moves the first-generation strain by less than this (issue 9).
