@@ -59,7 +59,7 @@ def setups(args) -> dict:
     """J values, rates, model changes and the rates of the theory curve, per mode."""
     if args.tiny:  # the points of fig5_rate.py --tiny (reused when run after it)
         tiny = fig5_rate.setups(args)[0]
-        return {**tiny, "rates": tiny["rates"][:1], "theory_rates": [1e-4, 1e-3]}
+        return {**tiny, "theory_rates": [1e-4, 1e-3]}  # same points: sweep.csv stays whole
     J = [0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3] if args.quick else \
         [float(j) for j in np.geomspace(0.01, 0.3, 11)]
     return {"J": J, "rates": [1e-4, 1e-3] if args.quick else [3e-5, 1e-4, 3e-4, 1e-3],

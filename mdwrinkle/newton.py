@@ -67,6 +67,10 @@ TRUST_MAX = 1.0
 #: On a saddle, give up escaping when the trust radius fell below this fraction of min(a1, a2, a3).
 SADDLE_GIVE_UP = 1e-6
 
+#: An accepted Newton step whose residual fell by at least this factor keeps its
+#: factorization for the next iteration (no new Hessian: a lagged, chord Newton step).
+LAG_CONTRACTION = 0.25
+
 #: Iterations of one minimization (each: one Hessian, one or more factorizations, one force evaluation).
 MAX_ITERATIONS = 1000
 
@@ -177,27 +181,30 @@ class NewtonMinimizer:
         energy, forces = reference.energy_and_forces(x, model, a2)
         rms, fmax = _residuals(forces)
         noise = self._energy_noise(x, a2)
-        iterations = factorizations = 0
+        iterations = factorizations = hessians = 0
         mu, band, scale, saddle = None, None, 1.0, False
+        fresh = False  # band is the Hessian at x
+        factor, lagged = None, False  # lagged: factor is of an earlier state's Hessian
         while iterations < self.max_iterations and np.isfinite(rms):
-            if band is None:  # the Hessian at the current state
-                band = rings.banded(x, a2, 1.0)
-                band[kd] -= 1.0  # banded() gives I + dt H; keep H
-                scale = float(np.max(band[kd]))
-                mu = MU_FLOOR * scale if mu is None else max(mu, MU_FLOOR * scale)
+            if rms <= tolerance or factor is None:
+                if not fresh:  # the Hessian at the current state
+                    band = rings.banded(x, a2, 1.0)
+                    band[kd] -= 1.0  # banded() gives I + dt H; keep H
+                    scale = float(np.max(band[kd]))
+                    mu = MU_FLOOR * scale if mu is None else max(mu, MU_FLOOR * scale)
+                    fresh, hessians = True, hessians + 1
             if rms <= tolerance:  # converged, unless this is a saddle (module docstring)
                 factorizations += 1
                 if _factor(band, kd, MU_FLOOR * scale) is not None:
                     saddle = False
                     break
-                saddle = True
+                saddle, factor = True, None
                 if radius < SADDLE_GIVE_UP * shortest:
                     break
             iterations += 1
-            factor = None
             while factor is None and mu <= MU_CEILING * scale:
                 factorizations += 1
-                factor = _factor(band, kd, mu)
+                factor, lagged = _factor(band, kd, mu), False
                 if factor is None:
                     mu = max(10.0 * mu, MU_RESTART * scale)
             if factor is None:
@@ -218,14 +225,22 @@ class NewtonMinimizer:
                 trial_energy < energy - noise
                 or (not saddle and trial_energy <= energy + noise and trial_rms < rms))
             if accepted:
+                # keep the factorization while it contracts the residual fast (a lagged Newton step)
+                keep = not saddle and not capped and trial_rms <= LAG_CONTRACTION * rms
                 x, energy, forces, rms, fmax = trial, trial_energy, trial_forces, trial_rms, trial_max
-                mu, band = mu / 10.0, None
+                fresh = False
+                if keep:
+                    lagged = True
+                else:
+                    factor, mu = None, mu / 10.0
                 if capped:
                     radius = min(2.0 * radius, radius_max)
+            elif lagged:  # first refresh the Hessian
+                factor = None
             elif capped:
-                radius /= 4.0
+                factor, radius = None, radius / 4.0
             else:
-                mu = max(10.0 * mu, MU_RESTART * scale)
+                factor, mu = None, max(10.0 * mu, MU_RESTART * scale)
         return NewtonResult(positions=x, rms_force=rms, max_force=fmax, iterations=iterations,
                             factorizations=factorizations, converged=bool(rms <= tolerance),
                             saddle=saddle)

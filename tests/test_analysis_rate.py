@@ -156,7 +156,7 @@ def test_wavelength_rate_modes_independently(outputs):
     table = read_csv(out / "wavelength_rate_table.csv")
     rows = {(r["protocol.rate"], r["model.J"]): r for r in
             sweep.read_table(out / "sweeps" / "fig5_rate_tiny" / "sweep.csv")}
-    assert len(table) == 3 and {t["rate"] for t in table} == {3e-4}
+    assert len(table) == 6 and {t["rate"] for t in table} == {3e-4, 1e-3}
     for t in table:
         row = rows[(t["rate"], t["J"])]
         assert (t["first_strain"], t["first_mode"]) == (row["first_strain"], row["first_mode"])
@@ -184,7 +184,8 @@ def test_wavelength_rate_modes_independently(outputs):
         assert t["lambda_first"] == pytest.approx(row["first_wavelength"], rel=1e-6)
         assert t["lambda_first"] / t["lambda_fastest"] == pytest.approx(
             t["fastest_mode"] / t["first_mode"], rel=1e-9)
-    J = [t["J"] for t in table]
-    check_fit(text, "rate 0.0003 lambda_first, all J", J, [t["lambda_first"] for t in table])
-    check_fit(text, "quasi-static n_c at s_c", J, [t["lambda_c"] for t in table])
+    slow = [t for t in table if t["rate"] == 3e-4]
+    J = [t["J"] for t in slow]
+    check_fit(text, "rate 0.0003 lambda_first, all J", J, [t["lambda_first"] for t in slow])
+    check_fit(text, "quasi-static n_c at s_c", J, [t["lambda_c"] for t in slow])
     assert (out / "wavelength_rate.png").stat().st_size > 5000
