@@ -51,8 +51,10 @@ from mdwrinkle.parameters import load_system
 from mdwrinkle.spectra import FIRST_SHAPE_MODE
 from mdwrinkle.stability import circular_equilibrium, linear_onset
 
-#: Power over the circle's level that marks the growth onset (amplitude x 30).
-GROWTH = 1e3
+#: Power over the circle's level that marks the growth onset (amplitude x 5.5):
+#: low enough that paper_cg's pattern (n = 52 grows ~x100 in power before the
+#: collapse step at ftol 1e-10) is caught before it collapses.
+GROWTH = 30.0
 
 #: The paper's shrink step.
 PAPER_DELTA = common.PAPER_DELTA
@@ -178,7 +180,7 @@ def main(argv=None) -> int:
         secs = [cost[ftol, d][1] / max(cost[ftol, d][0], 1) for d in deltas]
         if min(its) > 0:
             beta, err, amp = common.fit_power(deltas, its)
-            at = amp * PAPER_DELTA ** beta
+            at = max(1.0, amp * PAPER_DELTA ** beta)  # a CG call does at least one iteration
         else:
             beta, err, at = float("nan"), float("nan"), 0.0
         per_iteration = float(np.median(secs))
@@ -208,6 +210,16 @@ def main(argv=None) -> int:
                      f"{fmt(row['breakdown_strain']):<10} {np.median(before):<9.0f} "
                      f"{(np.median(after) if len(after) else float('nan')):<12.0f} "
                      f"{work.max():<9.0f} {fmt(row['wall_seconds'], '.1f')}")
+        with np.load(folder / "spectra.npz") as data:
+            last = [i for i, st in enumerate(data["strain"]) if row["breakdown_strain"] is None
+                    or st < row["breakdown_strain"] - 1e-12]
+            if last:
+                i = last[-1]
+                k = FIRST_SHAPE_MODE + int(np.argmax(data["outer"][i, FIRST_SHAPE_MODE:]))
+                lines.append(f"    last state before the breakdown: s = {data['strain'][i]:.4f}, "
+                             f"peak n = {k}, power {data['outer'][i, k]:.3g}")
+        if row["message"]:
+            lines.append(f"    {row['message']}")
 
     # finite-rate series on the same system
     fr_base = base.replace(protocol={"kind": "finite_rate", "scheme": "auto", "dt": 0.0,
@@ -229,10 +241,13 @@ def main(argv=None) -> int:
     for res in cg_results:
         by_strain = equivalent_rate(rates, fr_grow, res["grow"])
         by_mode = equivalent_rate(rates, fr_mode, res["mode"])
+        by_first = equivalent_rate(rates, [r["first_strain"] for r in fr_rows],
+                                   res["row"]["first_strain"])
         res["rate"] = by_strain
         p = res["point"]
         lines.append(f"ftol {p['protocol.ftol']:g}, delta {p['protocol.delta']:g}: from the growth "
-                     f"strain {fmt(by_strain, '.3g')}, from the mode {fmt(by_mode, '.3g')} "
+                     f"strain {fmt(by_strain, '.3g')}, from the mode {fmt(by_mode, '.3g')}, from the "
+                     f"first-generation strain {fmt(by_first, '.3g')} "
                      f"(None: outside the rates {rates[0]:g} .. {rates[-1]:g})")
     text = "\n".join(lines)
     print(text)

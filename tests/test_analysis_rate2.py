@@ -141,7 +141,8 @@ def test_paper_cg_rate_tiny(tmp_path):
     lines = text.splitlines()
     start = lines.index(next(l for l in lines if l.startswith("ftol      delta     grow_strain")))
     cols = lines[start + 1].split()
-    grow, mode = growth_from_files(cg["folder"], s_c, 1e3)
+    (growth,) = re.findall(r"growth onset: power > (\S+) x circle level", text)
+    grow, mode = growth_from_files(cg["folder"], s_c, float(growth))
     assert grow is not None  # the tiny paper_cg run must show a growing pattern
     assert float(cols[2]) == pytest.approx(grow, abs=5e-5) and int(cols[3]) == mode
     with open(Path(cg["folder"]) / "observables.csv") as handle:
@@ -151,8 +152,8 @@ def test_paper_cg_rate_tiny(tmp_path):
     assert float(cols[7]) == pytest.approx(np.median(work[(strain > 0) & (strain < s_c)]), abs=0.5)
     assert float(cols[9]) == work.max()
     # the finite-rate rows and the equivalent rate: between the two rates whose onsets bracket it
-    fr_grow = [growth_from_files(r["folder"], s_c, 1e3)[0] for r in fr]
-    (eq,) = re.findall(r"from the growth strain (\S+),", text)
+    fr_grow = [growth_from_files(r["folder"], s_c, float(growth))[0] for r in fr]
+    (eq,) = re.findall(r"from the growth strain (\S+), from the mode", text)
     if eq != "None":
         r1, r2 = fr[0]["protocol.rate"], fr[1]["protocol.rate"]
         g1, g2 = fr_grow

@@ -237,3 +237,36 @@ def test_auto_scheme_is_the_implicit_one_and_resumes_bit_identically(tmp_path):
         (tmp_path / "split" / "observables.csv").read_bytes()
     from mdwrinkle.steppers import make_stepper
     assert isinstance(make_stepper(system, _start(system)), ImplicitFiniteRateStepper)
+
+
+def test_implicit_step_is_halved_where_a_fold_outgrows_it(tmp_path, monkeypatch):
+    """Where I + dt H stops being positive definite the interval is redone with dt/2,
+    and the run resumes bit-identically across such a reduction."""
+    from mdwrinkle import implicit
+    from mdwrinkle.errors import RunFailure
+
+    system = finite_rate(scheme="implicit", rate=3e-3, max_strain=0.03, checkpoint_every=4)
+    real = implicit.LinearlyImplicitStepper._factorize
+    refused = {"done": False}
+
+    def refuse_once_past(self, x, step):
+        strain = self.strain_offset + self.rate * self.dt * step
+        if strain > 0.0125 and self.dt > 0.02 and not refused["done"]:
+            refused["done"] = True
+            raise RunFailure("protocol.dt: I + dt H is not positive definite (planted)")
+        return real(self, x, step)
+
+    monkeypatch.setattr(implicit.LinearlyImplicitStepper, "_factorize", refuse_once_past)
+    whole = run_shrink(system, tmp_path / "whole")
+    reductions = whole["stepper"]["dt_reductions"]
+    assert len(reductions) == 1
+    start = reductions[0]["strain"]  # the start of the interval that failed: a grid point
+    assert 0.012 <= start <= 0.014 and start == pytest.approx(round(start / 1e-3) * 1e-3, abs=1e-12)
+    assert whole["stepper"]["dt"] == pytest.approx(reductions[0]["dt"])
+    assert whole["status"] == "completed" and whole["final_strain"] == pytest.approx(0.03)
+    refused["done"] = False
+    run_shrink(system, tmp_path / "split", max_steps=20)
+    split = run_shrink(system, tmp_path / "split")
+    assert split["stepper"]["dt_reductions"] == reductions
+    with np.load(tmp_path / "whole" / "final_state.npz") as a, np.load(tmp_path / "split" / "final_state.npz") as b:
+        np.testing.assert_array_equal(a["positions"], b["positions"])
