@@ -17,13 +17,12 @@ last column is the Hessian eigenvalue of the growing mode (negative: unstable th
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 
 import numpy as np
 
 import common
-from mdwrinkle.summary import RunSummary  # noqa: E402
+from mdwrinkle.summary import RunSummary
 from mdwrinkle.stability import linear_onset
 
 TINY_MODEL = {"N": 24, "R0": 3.0, "V3": 1.0}

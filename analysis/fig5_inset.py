@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 
 import common
-from mdwrinkle import sweep
 from mdwrinkle.parameters import load_system
 
 

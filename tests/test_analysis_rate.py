@@ -10,7 +10,6 @@ the accumulated growth.
 from __future__ import annotations
 
 import csv
-import math
 import os
 import re
 import subprocess

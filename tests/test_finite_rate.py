@@ -3,16 +3,13 @@ convergence in dt, its trend with the rate, and bit-identical resume."""
 
 import json
 import math
-import signal
-import subprocess
-import sys
-import time
 
 import numpy as np
 import openmm
 import pytest
 
 from mdwrinkle.cli import main
+from runs import kill_after_first_checkpoint
 from mdwrinkle.geometry import ring
 from mdwrinkle.parameters import system_from_dict
 from mdwrinkle.run import run_shrink
@@ -146,23 +143,7 @@ def test_slower_shrink_starts_earlier_closer_to_the_linear_onset(rate_series):
 
 def test_killed_finite_rate_run_resumes_bit_identically(tmp_path):
     system = finite_rate(max_strain=0.06, checkpoint_every=5, rate=3e-3)
-    path = tmp_path / "system.toml"
-    path.write_text("".join(
-        f"[{section}]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in values.items())
-        for section, values in system.to_dict().items()))
-    command = [sys.executable, "-m", "mdwrinkle.cli", "run", str(path), "--out", str(tmp_path / "killed"),
-               "--quiet", "--no-plots"]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    checkpoint = tmp_path / "killed" / "checkpoint.npz"
-    deadline = time.time() + 120
-    while not checkpoint.exists() and time.time() < deadline:
-        time.sleep(0.02)
-    time.sleep(0.2)
-    process.send_signal(signal.SIGKILL)
-    process.wait()
-    with np.load(checkpoint) as data:
-        assert json.loads(str(data["meta"]))["step"] < 60, "the run finished before it was killed"
-    assert main([*command[3:]]) == 0
+    assert main(kill_after_first_checkpoint(system, tmp_path / "killed", tmp_path)) == 0
     whole = run_shrink(system, tmp_path / "whole")
     for name in ("final_state.npz", "spectra.npz"):
         with np.load(tmp_path / "whole" / name) as a, np.load(tmp_path / "killed" / name) as b:

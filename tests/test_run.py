@@ -1,20 +1,16 @@
 """The shrink run end to end: outputs read back, kill and resume, onset vs linear stability."""
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 
 import mdtraj
 import numpy as np
 import pytest
 
 from mdwrinkle.cli import main
+from runs import kill_after_first_checkpoint
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.outputs import OBSERVABLE_COLUMNS, read_observables
-from mdwrinkle.parameters import SystemParameters, system_from_dict
+from mdwrinkle.parameters import system_from_dict
 from mdwrinkle.run import ShrinkRun, run_shrink
 from mdwrinkle.stability import linear_onset
 
@@ -75,23 +71,8 @@ def test_resume_after_interruption_matches_uninterrupted_run(tmp_path):
 
 def test_killed_process_resumes_to_the_same_final_state(tmp_path):
     slow = SMALL.replace(protocol={"max_strain": 0.2, "checkpoint_every": 5})
-    path = tmp_path / "system.toml"
-    path.write_text("".join(
-        f"[{section}]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in values.items())
-        for section, values in slow.to_dict().items()))
-    command = [sys.executable, "-m", "mdwrinkle.cli", "run", str(path), "--out", str(tmp_path / "killed"),
-               "--quiet", "--no-plots"]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    checkpoint = tmp_path / "killed" / "checkpoint.npz"
-    deadline = time.time() + 120
-    while not checkpoint.exists() and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.3)
-    process.send_signal(signal.SIGKILL)
-    process.wait()
-    with np.load(checkpoint) as data:
-        assert json.loads(str(data["meta"]))["step"] < 200, "the run finished before it was killed"
-    assert main([*command[3:]]) == 0
+    arguments = kill_after_first_checkpoint(slow, tmp_path / "killed", tmp_path, wait=0.3)
+    assert main(arguments) == 0
     whole = run_shrink(slow, tmp_path / "whole")
     with np.load(tmp_path / "whole" / "final_state.npz") as a, np.load(tmp_path / "killed" / "final_state.npz") as b:
         np.testing.assert_array_equal(a["positions"], b["positions"])

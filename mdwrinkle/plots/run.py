@@ -16,7 +16,6 @@ plotting side: :func:`read_events`, :func:`frame_strains`,
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import matplotlib
@@ -26,7 +25,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from mdtraj.formats import DCDTrajectoryFile  # noqa: E402
 
-from mdwrinkle.errors import ParameterError
 from mdwrinkle.summary import RunSummary  # noqa: E402
 from mdwrinkle.geometry import split_chains  # noqa: E402
 from mdwrinkle.outputs import read_observables  # noqa: E402

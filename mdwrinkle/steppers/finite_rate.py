@@ -112,12 +112,42 @@ def overdamped_integrator(model: ModelParameters, dt: float, rate: float, temper
     return integrator
 
 
-class FiniteRateStepper(Stepper):
-    """Explicit overdamped dynamics inside OpenMM (see the module docstring)."""
+class OverdampedStepper(Stepper):
+    """What the finite-rate schemes share: the kind, no kicks, energies from the
+    NumPy reference, and the stated choices."""
 
     kind = "finite_rate"
     work_unit = "time steps"
     takes_kicks = False
+    #: ``protocol.scheme`` this stepper implements, and its integrator in words.
+    scheme: str
+    integrator_name: str
+
+    def energy_terms(self) -> dict[str, float]:
+        """Energy by term from the NumPy reference (parity-tested against OpenMM): an
+        energy query of an OpenMM integrator's context shifts OpenMM's random-number
+        stream on the Reference platform, which would make a run depend on how
+        often it reports (tests/test_finite_rate.py)."""
+        return reference.energy_terms(self.positions, self.model, self.a2)
+
+    @staticmethod
+    def refuse_kick(kick) -> None:
+        if kick is not None:
+            raise ValueError("finite_rate takes no kicks: its noise is noise.temperature")
+
+    def describe(self) -> dict[str, Any]:
+        p = self.system.protocol
+        return {**super().describe(), "scheme": self.scheme, "dt": self.dt,
+                "dt_requested": p.dt if p.dt > 0 else "automatic",
+                "steps_per_delta": self.steps_per_delta, "rate": p.rate,
+                "temperature": self.system.noise.temperature, "integrator": self.integrator_name}
+
+
+class FiniteRateStepper(OverdampedStepper):
+    """Explicit overdamped dynamics inside OpenMM (see the module docstring)."""
+
+    scheme = "explicit"
+    integrator_name = "OpenMM CustomIntegrator, Euler-Maruyama"
 
     def __init__(self, system: SystemParameters, start: np.ndarray):
         super().__init__(system, start)
@@ -156,16 +186,8 @@ class FiniteRateStepper(Stepper):
         """Time since zero strain, ``step * dt``."""
         return self.step * self.dt
 
-    def energy_terms(self) -> dict[str, float]:
-        """Energy by term from the NumPy reference (parity-tested against OpenMM): an
-        energy query of the integrator's context shifts OpenMM's random-number
-        stream on the Reference platform, which would make a run depend on how
-        often it reports (tests/test_finite_rate.py)."""
-        return reference.energy_terms(self._positions, self.model, self.a2)
-
     def advance(self, strain: float, kick: np.ndarray | None = None) -> StepReport:
-        if kick is not None:
-            raise ValueError("finite_rate takes no kicks: its noise is noise.temperature")
+        self.refuse_kick(kick)
         target = int(round(strain / self.rate_dt))
         steps = target - self.step
         if steps > 0:
@@ -199,10 +221,4 @@ class FiniteRateStepper(Stepper):
         self._positions = np.array(state["positions"], dtype=float)
 
     def describe(self) -> dict[str, Any]:
-        p = self.system.protocol
-        return {**super().describe(), "scheme": "explicit", "dt": self.dt,
-                "dt_requested": p.dt if p.dt > 0 else "automatic",
-                "steps_per_delta": self.steps_per_delta, "rate": p.rate,
-                "temperature": self.system.noise.temperature,
-                "lambda_max_at_start": largest_eigenvalue(self.model, 0.0),
-                "integrator": "OpenMM CustomIntegrator, Euler-Maruyama"}
+        return {**super().describe(), "lambda_max_at_start": largest_eigenvalue(self.model, 0.0)}

@@ -34,7 +34,7 @@ from mdwrinkle import implicit, reference
 from mdwrinkle.errors import RunFailure
 from mdwrinkle.parameters import SystemParameters
 from mdwrinkle.steppers.base import StepReport, Stepper, residuals
-from mdwrinkle.steppers.finite_rate import FiniteRateStepper, time_grid
+from mdwrinkle.steppers.finite_rate import FiniteRateStepper, OverdampedStepper, time_grid
 
 
 #: Refactor ``I + dt H`` every this many steps: measured to move no event by more
@@ -46,12 +46,11 @@ JACOBIAN_EVERY = 5
 MAX_HALVINGS = 8
 
 
-class ImplicitFiniteRateStepper(Stepper):
+class ImplicitFiniteRateStepper(OverdampedStepper):
     """Linearly implicit Euler for the finite-rate shrink (see the module docstring)."""
 
-    kind = "finite_rate"
-    work_unit = "time steps"
-    takes_kicks = False
+    scheme = "implicit"
+    integrator_name = "linearly implicit Euler (NumPy/SciPy banded Cholesky)"
 
     def __init__(self, system: SystemParameters, start: np.ndarray):
         super().__init__(system, start)
@@ -89,12 +88,8 @@ class ImplicitFiniteRateStepper(Stepper):
     def time(self) -> float:
         return self.strain / self.system.protocol.rate
 
-    def energy_terms(self) -> dict[str, float]:
-        return reference.energy_terms(self._positions, self.model, self.a2)
-
     def advance(self, strain: float, kick: np.ndarray | None = None) -> StepReport:
-        if kick is not None:
-            raise ValueError("finite_rate takes no kicks: its noise is noise.temperature")
+        self.refuse_kick(kick)
         before, work = self.engine.state(), 0
         while True:
             steps = max(0, int(round((strain - self.segment_start) / self.rate_dt)) - self.engine.step)
@@ -135,13 +130,8 @@ class ImplicitFiniteRateStepper(Stepper):
         self._positions = self.engine.positions
 
     def describe(self) -> dict[str, Any]:
-        p = self.system.protocol
-        return {**super().describe(), "scheme": "implicit", "dt": self.dt,
-                "dt_requested": p.dt if p.dt > 0 else "automatic",
-                "steps_per_delta": self.steps_per_delta, "rate": p.rate,
-                "temperature": self.system.noise.temperature,
-                "jacobian_every": JACOBIAN_EVERY, "dt_reductions": self.dt_reductions,
-                "integrator": "linearly implicit Euler (NumPy/SciPy banded Cholesky)"}
+        return {**super().describe(), "jacobian_every": JACOBIAN_EVERY,
+                "dt_reductions": self.dt_reductions}
 
 
 def finite_rate_stepper(system: SystemParameters, start: np.ndarray) -> Stepper:
