@@ -102,10 +102,10 @@ def test_integrator_shrinks_a2_exactly_and_stays_in_the_plane(tmp_path):
 
 
 #: The rate series: a decade of rates, and the middle one at half the time step.
-#: Measured (explicit, automatic dt = 0.0025, delta 1e-3): first generation at
-#: s = 0.124 (1e-4), 0.143 (3e-4), 0.183 (1e-3, 0.183 at dt/2 too); its life
-#: (to the next event) 0.018 at 1e-4 and 0.045 at 3e-4; nothing after it up to
-#: 0.2 at 1e-3.
+#: Measured (explicit, automatic dt = 0.0025, delta 1e-3, seed 0): first
+#: generation at s = 0.124 (n = 63; 1e-4), 0.143 (n = 91; 3e-4), 0.184 (n = 85;
+#: 1e-3; 0.183, n = 98 at dt/2); its life (to the breakdown) 0.023 at 1e-4 and
+#: 0.042 at 3e-4; nothing after it up to 0.2 at 1e-3.
 RATES = (1e-3, 3e-4, 1e-4)
 
 
