@@ -46,7 +46,7 @@ from mdwrinkle.errors import RunFailure
 from mdwrinkle.events import EventDetector, chains_cross
 from mdwrinkle.geometry import initial_positions, seeded_noise
 from mdwrinkle.parameters import ModelParameters, SystemParameters
-from mdwrinkle.relaxation import QuasiStaticRelaxer
+from mdwrinkle.relaxation import QuasiStaticRelaxer, starting_guesses
 from mdwrinkle.stability import linear_onset
 from mdwrinkle.steppers.quasistatic import automatic_tolerance
 
@@ -110,8 +110,8 @@ def record_path(model: ModelParameters, minimizer: str = "newton", max_strain: f
         relaxation only), ``settle_s``, ``onset`` (s_c), ``first_generation``
         (strain, mode of the run's detector, or None), ``crossed`` (first
         strain where the chains cross, or None), ``worst_rms`` (reference
-        forces, over the steps), ``minimizer_calls`` and ``newton_iterations``
-        (per step).
+        forces, over the steps), ``minimizer_calls``, ``newton_iterations``
+        and ``energies`` (of the relaxed state, per step).
     """
     tol = tolerance_for(model)
     start = initial_positions(model) + seeded_noise(2 * model.N, NOISE, SEED, draw=0)
@@ -123,7 +123,7 @@ def record_path(model: ModelParameters, minimizer: str = "newton", max_strain: f
     settle = time.perf_counter() - began
     detector = EventDetector(SystemParameters(model=model))
     s_c = linear_onset(model, max_strain=0.5).onset_strain
-    starts, seconds, worst, onset, crossed, calls, iterations = [], [], 0.0, None, None, [], []
+    starts, seconds, worst, onset, crossed, calls, iterations, energies = [], [], 0.0, None, None, [], [], []
     steps = int(round(max_strain / DELTA))
     for k in range(1, steps + 1):
         strain, kick = k * DELTA, kick_at(model, k)
@@ -134,6 +134,7 @@ def record_path(model: ModelParameters, minimizer: str = "newton", max_strain: f
         seconds.append(time.perf_counter() - began)
         calls.append(report.minimizer_calls)
         iterations.append(report.newton_iterations)
+        energies.append(reference.energy(relaxer.current, model, relaxer.a2))
         worst = max(worst, rms_force(model, relaxer.current, relaxer.a2))
         fired = detector.detect(relaxer.current, strain, k, relaxer.a2)
         if "first_generation" in fired:
@@ -143,7 +144,7 @@ def record_path(model: ModelParameters, minimizer: str = "newton", max_strain: f
             crossed = strain
     return {"starts": starts, "seconds": seconds, "settle_s": settle, "onset": s_c,
             "first_generation": onset, "crossed": crossed, "worst_rms": worst,
-            "minimizer_calls": calls, "newton_iterations": iterations}
+            "minimizer_calls": calls, "newton_iterations": iterations, "energies": energies}
 
 
 class LammpsCG:
@@ -205,34 +206,58 @@ class LammpsCG:
         self.lmp.close()
 
 
+def _lammps_with_guesses(lmp: LammpsCG, model: ModelParameters, s: StepStart, a2: float,
+                         tol: float) -> tuple[np.ndarray, float, int]:
+    """One step of LAMMPS CG with mdwrinkle's guesses (see :func:`replay`)."""
+    guesses = starting_guesses(model, s.current, s.previous, model.a2_at(s.strain - DELTA), a2)
+    if s.kick is None:
+        for guess in guesses:
+            rms = rms_force(model, guess, a2)
+            if rms <= tol:
+                return guess, rms, 0
+        return lmp.relax(guesses[-1], a2)
+    return lmp.relax(guesses[-1] + s.kick, a2)
+
+
 def replay(engine: str, model: ModelParameters, starts: list[StepStart],
            platform: str = "Reference") -> list[dict]:
     """Relax each of ``starts`` with ``engine`` from its recorded state; time and check each.
 
     ``engine``: ``"newton"`` or ``"lbfgs"`` (:class:`QuasiStaticRelaxer`
     restored to the step's ``current`` / ``previous``: it uses its own
-    guesses) or ``"lammps-cg"`` (:class:`LammpsCG` from ``current`` plus the
-    kick, LAMMPS's own loop).  Returns one row per step: ``step``,
-    ``category``, ``seconds``, ``rms`` (reference forces), ``calls`` and the
+    guesses; ``"lbfgs-CPU"``: on OpenMM's CPU platform) or ``"lammps-cg"``
+    (:class:`LammpsCG` from ``current`` plus the kick, LAMMPS's own loop) or
+    ``"lammps-cg-guess"`` (LAMMPS with mdwrinkle's guess policy, to separate
+    the engine from the policy: without a kick the first converged of the
+    breathing and extrapolated guesses is accepted with no ``minimize``,
+    otherwise ``minimize`` starts from the extrapolated guess, plus the kick).
+    Returns one row per step: ``step``, ``category``, ``seconds``, ``rms``
+    (reference forces), ``energy`` (Eq. (sim), reference), ``calls`` and the
     failure message, if any.
     """
     tol = tolerance_for(model)
     rows = []
-    if engine == "lammps-cg":
+    if engine in ("lammps-cg", "lammps-cg-guess"):
         lmp = LammpsCG(model, starts[0].current, tol)
         try:
             for s in starts:
-                start = s.current if s.kick is None else s.current + s.kick
+                a2 = model.a2_at(s.strain)
                 began = time.perf_counter()
-                x, rms, calls = lmp.relax(start, model.a2_at(s.strain))
+                if engine == "lammps-cg":
+                    x, rms, calls = lmp.relax(s.current if s.kick is None else s.current + s.kick, a2)
+                else:
+                    x, rms, calls = _lammps_with_guesses(lmp, model, s, a2, tol)
                 rows.append({"step": s.step, "category": s.category,
                              "seconds": time.perf_counter() - began, "rms": rms, "calls": calls,
+                             "energy": reference.energy(x, model, model.a2_at(s.strain)),
                              "error": "" if rms <= MAX_RESIDUAL_FACTOR * tol else "above the limit"})
         finally:
             lmp.close()
         return rows
+    minimizer, _, named_platform = engine.partition("-")
     relaxer = QuasiStaticRelaxer(model, starts[0].current, model.a2_at(starts[0].strain - DELTA), tol,
-                                 MAX_RESIDUAL_FACTOR * tol, platform=platform, minimizer=engine)
+                                 MAX_RESIDUAL_FACTOR * tol, platform=named_platform or platform,
+                                 minimizer=minimizer)
     for s in starts:
         relaxer.restore({"current": s.current, "previous": s.previous,
                          "a2": model.a2_at(s.strain - DELTA)})
@@ -243,7 +268,9 @@ def replay(engine: str, model: ModelParameters, starts: list[StepStart],
         except RunFailure as failure:
             error, calls = str(failure)[:100], -1
         seconds = time.perf_counter() - began
+        a2 = model.a2_at(s.strain)
         rows.append({"step": s.step, "category": s.category, "seconds": seconds,
-                     "rms": rms_force(model, relaxer.current, model.a2_at(s.strain)) if not error
-                     else float("nan"), "calls": calls, "error": error})
+                     "rms": rms_force(model, relaxer.current, a2) if not error else float("nan"),
+                     "energy": reference.energy(relaxer.current, model, a2) if not error else float("nan"),
+                     "calls": calls, "error": error})
     return rows

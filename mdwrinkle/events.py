@@ -20,7 +20,11 @@ constructed configurations where the answer is known (tests/test_events.py).
   amplitude above the largest at ``n >= n_lo``, i.e. a new, longer wave has
   overtaken the first generation.
 * **Breakdown**: "the inner chain passes through the outer chain".  Fires when
-  an inner-chain segment intersects an outer-chain segment.
+  an inner-chain segment intersects an outer-chain segment, or when either
+  chain no longer winds once around its centre (:func:`turning_number`
+  other than +-1: a collapse can coil both rings several times with no
+  crossing in a short window, a state that is no ring any more).  If the
+  first generation has not fired by then, it is recorded at the same state.
 """
 
 from __future__ import annotations
@@ -132,6 +136,25 @@ def chains_cross(positions: np.ndarray, window: int | None = None) -> bool:
     return False
 
 
+def turning_number(chain: np.ndarray) -> int:
+    """How many times the closed chain's tangent turns around (+1 for a simple
+    counter-clockwise ring): the sum of the turning angles between its bonds over 2 pi."""
+    bonds = np.roll(chain, -1, axis=0) - chain
+    angles = np.arctan2(bonds[:, 1], bonds[:, 0])
+    turns = np.angle(np.exp(1j * (np.roll(angles, -1) - angles)))
+    return int(round(float(np.sum(turns)) / (2.0 * np.pi)))
+
+
+def broken(positions: np.ndarray, window: int | None = None) -> str | None:
+    """Why the rings are broken down, or None: ``"crossing"`` (:func:`chains_cross`)
+    or ``"winding"`` (a chain's :func:`turning_number` is not +-1)."""
+    if chains_cross(positions, window=window):
+        return "crossing"
+    if any(abs(turning_number(chain)) != 1 for chain in split_chains(positions)):
+        return "winding"
+    return None
+
+
 #: Event names, in the order they can happen.
 EVENTS = ("first_generation", "second_generation", "breakdown")
 
@@ -175,13 +198,15 @@ class EventDetector:
         """Look for events in a new state; returns the names of those that fired."""
         events, fired = self.events, []
         outer = split_chains(positions)[0]
-        crossed = "breakdown" not in events and chains_cross(positions, window=self.crossing_window)
+        why = None if "breakdown" in events else broken(positions, window=self.crossing_window)
+        crossed = why is not None
         if "first_generation" not in events:
             peak, power = dominant_mode(outer)
-            if first_generation(peak, self.criteria):
+            if first_generation(peak, self.criteria) or crossed:
                 lo, hi = band_edges(power, len(outer), peak.mode, self.criteria.band_floor)
                 self.record("first_generation", positions, strain, step, a2, peak,
-                            band_lowest_mode=lo, band_highest_mode=hi)
+                            band_lowest_mode=lo, band_highest_mode=hi,
+                            **({"at_breakdown": True} if crossed else {}))
                 self.band_edge = lo
                 fired.append("first_generation")
         elif "second_generation" not in events and not crossed and "breakdown" not in events:
@@ -192,7 +217,7 @@ class EventDetector:
                             first_generation_life=float(strain) - first["strain"])
                 fired.append("second_generation")
         if crossed:
-            self.record("breakdown", positions, strain, step, a2)
+            self.record("breakdown", positions, strain, step, a2, kind=why)
             if "first_generation" in events:
                 events["breakdown"]["after_first_generation"] = (
                     float(strain) - events["first_generation"]["strain"])

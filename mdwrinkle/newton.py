@@ -24,11 +24,31 @@ a minimum the iteration is Newton's and converges quadratically.  Each step
 is also capped at :data:`MAX_DISPLACEMENT` of the shortest rest length per
 particle (a trust region: a step never jumps through the chains).
 
-Convergence is the relaxer's: RMS force per particle at most the tolerance,
-from :func:`mdwrinkle.reference.forces`.  A minimization that does not get
-there in ``max_iterations`` iterations, or that stalls (``mu`` above
-:data:`MU_CEILING` times the diagonal scale), returns ``converged = False``
-with the lowest-energy state it reached; the caller falls back to L-BFGS.
+An accepted step that cut the RMS force by at least :data:`LAG_CONTRACTION`
+keeps its factorization for the next iteration (a lagged, or chord, Newton
+step: one force evaluation and one banded solve, no new Hessian); a relaxing
+kick then costs two Hessians and about four force evaluations.
+
+Convergence is the relaxer's, RMS force per particle at most the tolerance
+(:func:`mdwrinkle.reference.forces`), and a state must also be a minimum:
+at a state within the tolerance, ``H + mu_floor I`` is factored once more,
+and if that fails the state is a saddle (the circle just past the onset, where
+the force along the unstable mode, ``|lambda| epsilon``, is still below the
+tolerance, so a residual test alone would accept it and a run would sit on
+the unstable branch).  Then the shift is brought down towards
+``-lambda_min`` and inverse iteration with that factor gives the unstable
+mode; the state moves along it, downhill, by the trust radius, and Newton
+goes on from there.  Only if no such step lowers the energy beyond
+round-off is the saddle accepted (``saddle = True``), as L-BFGS would
+accept it.  A minimization that does not get there in ``max_iterations``
+iterations, or whose shift exceeds :data:`MU_CEILING` times the diagonal
+scale, returns ``converged = False`` with the lowest-energy state it
+reached; the relaxer then falls back to L-BFGS from there.
+
+Measured (analysis/BENCHMARK.md, "Quasi-static whole runs"): a kick costs
+3-4 iterations; past the onset of the finite-mode system the first
+unstable step collapses the rings (about 150 iterations at N = 200), and the
+steps after it cost 1-4 iterations.
 """
 
 from __future__ import annotations
@@ -70,6 +90,10 @@ SADDLE_GIVE_UP = 1e-6
 #: An accepted Newton step whose residual fell by at least this factor keeps its
 #: factorization for the next iteration (no new Hessian: a lagged, chord Newton step).
 LAG_CONTRACTION = 0.25
+
+#: On a saddle: halvings of the shift toward -lambda_min, and inverse iterations for the unstable mode.
+TIGHTEN_STEPS = 4
+INVERSE_ITERATIONS = 30
 
 #: Iterations of one minimization (each: one Hessian, one or more factorizations, one force evaluation).
 MAX_ITERATIONS = 1000
@@ -127,6 +151,22 @@ def _factor(band: np.ndarray, kd: int, mu: float):
         return None
 
 
+def _unstable_direction(factor, forces: np.ndarray) -> np.ndarray:
+    """Inverse iteration with the factor of ``H + mu I`` (``mu`` just above ``-lambda_min``).
+
+    Converges to the eigenvectors of H's most negative eigenvalues (the unstable mode,
+    with its degenerate partner), started from the forces plus a fixed vector (so that
+    a force without an unstable part still finds it); the sign is that of the forces,
+    so the direction goes downhill.  Folded order, unit norm.
+    """
+    seed = np.random.default_rng(0).standard_normal(forces.size)
+    v = forces / (np.linalg.norm(forces) or 1.0) + 1e-6 * seed / np.linalg.norm(seed)
+    for _ in range(INVERSE_ITERATIONS):
+        v = scipy.linalg.cho_solve_banded((factor, False), v, check_finite=False)
+        v /= np.linalg.norm(v)
+    return v if float(np.dot(v, forces)) >= 0.0 else -v
+
+
 def _residuals(forces: np.ndarray) -> tuple[float, float]:
     squared = np.einsum("ij,ij->i", forces, forces)
     return float(np.sqrt(squared.mean())), float(np.sqrt(squared.max()))
@@ -154,6 +194,22 @@ class NewtonMinimizer:
         self.max_iterations = int(max_iterations)
         self.hessian = RingHessian(model)
         self._kd = self.hessian.bandwidth
+
+    def _tighten(self, band: np.ndarray, factor, mu: float):
+        """Halve ``mu`` while ``H + mu I`` stays positive definite (up to :data:`TIGHTEN_STEPS` times).
+
+        On a saddle the first positive definite shift lies in ``(|lambda_min|, 10 |lambda_min|]``;
+        bringing it closer to ``|lambda_min|`` makes inverse iteration pick the unstable mode fast.
+        Returns ``(factor, mu, factorizations)``.
+        """
+        kd, tried = self._kd, 0
+        for _ in range(TIGHTEN_STEPS):
+            tried += 1
+            closer = _factor(band, kd, 0.5 * mu)
+            if closer is None:
+                break
+            factor, mu = closer, 0.5 * mu
+        return factor, mu, tried
 
     def _energy_noise(self, positions: np.ndarray, a2: float) -> float:
         """Round-off of an energy of Eq. (sim): 64 eps times the sum of the terms' magnitudes."""
@@ -209,8 +265,13 @@ class NewtonMinimizer:
                     mu = max(10.0 * mu, MU_RESTART * scale)
             if factor is None:
                 break
-            folded = scipy.linalg.cho_solve_banded((factor, False), forces.reshape(-1)[order],
-                                                   check_finite=False)
+            if saddle:
+                factor, mu, extra = self._tighten(band, factor, mu)
+                factorizations += extra
+                folded = _unstable_direction(factor, forces.reshape(-1)[order])
+            else:
+                folded = scipy.linalg.cho_solve_banded((factor, False), forces.reshape(-1)[order],
+                                                       check_finite=False)
             step = np.empty(x.size)
             step[order] = folded
             step = step.reshape(shape)
@@ -228,7 +289,7 @@ class NewtonMinimizer:
                 # keep the factorization while it contracts the residual fast (a lagged Newton step)
                 keep = not saddle and not capped and trial_rms <= LAG_CONTRACTION * rms
                 x, energy, forces, rms, fmax = trial, trial_energy, trial_forces, trial_rms, trial_max
-                fresh = False
+                fresh, saddle = False, False  # left the saddle (or moved on)
                 if keep:
                     lagged = True
                 else:

@@ -173,6 +173,13 @@ class ProtocolParameters:
         POSITIVE,
         "a step fails when its maximum residual force exceeds this many tolerances",
     )
+    minimizer: str = _param(
+        "newton",
+        _check(str, "one of 'lbfgs', 'newton'", choices=("lbfgs", "newton")),
+        "quasistatic: 'lbfgs' (OpenMM's LocalEnergyMinimizer) or 'newton' (damped Newton with "
+        "the analytic banded Hessian, L-BFGS as fallback; 2.5-4x LAMMPS CG over whole runs, "
+        "analysis/BENCHMARK.md)",
+    )
     max_iterations: int = _param(
         0, _check(int, "an integer >= 0", lambda v: v >= 0),
         "minimizer iterations per call; 0 = until converged",

@@ -26,6 +26,16 @@ measured after each call; the minimizer is restarted (fresh L-BFGS memory) up
 to :data:`MAX_RESTARTS` times while it is above the tolerance, and a step
 whose residual stays above ``max_residual`` fails.
 
+The minimizer.  ``minimizer = "lbfgs"`` (the default here) is OpenMM's
+L-BFGS as above.  ``minimizer = "newton"`` is a damped Newton iteration with
+the analytic banded Hessian of Eq. (sim) (:mod:`mdwrinkle.newton`), on the
+same NumPy forces and the same convergence rule, that also refuses to stop
+on a saddle (the unstable circle); when it does not converge it hands the
+state it reached to L-BFGS (then the restarts and the failure rule above
+apply).  Measured on the finite-mode system (analysis/BENCHMARK.md, "Quasi-static
+whole runs"): kicks 2.8x / 8.4x / 9.3x faster than L-BFGS at N = 200 / 2000 /
+20000, post-onset steps 20x (N = 200, on L-BFGS's own states).
+
 Where the forces of a guess come from.  A guess is checked with the
 vectorized NumPy forces of Eq. (sim) (:func:`mdwrinkle.reference.forces`,
 parity-tested against the OpenMM system to 1e-10, tests/test_parity.py), so

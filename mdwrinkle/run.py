@@ -37,7 +37,7 @@ import numpy as np
 
 from mdwrinkle import __version__
 from mdwrinkle.errors import MdwrinkleError, RunFailure
-from mdwrinkle.events import EventDetector, chains_cross
+from mdwrinkle.events import EventDetector, broken
 from mdwrinkle.geometry import initial_positions, seeded_noise, split_chains
 from mdwrinkle.openmm_system import get_platform
 from mdwrinkle.outputs import save_npz, write_json
@@ -235,7 +235,7 @@ class ShrinkRun:
         Returns the events that fired, or None if the chains do not cross.
         """
         failed = self.stepper.failed_positions()
-        if not np.all(np.isfinite(failed)) or not chains_cross(failed):
+        if not np.all(np.isfinite(failed)) or broken(failed) is None:
             return None
         strain, a2 = self.strain_of(self.step), self.system.model.a2_at(self.strain_of(self.step))
         fired = []

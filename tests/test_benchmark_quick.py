@@ -39,3 +39,17 @@ def test_quick_benchmark_writes_its_tables(tmp_path):
     assert (finite["lammps"] is None) == bool(finite["lammps_skipped"])
     for window in finite["windows"]:
         assert window["steps"] >= 20 and window["steps_per_s"] > 0, window
+    # quasi-static whole runs (issue 12): circle, kick and post-onset steps, every engine at the tolerance
+    assert "## Quasi-static whole runs against LAMMPS CG" in text
+    whole = results["whole_run"]
+    assert (whole["lammps"] is None) == bool(whole["lammps_skipped"])
+    (size,) = whole["sizes"]
+    assert size["n"] == 200 and all(size["counts"][c] > 0 for c in ("circle", "kick", "post-onset"))
+    expected = {"newton", "lbfgs"} | ({"lammps-cg", "lammps-cg-guess"} if whole["lammps"] else set())
+    assert set(size["engines"]) == expected
+    for engine, data in size["engines"].items():
+        assert set(data["categories"]) == {"circle", "kick", "post-onset"}, engine
+        for category, row in data["categories"].items():
+            assert not row["errors"], (engine, category, row)
+            assert row["worst_rms"] <= size["tolerance"] * (1 + 1e-9), (engine, category, row)
+        assert data["steps_per_s"] > 0

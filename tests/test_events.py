@@ -126,3 +126,31 @@ def test_a_peak_hopping_inside_the_first_band_is_no_second_generation():
     assert detector.detect(longer, 0.12, 3, 1.0) == ["second_generation"]
     assert detector.events["second_generation"]["mode"] == 20
     assert detector.events["second_generation"]["first_generation_life"] == pytest.approx(0.02)
+
+
+def test_turning_number_tells_a_ring_from_a_coil():
+    from mdwrinkle.events import broken, turning_number
+
+    assert turning_number(chain(np.zeros(N))) == 1
+    assert turning_number(chain(np.zeros(N))[::-1]) == -1
+    assert turning_number(chain(0.02 * np.cos(40 * PHI))) == 1
+    coil = np.column_stack((np.cos(4 * PHI), np.sin(4 * PHI))) * (3.0 + 0.01 * PHI)[:, None]
+    assert turning_number(coil) == 4
+    # both rings coiled four times, radial rungs: no crossing, but no ring either
+    inner = np.column_stack((np.cos(4 * PHI), np.sin(4 * PHI))) * (2.7 + 0.01 * PHI)[:, None]
+    coiled = np.vstack((coil, inner))
+    assert broken(coiled, window=3) == "winding"
+    assert broken(rings(0.02 * np.cos(40 * PHI))) is None
+
+
+def test_a_breakdown_without_a_first_generation_records_both():
+    from mdwrinkle.events import EventDetector
+    from mdwrinkle.parameters import system_from_dict
+
+    detector = EventDetector(system_from_dict({"model": {"N": N, "R0": 15.0, "a3": 0.3}}))
+    coil = np.column_stack((np.cos(4 * PHI), np.sin(4 * PHI))) * (3.0 + 0.01 * PHI)[:, None]
+    inner = np.column_stack((np.cos(4 * PHI), np.sin(4 * PHI))) * (2.7 + 0.01 * PHI)[:, None]
+    fired = detector.detect(np.vstack((coil, inner)), 0.12, 7, 1.0)
+    assert fired == ["first_generation", "breakdown"]
+    assert detector.events["first_generation"]["at_breakdown"] is True
+    assert detector.events["breakdown"]["kind"] == "winding"

@@ -66,7 +66,7 @@ def test_resume_after_interruption_matches_uninterrupted_run(tmp_path):
         with np.load(tmp_path / "whole" / name) as a, np.load(tmp_path / "split" / name) as b:
             for key in a.files:
                 np.testing.assert_array_equal(a[key], b[key])
-    assert (tmp_path / "whole" / "observables.csv").read_text() == (tmp_path / "split" / "observables.csv").read_text()
+    assert (tmp_path / "whole" / "observables.csv").read_bytes() == (tmp_path / "split" / "observables.csv").read_bytes()
 
 
 def test_killed_process_resumes_to_the_same_final_state(tmp_path):
@@ -138,11 +138,12 @@ ONSET_SYSTEMS = {
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("minimizer", ["lbfgs", "newton"])
 @pytest.mark.parametrize("name", ONSET_SYSTEMS)
-def test_detected_onset_agrees_with_linear_stability(name, tmp_path):
+def test_detected_onset_agrees_with_linear_stability(name, minimizer, tmp_path):
     data = ONSET_SYSTEMS[name]
     protocol = {"delta": 5e-4, "report_every": 10, "trajectory_every": 50, "checkpoint_every": 1000,
-                "platform": "Reference", **data["protocol"]}
+                "platform": "Reference", "minimizer": minimizer, **data["protocol"]}
     system = system_from_dict({"model": data["model"], "protocol": protocol})
     prediction = linear_onset(system.model, max_strain=system.protocol.max_strain)
     assert prediction.onset_strain is not None

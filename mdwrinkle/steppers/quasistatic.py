@@ -82,7 +82,7 @@ class QuasiStaticStepper(Stepper):
         self.relaxer = QuasiStaticRelaxer(
             system.model, start, a2=system.model.a2_0, tolerance=self.tolerance,
             max_residual=p.max_residual_factor * self.tolerance, platform=p.platform,
-            max_iterations=p.max_iterations,
+            max_iterations=p.max_iterations, minimizer=p.minimizer,
         )
         self._strain = 0.0
 
@@ -160,4 +160,7 @@ class QuasiStaticStepper(Stepper):
 
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "tolerance": self.tolerance,
-                "max_residual": self.relaxer.max_residual, "minimizer": "OpenMM LocalEnergyMinimizer (L-BFGS)"}
+                "max_residual": self.relaxer.max_residual,
+                "minimizer": {"lbfgs": "OpenMM LocalEnergyMinimizer (L-BFGS)",
+                              "newton": "damped Newton, banded Hessian (mdwrinkle.newton), "
+                                        "L-BFGS fallback"}[self.system.protocol.minimizer]}
