@@ -290,6 +290,8 @@ class ShrinkRun:
                     fired = self._diverged_through_crossing(before, str(exc))
                     if fired is None:
                         raise
+                    self.write_checkpoint()  # the state is the last good one: nothing to report
+                    break
                 if "breakdown" in fired and p.stop_at_breakdown:
                     self.finished, self.status = True, "breakdown"
                 if self.step >= self.n_steps and not self.finished:

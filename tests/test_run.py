@@ -91,7 +91,7 @@ def test_resume_refuses_other_parameters(tmp_path):
 def test_nan_stops_the_run_and_keeps_what_was_written(tmp_path, monkeypatch):
     from mdwrinkle import relaxation
 
-    run = ShrinkRun(SMALL, tmp_path)
+    run = ShrinkRun(SMALL.replace(protocol={"minimizer": "lbfgs"}), tmp_path)  # poisons its residuals
     original = relaxation.residuals
     calls = {"n": 0}
 
