@@ -1054,6 +1054,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="only the finite-rate part (issue 12), not the quasi-static one")
     parser.add_argument("--whole-run-only", action="store_true",
                         help="only the quasi-static whole runs against LAMMPS CG (issue 12)")
+    parser.add_argument("--issue12", action="store_true",
+                        help="both issue-12 parts in one run: the finite-rate engines and the "
+                             "quasi-static whole runs (not the issue-6 step tables)")
     args = parser.parse_args(argv)
     settings = QUICK if args.quick else FULL
     if args.repeats:
@@ -1064,6 +1067,8 @@ def main(argv: list[str] | None = None) -> int:
         settings, whole_settings = None, None
     if args.whole_run_only:
         settings, finite_settings = None, None
+    if args.issue12:
+        settings = None
     command = "python analysis/benchmark.py " + " ".join(sys.argv[1:] if argv is None else argv)
     run(settings, args.out, command.strip(), finite_settings, whole_settings)
     return 0
