@@ -37,3 +37,18 @@ def kill_after_first_checkpoint(system, folder: Path, tmp_path: Path, wait: floa
         meta = json.loads(str(data["meta"]))
     assert not meta["finished"], "the run finished before it was killed"
     return command[3:]
+
+
+#: The analysis scripts' folder.
+ANALYSIS = Path(__file__).resolve().parent.parent / "analysis"
+
+
+def run_script(name: str, out: Path, timeout: int = 120) -> str:
+    """Run ``analysis/<name> --tiny`` writing into ``out``; returns its stdout (asserts exit 0)."""
+    import os
+
+    env = {**os.environ, "MDWRINKLE_ANALYSIS_OUT": str(out)}
+    done = subprocess.run([sys.executable, str(ANALYSIS / name), "--tiny", "--workers", "1"],
+                          capture_output=True, text=True, env=env, timeout=timeout, cwd=ANALYSIS)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return done.stdout

@@ -10,9 +10,7 @@ the accumulated growth.
 from __future__ import annotations
 
 import csv
-import os
 import re
-import subprocess
 import sys
 from pathlib import Path
 
@@ -30,6 +28,7 @@ ANALYSIS = ROOT / "analysis"
 TINY_MODEL = {"N": 24, "R0": 1.8}
 sys.path.insert(0, str(ANALYSIS))
 import fig5_rate  # noqa: E402
+from runs import run_script
 
 
 def row_radius(row: dict, strain: float) -> float:
@@ -40,14 +39,6 @@ def row_radius(row: dict, strain: float) -> float:
         if abs(float(r["strain"]) - strain) < 1e-9:
             return float(r["outer_radius"])
     raise AssertionError(f"no observables row at strain {strain}")
-
-
-def run_script(name: str, out: Path) -> str:
-    env = {**os.environ, "MDWRINKLE_ANALYSIS_OUT": str(out)}
-    done = subprocess.run([sys.executable, str(ANALYSIS / name), "--tiny", "--workers", "1"],
-                          capture_output=True, text=True, env=env, timeout=120, cwd=ANALYSIS)
-    assert done.returncode == 0, done.stdout + done.stderr
-    return done.stdout
 
 
 def read_csv(path: Path) -> list[dict]:

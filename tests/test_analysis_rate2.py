@@ -11,10 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,17 +22,10 @@ from mdwrinkle.geometry import split_chains
 from mdwrinkle.parameters import load_system
 from mdwrinkle.spectra import defect_measure
 from mdwrinkle.stability import linear_onset
+from runs import run_script
 
 ANALYSIS = Path(__file__).resolve().parent.parent / "analysis"
 PNG = b"\x89PNG\r\n\x1a\n"
-
-
-def run_script(name: str, out: Path) -> str:
-    env = {**os.environ, "MDWRINKLE_ANALYSIS_OUT": str(out)}
-    done = subprocess.run([sys.executable, str(ANALYSIS / name), "--tiny", "--workers", "1"],
-                          capture_output=True, text=True, env=env, timeout=120, cwd=ANALYSIS)
-    assert done.returncode == 0, done.stdout + done.stderr
-    return done.stdout
 
 
 def rows_of(out: Path, name: str) -> list[dict]:

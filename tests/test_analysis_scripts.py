@@ -8,10 +8,7 @@ analysis/figures/.
 from __future__ import annotations
 
 import math
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,16 +17,9 @@ import pytest
 from mdwrinkle import sweep
 from mdwrinkle.geometry import split_chains
 from mdwrinkle.spectra import defect_measure
+from runs import run_script
 
 ANALYSIS = Path(__file__).resolve().parent.parent / "analysis"
-
-
-def run_script(name: str, out: Path) -> str:
-    env = {**os.environ, "MDWRINKLE_ANALYSIS_OUT": str(out)}
-    done = subprocess.run([sys.executable, str(ANALYSIS / name), "--tiny", "--workers", "1"],
-                          capture_output=True, text=True, env=env, timeout=120, cwd=ANALYSIS)
-    assert done.returncode == 0, done.stdout + done.stderr
-    return done.stdout
 
 
 def test_fig5_and_wavelength_tiny(tmp_path):
