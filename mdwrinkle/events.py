@@ -140,9 +140,10 @@ def turning_number(chain: np.ndarray) -> int:
     """How many times the closed chain's tangent turns around (+1 for a simple
     counter-clockwise ring): the sum of the turning angles between its bonds over 2 pi."""
     bonds = np.roll(chain, -1, axis=0) - chain
-    angles = np.arctan2(bonds[:, 1], bonds[:, 0])
-    turns = np.angle(np.exp(1j * (np.roll(angles, -1) - angles)))
-    return int(round(float(np.sum(turns)) / (2.0 * np.pi)))
+    following = np.roll(bonds, -1, axis=0)
+    cross = bonds[:, 0] * following[:, 1] - bonds[:, 1] * following[:, 0]
+    dot = np.einsum("ij,ij->i", bonds, following)
+    return int(round(float(np.sum(np.arctan2(cross, dot))) / (2.0 * np.pi)))
 
 
 def broken(positions: np.ndarray, window: int | None = None) -> str | None:

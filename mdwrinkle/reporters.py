@@ -25,7 +25,7 @@ import numpy as np
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.geometry import split_chains
 from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npz
-from mdwrinkle.spectra import defect_measure, dominant_mode
+from mdwrinkle.spectra import defect_measure
 
 if TYPE_CHECKING:  # pragma: no cover
     from mdwrinkle.run import ShrinkRun
@@ -80,11 +80,9 @@ class ObservablesReporter(Reporter):
         self.file = ObservablesFile(self.path, keep_rows=None)
 
     def report(self, run, step_report) -> None:
-        stepper = run.stepper
-        positions = stepper.positions
-        outer, inner = split_chains(positions)
-        outer_peak, _ = dominant_mode(outer)
-        inner_peak, _ = dominant_mode(inner)
+        stepper, spectra = run.stepper, run.state_spectra()
+        outer_peak, _ = spectra.of("outer")
+        inner_peak, _ = spectra.of("inner")
         energies = stepper.energy_terms()
         self.file.append({
             "step": run.step, "strain": f"{stepper.strain:.10g}", "a2": repr(stepper.a2),
@@ -97,7 +95,7 @@ class ObservablesReporter(Reporter):
             "outer_wavelength": repr(outer_peak.wavelength), "inner_mode": inner_peak.mode,
             "inner_amplitude": repr(inner_peak.amplitude),
             "outer_radius": repr(outer_peak.radius), "inner_radius": repr(inner_peak.radius),
-            "defect": repr(defect_measure(outer)),
+            "defect": repr(defect_measure(split_chains(stepper.positions)[0])),
         })
 
     def checkpoint(self):
@@ -127,11 +125,11 @@ class SpectraReporter(Reporter):
         self.inner: list[np.ndarray] = []
 
     def report(self, run, step_report) -> None:
-        outer, inner = split_chains(run.stepper.positions)
+        spectra = run.state_spectra()
         self.strain.append(run.stepper.strain)
         self.step.append(run.step)
-        self.outer.append(dominant_mode(outer)[1])
-        self.inner.append(dominant_mode(inner)[1])
+        self.outer.append(spectra.of("outer")[1])
+        self.inner.append(spectra.of("inner")[1])
 
     def _array(self, rows) -> np.ndarray:
         return np.array(rows) if rows else np.zeros((0, self.n_modes))

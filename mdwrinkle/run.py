@@ -51,7 +51,7 @@ from mdwrinkle.reporters import (
     TrajectoryReporter,
 )
 from mdwrinkle.run_folder import RunFolder
-from mdwrinkle.spectra import dominant_mode
+from mdwrinkle.spectra import StateSpectra, dominant_mode
 from mdwrinkle.stability import linear_onset
 from mdwrinkle.steppers import make_stepper
 from mdwrinkle.steppers.base import StepReport
@@ -147,6 +147,7 @@ class ShrinkRun:
         self.reporters = self.make_reporters()
         self.step, self.status, self.message, self.finished = 0, "running", "", False
         self.resume_notes: list[str] = []
+        self._spectra: StateSpectra | None = None
         self.started_fresh = checkpoint is None
         if checkpoint is None:
             self.folder.write_parameters(system, versions())
@@ -168,6 +169,12 @@ class ShrinkRun:
     def strain_of(self, step: int) -> float:
         """Strain of the run's step ``step``."""
         return step * self.system.protocol.delta
+
+    def state_spectra(self) -> StateSpectra:
+        """Both chains' spectra of the state now held, computed once for all reporters."""
+        if self._spectra is None or self._spectra.positions is not self.stepper.positions:
+            self._spectra = StateSpectra(self.stepper.positions)
+        return self._spectra
 
     # ------------------------------------------------------------ checkpoints
     def write_checkpoint(self) -> None:
@@ -248,9 +255,7 @@ class ShrinkRun:
             fired.append("first_generation")
         self.detector.record("breakdown", failed, strain, self.step, a2, relaxation="diverged")
         fired.append("breakdown")
-        recover = getattr(self.stepper, "recover", None)
-        if recover is not None:
-            recover()
+        self.stepper.recover()
         self.finished, self.status = True, "breakdown"
         self.message = f"the relaxation of this step diverged through the chains crossing ({message})"
         return fired

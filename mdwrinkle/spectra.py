@@ -96,3 +96,27 @@ def defect_measure(chain: np.ndarray) -> float:
     n = len(chain)
     wavelength = np.where(local > 1.0, n / np.maximum(local, 1.0), float(n))
     return float(np.std(wavelength) / np.mean(wavelength))
+
+
+class StateSpectra:
+    """The dominant peak and power spectrum of both chains of one state, each computed
+    once, on first use (several reporters read them at the same step).
+
+    Parameters
+    ----------
+    positions : (2N, 2) array
+        Outer chain first; not copied (a stepper replaces its positions, never
+        changes them in place).
+    """
+
+    def __init__(self, positions: np.ndarray):
+        self.positions = positions
+        self._chains: dict[str, tuple[Peak, np.ndarray]] = {}
+
+    def of(self, chain: str) -> tuple[Peak, np.ndarray]:
+        """``(peak, power)`` of ``"outer"`` or ``"inner"`` (:func:`dominant_mode`)."""
+        if chain not in self._chains:
+            n = len(self.positions) // 2
+            part = self.positions[:n] if chain == "outer" else self.positions[n:]
+            self._chains[chain] = dominant_mode(part)
+        return self._chains[chain]

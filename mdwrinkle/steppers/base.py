@@ -117,6 +117,10 @@ class Stepper(ABC):
         """Where the last failed :meth:`advance` stopped (default: :attr:`positions`)."""
         return self.positions
 
+    def recover(self) -> None:
+        """After a failed :meth:`advance` the run ends there: bring whatever engine
+        the stepper drives back to :attr:`positions` (default: nothing to do)."""
+
     def growing_mode(self, before: np.ndarray) -> Any:
         """The mode that went unstable in the last step, if the protocol can tell
         more than the relaxed state shows (a :class:`~mdwrinkle.softmode.SoftMode`),
