@@ -39,6 +39,8 @@ class Reporter:
     name = "reporter"
     #: Also report at a step where an event fired.
     on_events = True
+    #: Also report at the step where the run finishes.
+    on_finish = False
 
     def __init__(self, every: int):
         self.every = int(every)
@@ -194,6 +196,7 @@ class CheckpointReporter(Reporter):
 
     name = "checkpoint"
     on_events = False
+    on_finish = True  # the finished state is what a rerun finds
 
     def report(self, run, step_report) -> None:
         run.write_checkpoint()

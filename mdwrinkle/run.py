@@ -302,12 +302,10 @@ class ShrinkRun:
                 if self.step >= self.n_steps and not self.finished:
                     self.finished, self.status = True, "completed"
                 for reporter in reporters:
-                    if (fired and reporter.on_events) or self.step >= due[id(reporter)]:
-                        if not (self.finished and isinstance(reporter, CheckpointReporter)):
-                            reporter.report(self, report)
+                    if ((fired and reporter.on_events) or self.step >= due[id(reporter)]
+                            or (self.finished and reporter.on_finish)):
+                        reporter.report(self, report)
                         due[id(reporter)] = reporter.next_report(self.step)
-                if self.finished:
-                    self.write_checkpoint()
                 if on_step is not None:
                     on_step(self.step)
         except MdwrinkleError as exc:

@@ -65,9 +65,11 @@ def largest_eigenvalue(model: ModelParameters, strain: float = 0.0) -> float:
     return float(np.nanmax(mode_eigenvalues(model, strain)))
 
 
-def automatic_time_step(model: ModelParameters) -> float:
-    """``STABILITY_MARGIN * 2 / lambda_max`` at the stress-free start."""
-    return STABILITY_MARGIN * 2.0 / largest_eigenvalue(model, 0.0)
+def automatic_time_step(model: ModelParameters, lambda_max: float | None = None) -> float:
+    """``STABILITY_MARGIN * 2 / lambda_max`` at the stress-free start (``lambda_max``
+    computed unless given)."""
+    lambda_max = largest_eigenvalue(model, 0.0) if lambda_max is None else lambda_max
+    return STABILITY_MARGIN * 2.0 / lambda_max
 
 
 def time_grid(system: SystemParameters, dt: float | None = None) -> tuple[float, int]:
@@ -152,7 +154,9 @@ class FiniteRateStepper(OverdampedStepper):
     def __init__(self, system: SystemParameters, start: np.ndarray):
         super().__init__(system, start)
         p = system.protocol
-        self.dt, self.steps_per_delta = time_grid(system)
+        self.lambda_max = largest_eigenvalue(system.model, 0.0)
+        wanted = p.dt if p.dt > 0 else automatic_time_step(system.model, self.lambda_max)
+        self.dt, self.steps_per_delta = time_grid(system, wanted)
         self.rate_dt = p.delta / self.steps_per_delta
         # OpenMM's seed 0 means "pick one at random": shift so every seed is reproducible
         self.integrator = overdamped_integrator(system.model, self.dt, p.rate,
@@ -221,4 +225,4 @@ class FiniteRateStepper(OverdampedStepper):
         self._positions = np.array(state["positions"], dtype=float)
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "lambda_max_at_start": largest_eigenvalue(self.model, 0.0)}
+        return {**super().describe(), "lambda_max_at_start": self.lambda_max}
