@@ -200,6 +200,14 @@ class OpenMMRings:
         f = state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer)
         return np.asarray(xyz)[:, :2].copy(), np.asarray(f)[:, :2].copy()
 
+    def energy_and_forces(self) -> tuple[float, np.ndarray]:
+        """Total energy (paper's convention) and ``(2N, 2)`` forces from one ``getState``
+        (one force evaluation)."""
+        state = self._state(getEnergy=True, getForces=True)
+        energy = state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole)
+        f = state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer)
+        return energy - self.bending_offset, np.asarray(f)[:, :2].copy()
+
     def energy_terms(self) -> dict[str, float]:
         """Energy by term of Eq. (sim), in the paper's convention (see module docstring)."""
         terms = {}

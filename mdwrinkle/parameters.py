@@ -49,6 +49,10 @@ SYMMETRY_BREAKING = ("kick", "initial")
 #: (one stepper module each, registered in :data:`mdwrinkle.protocol.STEPPERS`).
 PROTOCOL_KINDS = tuple(STEPPERS)
 
+#: Accepted values of ``protocol.engine`` (mdwrinkle.engine): one OpenMM context
+#: per run, or the NumPy reference that validates it.
+ENGINES = ("openmm", "reference")
+
 #: Accepted values of ``protocol.scheme`` (time stepping of ``finite_rate``).
 SCHEMES = ("auto", "explicit", "implicit")
 
@@ -200,6 +204,12 @@ class ProtocolParameters:
         "Reference", _check(str, "the name of an installed OpenMM platform"),
         "OpenMM platform (Reference by default: measured at least as fast as CPU for both "
         "protocols at N <= 2e4 on 2 cores, analysis/BENCHMARK.md; CUDA or OpenCL for a GPU)",
+    )
+    engine: str = _param(
+        "openmm",
+        _check(str, "one of 'openmm', 'reference'", choices=ENGINES),
+        "where every protocol takes its energies and forces: 'openmm' (one OpenMM context on "
+        "protocol.platform) or 'reference' (the NumPy reference of Eq. sim, its validator)",
     )
     stop_at_breakdown: bool = _param(
         True, _check(bool, "true or false"), "stop when the inner chain crosses the outer chain"
