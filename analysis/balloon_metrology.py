@@ -3,7 +3,7 @@
 Generates a synthetic set of balloons from the paper's numbers
 (:func:`mdwrinkle.metrology.synthetic_data`), fits Young's modulus (Fig. 2(b))
 and the power-law exponent (Fig. 2(a)), draws both panels and writes the data
-to ``analysis/output/``, prints the wavelength range Eq. (lambda) predicts for
+to the output folder (``--out``, default ``analysis/output/``), prints the wavelength range Eq. (lambda) predicts for
 the paper's balloons (h = 25..160 um), and checks over an ensemble of
 synthetic sets that the fitted values scatter as their stated uncertainties
 say (comparing with the same fit on linear axes).
@@ -17,7 +17,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -27,11 +26,11 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a script from a source checkout
     sys.path.insert(0, str(ROOT))
 
+import common  # noqa: E402
 from mdwrinkle import continuum  # noqa: E402
 from mdwrinkle import metrology as m  # noqa: E402
 from mdwrinkle.plots.metrology import plot_fit  # noqa: E402
 
-OUTPUT = ROOT / "analysis" / "output"
 
 
 def paper_predictions(params: m.PaperBalloons = m.PAPER) -> None:
@@ -56,15 +55,16 @@ def paper_predictions(params: m.PaperBalloons = m.PAPER) -> None:
           f"for E -/+ its uncertainty)")
 
 
-def fit_synthetic(n: int, seed: int) -> None:
-    """Fit one synthetic set, print the result, write its CSV and Fig. 2."""
+def fit_synthetic(n: int, seed: int, out: Path) -> None:
+    """Fit one synthetic set, print the result, write its CSV and Fig. 2 into ``out``."""
     data = m.synthetic_data(n, seed)
-    csv_path = m.write_csv(data, OUTPUT / "balloons_synthetic.csv")
+    csv_path = m.write_csv(data, out / "balloons_synthetic.csv")
     result = m.fit_metrology(data)
-    png = plot_fit(data, result, OUTPUT / "fig2_metrology.png")
-    print(f"\nsynthetic set: {n} balloons, seed {seed} (written to {csv_path.relative_to(ROOT)})")
+    png = out / "fig2_metrology.png"
+    plot_fit(data, result, png)
+    print(f"\nsynthetic set: {n} balloons, seed {seed} (written to {csv_path})")
     print("  " + result.summary().replace("\n", "\n  "))
-    print(f"  figure: {png.relative_to(ROOT)}")
+    print(f"  figure: {png}")
 
 
 def linear_axes_modulus(data: m.BalloonData) -> tuple[float, float]:
@@ -93,13 +93,13 @@ def ensemble(n: int, sets: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.AnalysisParser(description=__doc__.split("\n\n")[0], figures=False)
     parser.add_argument("--quick", action="store_true", help="ensemble of 50 synthetic sets instead of 1000")
     parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic set drawn (default 0)")
     parser.add_argument("--balloons", type=int, default=20, help="balloons per synthetic set (default 20)")
     args = parser.parse_args(argv)
     paper_predictions()
-    fit_synthetic(args.balloons, args.seed)
+    fit_synthetic(args.balloons, args.seed, common.OUTPUT)
     ensemble(args.balloons, 50 if args.quick else 1000)
     return 0
 

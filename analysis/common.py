@@ -6,8 +6,13 @@
 * sweeps cached under ``analysis/output/sweeps/`` through
   :func:`mdwrinkle.sweep.run_sweep` (a rerun reuses finished points, so the
   scripts share runs);
-* power-law fits with an uncertainty, figure saving (``analysis/output/`` and
-  a small copy in ``analysis/figures/``), timing and full-mode estimates.
+* power-law fits with an uncertainty, figure saving, timing and full-mode
+  estimates.
+
+Every script writes into its output folder only: ``--out DIR``, default
+``$MDWRINKLE_ANALYSIS_OUT`` or ``analysis/output/`` (ignored by git).  The
+committed figures in ``analysis/figures/`` (those REPORT.md shows) are
+rewritten only with ``--update-figures``.
 """
 
 from __future__ import annotations
@@ -29,7 +34,10 @@ from mdwrinkle import sweep  # noqa: E402
 from mdwrinkle.cli.sweep import format_row  # noqa: E402
 from mdwrinkle.parameters import SystemParameters, load_system  # noqa: E402
 
+#: Output folder of the scripts: ``--out`` (:class:`AnalysisParser` sets it), default
+#: ``$MDWRINKLE_ANALYSIS_OUT`` or analysis/output/.
 OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ROOT / "analysis" / "output"))
+#: The committed figures (shown by REPORT.md): written only with ``--update-figures``.
 FIGURES = ROOT / "analysis" / "figures"
 
 #: The paper's shrink step (section "Second Generation Wrinkling").
@@ -64,16 +72,40 @@ def base_system(variant: str = "literal", *, protocol: dict | None = None,
                           protocol={**QUICK_PROTOCOL, **(protocol or {})})
 
 
-def parser(description: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=description)
+class AnalysisParser(argparse.ArgumentParser):
+    """The arguments every analysis script takes: ``--out`` and ``--update-figures``.
+
+    :meth:`parse_args` points :data:`OUTPUT` at ``--out``, so that everything
+    a script writes goes there.
+    """
+
+    def __init__(self, *args, figures: bool = True, **kwargs):
+        """``figures``: the script has committed figures (then ``--update-figures`` exists)."""
+        super().__init__(*args, **kwargs)
+        self.add_argument("--out", type=Path, default=OUTPUT,
+                          help="output folder (default: $MDWRINKLE_ANALYSIS_OUT or analysis/output/)")
+        if figures:
+            self.add_argument("--update-figures", action="store_true",
+                              help="also rewrite the committed copies of the figures in analysis/figures/")
+
+    def parse_args(self, args=None, namespace=None):
+        global OUTPUT
+        parsed = super().parse_args(args, namespace)
+        if getattr(parsed, "update_figures", False) and getattr(parsed, "tiny", False):
+            self.error("--update-figures: not with --tiny (its figures are test systems)")
+        OUTPUT = Path(parsed.out)
+        return parsed
+
+
+def parser(description: str) -> AnalysisParser:
+    """An :class:`AnalysisParser` with the modes (``--quick``, ``--tiny``, full) and the workers."""
+    p = AnalysisParser(description=description)
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--quick", action="store_true",
                       help="coarse delta, few points: a few minutes on 2 cores")
     mode.add_argument("--tiny", action="store_true", help="seconds; for the tests only")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address")
-    p.add_argument("--no-copy", action="store_true",
-                   help="do not copy the figures to analysis/figures/")
     return p
 
 
@@ -104,15 +136,16 @@ def fit_power(x, y) -> tuple[float, float, float]:
     return float(coeffs[0]), float(math.sqrt(cov[0, 0])), float(math.exp(coeffs[1]))
 
 
-def save(fig, name: str, args, copy: bool = True) -> Path:
-    """analysis/output/<name> (dpi 110) and, unless --tiny/--no-copy, analysis/figures/ (dpi 80)."""
+def save(fig, name: str, args) -> Path:
+    """``OUTPUT/<name>`` (dpi 110) and, with ``--update-figures``, analysis/figures/ (dpi 80)."""
     OUTPUT.mkdir(parents=True, exist_ok=True)
     path = OUTPUT / name
     fig.savefig(path, dpi=110)
-    if copy and not args.tiny and not args.no_copy:
+    print(f"wrote {path}")
+    if getattr(args, "update_figures", False):
         FIGURES.mkdir(parents=True, exist_ok=True)
         fig.savefig(FIGURES / name, dpi=80)
-    print(f"wrote {path}")
+        print(f"updated {FIGURES / name}")
     return path
 
 

@@ -5,8 +5,9 @@ J = 1 (zigzag first generation, then breakdown) and the finite-mode variant
 "bond_stiff_soft" at J = 0.1 and J = 1 (subcritical jump to a collapsed
 shape).  For each, plot_run draws plots/rings.png (rings at every recorded
 event, deviations magnified), spectra.png and observables.png in the run
-folder; rings.png is copied to analysis/output/events_<name>.png (and a copy
-of at most 200 kB to analysis/figures/).
+folder; rings.png is copied to OUTPUT/events_<name>.png (``--out``, default
+analysis/output/) and, with ``--update-figures``, to analysis/figures/ if it is
+at most 200 kB.
 
     .venv/bin/python analysis/event_pictures.py --quick
 """
@@ -39,9 +40,10 @@ def main(argv=None) -> int:
             common.OUTPUT.mkdir(parents=True, exist_ok=True)
             shutil.copy(rings, common.OUTPUT / name)
             print(f"wrote {common.OUTPUT / name} (from {rings})")
-            if not args.tiny and not args.no_copy and rings.stat().st_size < 200_000:
+            if args.update_figures and rings.stat().st_size < 200_000:
                 common.FIGURES.mkdir(parents=True, exist_ok=True)
                 shutil.copy(rings, common.FIGURES / name)
+                print(f"updated {common.FIGURES / name}")
     clock.done(estimate, " (delta = 1e-5, upper bound)")
     return 0
 

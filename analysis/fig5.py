@@ -10,7 +10,8 @@ first onset the linear-stability onset s_c(J) is drawn as a line.
     .venv/bin/python analysis/fig5.py --quick   # delta = 5e-4, 4 + 7 J values
     .venv/bin/python analysis/fig5.py           # delta = 1e-5 (paper), 13 J values each
 
-Writes analysis/output/fig5.png, fig5_table.csv (copy: analysis/figures/fig5.png); the table's
+Writes OUTPUT/fig5.png and fig5_table.csv (``--out``, default analysis/output/; the
+committed analysis/figures/fig5.png only with ``--update-figures``); the table's
 last column is the Hessian eigenvalue of the growing mode (negative: unstable there).
 """
 

@@ -25,7 +25,8 @@ both onsets follow "very similar quasi-power laws" in J.
     .venv/bin/python analysis/fig5_rate.py --quick --workers 1   # 7 J x 3 rates, ~3 min
     .venv/bin/python analysis/fig5_rate.py --tiny --workers 1    # N = 24, seconds (tests)
 
-Writes analysis/output/fig5_rate.png (copy: analysis/figures/fig5_rate.png),
+Writes OUTPUT/fig5_rate.png (``--out``, default analysis/output/; analysis/figures/
+only with ``--update-figures``),
 fig5_rate_table.csv (one row per point) and fig5_rate_fits.txt.
 """
 

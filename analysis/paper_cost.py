@@ -46,7 +46,6 @@ clock on whatever else the machine is running.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 import os
@@ -290,7 +289,7 @@ def full_sweep_steps(margin: dict[str, tuple[float, float]]) -> dict[str, tuple[
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = common.AnalysisParser(description=__doc__.splitlines()[0], figures=False)
     p.add_argument("--quick", action="store_true",
                    help="500 + 500 + 300 run steps and 20 + 20 CG steps (under a minute)")
     args = p.parse_args(argv)

@@ -23,7 +23,6 @@ Writes analysis/output/stability_scans.txt (the printed tables).
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import sys
 import time
@@ -140,7 +139,7 @@ def J_scan(J_values, out) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = common.AnalysisParser(description=__doc__.splitlines()[0], figures=False)
     p.add_argument("--quick", action="store_true", help="7 J values and V3 in {1, 3, 30} (~10 s)")
     args = p.parse_args(argv)
     started = time.perf_counter()

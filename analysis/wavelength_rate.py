@@ -33,7 +33,8 @@ with the simulated ones.  Paper: lambda ~ J^(1/2), not the Winkler J^(1/4).
     .venv/bin/python analysis/wavelength_rate.py --quick --workers 1   # ~3 min
     .venv/bin/python analysis/wavelength_rate.py --tiny --workers 1    # seconds (tests)
 
-Writes analysis/output/wavelength_rate.png (copy: analysis/figures/),
+Writes OUTPUT/wavelength_rate.png (``--out``, default analysis/output/; analysis/figures/
+only with ``--update-figures``),
 wavelength_rate_table.csv and wavelength_rate_fits.txt.
 """
 

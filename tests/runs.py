@@ -43,12 +43,27 @@ def kill_after_first_checkpoint(system, folder: Path, tmp_path: Path, wait: floa
 ANALYSIS = Path(__file__).resolve().parent.parent / "analysis"
 
 
-def run_script(name: str, out: Path, timeout: int = 120) -> str:
-    """Run ``analysis/<name> --tiny`` writing into ``out``; returns its stdout (asserts exit 0)."""
-    import os
+def committed_files() -> dict[str, tuple[int, int]]:
+    """Size and modification time of every file git tracks under analysis/ (or, outside a
+    git checkout, every file of analysis/figures/): what a script must not rewrite."""
+    try:
+        listed = subprocess.run(["git", "ls-files", "analysis"], cwd=ANALYSIS.parent, capture_output=True,
+                                text=True, timeout=30, check=True).stdout.split()
+        paths = [ANALYSIS.parent / name for name in listed]
+    except (OSError, subprocess.SubprocessError):
+        paths = sorted((ANALYSIS / "figures").glob("*"))
+    return {str(p): (p.stat().st_size, p.stat().st_mtime_ns) for p in paths if p.is_file()}
 
-    env = {**os.environ, "MDWRINKLE_ANALYSIS_OUT": str(out)}
-    done = subprocess.run([sys.executable, str(ANALYSIS / name), "--tiny", "--workers", "1"],
-                          capture_output=True, text=True, env=env, timeout=timeout, cwd=ANALYSIS)
+
+def run_script(name: str, out: Path, timeout: int = 120) -> str:
+    """Run ``analysis/<name> --tiny --out <out>``; returns its stdout.
+
+    Asserts exit 0, and that the script rewrote no committed file (its
+    figures go to ``out``; analysis/figures/ only with ``--update-figures``).
+    """
+    before = committed_files()
+    done = subprocess.run([sys.executable, str(ANALYSIS / name), "--tiny", "--workers", "1", "--out", str(out)],
+                          capture_output=True, text=True, timeout=timeout, cwd=ANALYSIS)
     assert done.returncode == 0, done.stdout + done.stderr
+    assert committed_files() == before, f"{name} --tiny rewrote committed files"
     return done.stdout

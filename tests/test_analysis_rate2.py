@@ -1,7 +1,7 @@
 """The finite-rate figure scripts of issue 10 items 3-5 in their --tiny mode.
 
 analysis/inset_rate.py, defects_vs_rate.py and paper_cg_rate.py: each runs
-in a temporary output folder (MDWRINKLE_ANALYSIS_OUT) on an N = 60 system,
+in a temporary output folder (--out) on an N = 60 system,
 and what it prints is checked against an independent computation from the
 run folders it left (spectra.npz, final_state.npz, observables.csv) or from
 the theory modules.

@@ -1,8 +1,7 @@
 """End-to-end runs of the figure scripts of analysis/ in their --tiny mode.
 
 --tiny uses an N = 24 system (seconds per script); outputs go to a temporary
-folder through MDWRINKLE_ANALYSIS_OUT, and nothing is copied to
-analysis/figures/.
+folder (--out), and no committed file is rewritten (tests/runs.py checks).
 """
 
 from __future__ import annotations
@@ -32,6 +31,29 @@ def test_fig5_and_wavelength_tiny(tmp_path):
     text = run_script("wavelength_vs_J.py", tmp_path)
     assert "(reused)" in text and (tmp_path / "wavelength_vs_J.png").exists()
     assert (tmp_path / "wavelength_fits.txt").exists()
+
+
+def test_committed_figures_are_rewritten_only_with_update_figures(tmp_path, monkeypatch, capsys):
+    """--out sets the output folder; analysis/figures/ (here a temporary stand-in) is
+    written only with --update-figures, which --tiny refuses."""
+    from matplotlib.figure import Figure
+
+    monkeypatch.syspath_prepend(str(ANALYSIS))
+    import common
+
+    monkeypatch.setattr(common, "OUTPUT", common.OUTPUT)  # parse_args sets it; restored after
+    monkeypatch.setattr(common, "FIGURES", tmp_path / "figures")
+    out = tmp_path / "out"
+    args = common.parser("test").parse_args(["--quick", "--out", str(out)])
+    assert common.OUTPUT == out
+    common.save(Figure(), "plain.png", args)
+    assert (out / "plain.png").is_file() and not (tmp_path / "figures").exists()
+    args = common.parser("test").parse_args(["--quick", "--out", str(out), "--update-figures"])
+    common.save(Figure(), "updated.png", args)
+    assert (out / "updated.png").is_file() and (tmp_path / "figures" / "updated.png").is_file()
+    with pytest.raises(SystemExit):
+        common.parser("test").parse_args(["--tiny", "--update-figures"])
+    assert "--update-figures" in capsys.readouterr().err
 
 
 PNG = b"\x89PNG\r\n\x1a\n"
