@@ -52,7 +52,6 @@ from mdwrinkle.reporters import (
 )
 from mdwrinkle.run_folder import RunFolder
 from mdwrinkle.spectra import StateSpectra, dominant_mode
-from mdwrinkle.stability import linear_onset
 from mdwrinkle.steppers import make_stepper
 from mdwrinkle.steppers.base import StepReport
 from mdwrinkle.summary import RunSummary
@@ -101,7 +100,10 @@ def conventions(system: SystemParameters, takes_kicks: bool = True) -> dict[str,
 
 
 def linear_prediction(system: SystemParameters) -> dict[str, Any]:
-    """The linear-stability onset of the circular state (``mdwrinkle.stability``)."""
+    """The linear-stability onset of the circular state (``mdwrinkle.stability``, imported
+    here: the run module itself loads no theory)."""
+    from mdwrinkle.stability import linear_onset
+
     onset = linear_onset(system.model, max_strain=system.protocol.max_strain)
     return {"onset_strain": onset.onset_strain, "mode": onset.mode}
 

@@ -56,7 +56,9 @@ def format_summary(summary: RunSummary) -> str:
 
 
 def run_main(args: argparse.Namespace) -> int:
-    from mdwrinkle.plots import plot_run
+    """Run (or resume) the shrink, then draw: ``summary.json`` and ``final_state.npz`` are
+    written by the run before any figure, and the plotting libraries are imported only
+    after it."""
     from mdwrinkle.run import ShrinkRun
 
     system, name = resolve_system(args.system)
@@ -78,7 +80,9 @@ def run_main(args: argparse.Namespace) -> int:
         run.run()
     finally:
         if not args.no_plots:
-            plot_run(out)
+            from mdwrinkle.plots import plot_run
+
+            plot_run(out, gif=not args.no_gif)
     print(format_summary(RunSummary.read(out)))
     print(f"wall time {time.perf_counter() - started:.1f} s")
     print(f"outputs in {out}/ (summary.json, observables.csv, spectra.npz, trajectory.dcd, "
@@ -101,5 +105,7 @@ def add_cli(subparsers) -> None:
     parser.add_argument("--max-strain", type=float, help="override protocol.max_strain")
     parser.add_argument("--platform", help="override protocol.platform (e.g. Reference, CPU, CUDA)")
     parser.add_argument("--no-plots", action="store_true", help="do not draw plots/")
+    parser.add_argument("--no-gif", action="store_true",
+                        help="draw plots/ without the animation rings.gif (the other figures are kept)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=run_main)

@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import hilbert
 
 #: Modes that a uniform shrink (n = 0) and a rigid translation (n = 1) excite;
 #: a spectral peak is looked for among n >= FIRST_SHAPE_MODE.
@@ -66,10 +65,27 @@ def dominant_mode(chain: np.ndarray, max_mode: int | None = None) -> tuple[Peak,
                 radius=radius), power
 
 
+def analytic_signal(u: np.ndarray) -> np.ndarray:
+    """The analytic signal ``u + i H[u]`` of a real periodic sequence (H: the Hilbert transform).
+
+    The FFT construction of :func:`scipy.signal.hilbert` (positive frequencies
+    doubled, negative ones dropped, 0 and Nyquist kept), in NumPy: importing
+    :mod:`scipy.signal` costs 2-3 s of every run's start-up, this function
+    microseconds.  ``tests/test_events.py`` checks it against SciPy's.
+    """
+    n = len(u)
+    weights = np.zeros(n)
+    weights[0] = 1.0
+    weights[1:(n + 1) // 2] = 2.0
+    if n % 2 == 0:
+        weights[n // 2] = 1.0
+    return np.fft.ifft(np.fft.fft(u) * weights)
+
+
 def local_mode_number(chain: np.ndarray) -> np.ndarray:
     """Local wavenumber along the ring, in modes per circumference, from the analytic signal.
 
-    The phase of the analytic signal (Hilbert transform) of the radial
+    The phase of the analytic signal (:func:`analytic_signal`) of the radial
     displacement advances by ``2 pi n / N`` per particle in a region with
     wrinkles of mode n, so ``N / (2 pi) d(phase)/di`` is the local mode number.
     The shrink's mean (n = 0) and the centroid drift (n = 1) are removed first.
@@ -78,7 +94,7 @@ def local_mode_number(chain: np.ndarray) -> np.ndarray:
     coefficients = np.fft.rfft(u)
     coefficients[:FIRST_SHAPE_MODE] = 0.0
     u = np.fft.irfft(coefficients, n=len(u))
-    phase = np.unwrap(np.angle(hilbert(u)))
+    phase = np.unwrap(np.angle(analytic_signal(u)))
     n = len(u)
     step = np.diff(np.concatenate((phase, [phase[0] + (phase[-1] - phase[0]) * n / (n - 1)])))
     return step * n / (2 * np.pi)

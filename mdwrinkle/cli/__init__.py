@@ -33,15 +33,17 @@ import sys
 
 from mdwrinkle import __version__
 
-#: Modules that contribute a subcommand, in the order ``--help`` lists them
-#: (a module that does not exist yet is skipped).
-SUBCOMMAND_MODULES = (
-    "mdwrinkle.run_command",
-    "mdwrinkle.cli.stability",
-    "mdwrinkle.cli.metrology",
-    "mdwrinkle.cli.sweep",
-    "mdwrinkle.cli.plot",
-)
+#: The subcommands and the module that contributes each, in the order ``--help``
+#: lists them (a module that does not exist yet is skipped).  A command line
+#: that names one imports only its module (a fast start: ``mdwrinkle run``
+#: never loads the stability plots, ``mdwrinkle --version`` loads none).
+SUBCOMMANDS = {
+    "run": "mdwrinkle.run_command",
+    "stability": "mdwrinkle.cli.stability",
+    "metrology": "mdwrinkle.cli.metrology",
+    "sweep": "mdwrinkle.cli.sweep",
+    "plot": "mdwrinkle.cli.plot",
+}
 
 #: Exit status of an interrupted command: 128 + SIGINT, as a shell reports it.
 EXIT_INTERRUPTED = 130
@@ -51,14 +53,32 @@ EXIT_BAD_INPUT = 2
 EXIT_FAILURE = 1
 
 
-def build_parser() -> argparse.ArgumentParser:
+def requested_subcommands(argv: list[str] | None) -> tuple[str, ...]:
+    """The subcommands whose parsers a command line needs.
+
+    The one it names (its first word that is not an option); all of them for
+    ``--help`` or an empty or unknown command (argparse then lists or refuses
+    them); none for ``--version`` alone.
+    """
+    words = sys.argv[1:] if argv is None else list(argv)
+    named = next((w for w in words if not w.startswith("-")), None)
+    if named in SUBCOMMANDS:
+        return (named,)
+    if named is None and words and not {"-h", "--help"} & set(words):
+        return ()
+    return tuple(SUBCOMMANDS)
+
+
+def build_parser(commands: tuple[str, ...] | None = None) -> argparse.ArgumentParser:
+    """The ``mdwrinkle`` parser with the subcommands ``commands`` (default: all)."""
     parser = argparse.ArgumentParser(
         prog="mdwrinkle",
         description="Wrinkling of a bilayer membrane (Concha et al.): simulation and theory.",
     )
     parser.add_argument("--version", action="version", version=f"mdwrinkle {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in SUBCOMMAND_MODULES:
+    for command in SUBCOMMANDS if commands is None else commands:
+        name = SUBCOMMANDS[command]
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:  # a subcommand not built yet
@@ -101,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (see the module docstring)."""
     command = "mdwrinkle"
     try:
-        parser = build_parser()
+        parser = build_parser(requested_subcommands(argv))
         args = parser.parse_args(argv)
         if not getattr(args, "func", None):
             parser.print_help()

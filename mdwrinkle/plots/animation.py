@@ -121,30 +121,23 @@ def choose_frames(n_frames: int, cap: int = MAX_FRAMES, keep: Sequence[int] = ()
     return chosen
 
 
-def _canvas_writer():
-    """A :class:`~matplotlib.animation.PillowWriter` that takes each frame from the canvas.
+def gif_frame(canvas):
+    """The Agg canvas's current image as a GIF frame of :data:`GIF_COLORS` colours.
 
-    While saving, :class:`~matplotlib.animation.FuncAnimation` draws the whole
-    figure after updating it (``draw_idle``, immediate on Agg), and
-    ``PillowWriter.grab_frame`` then draws it again through ``savefig``.  When
-    the figure's dpi is the writer's, the canvas already holds the frame:
-    copying its buffer halves the drawing.  Each frame is reduced to
-    :data:`GIF_COLORS` colours (fast octree) as it comes, which is several
-    times faster than Pillow's adaptive conversion of RGB frames at the end
-    and gives a smaller file (the figures are lines and text).
+    Pillow's fast octree quantizer, frame by frame as they come: several times
+    faster than its adaptive conversion of RGB frames at the end, and a smaller
+    file (the figures are lines and text).
     """
-    from matplotlib.animation import PillowWriter
     from PIL import Image
 
-    class CanvasPillowWriter(PillowWriter):
-        def grab_frame(self, **savefig_kwargs):
-            canvas = self.fig.canvas
-            if savefig_kwargs or self.fig.dpi != self.dpi or not hasattr(canvas, "buffer_rgba"):
-                return super().grab_frame(**savefig_kwargs)
-            rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())[:, :, :3].copy(), "RGB")
-            self._frames.append(rgb.quantize(colors=GIF_COLORS, method=Image.Quantize.FASTOCTREE))
+    rgba = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+    return rgba.convert("RGB").quantize(colors=GIF_COLORS, method=Image.Quantize.FASTOCTREE)
 
-    return CanvasPillowWriter
+
+def save_gif(out: Path, images: list, fps: int) -> None:
+    """Write Pillow images as a looping GIF at ``fps`` frames per second."""
+    images[0].save(str(out), save_all=True, append_images=images[1:],
+                   duration=int(round(1000 / fps)), loop=0)
 
 
 @dataclass(frozen=True)
@@ -193,8 +186,8 @@ def animate_rings(out: Path, frames: np.ndarray, strains: np.ndarray, factor: fl
         Called for each drawn frame with (frame number, [outer, inner] as
         drawn, label); for tests.
     """
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     events = events or {}
     n = frames.shape[1] // 2
@@ -203,7 +196,8 @@ def animate_rings(out: Path, frames: np.ndarray, strains: np.ndarray, factor: fl
     outer0 = frames[0][:n]
     extent = 1.1 * (1 + SHOWN_FRACTION) * float(np.linalg.norm(outer0 - outer0.mean(axis=0), axis=1).max())
     width = 3.6 if spectra is None else 7.4
-    fig = plt.figure(figsize=(width, 4.0), dpi=dpi)
+    fig = Figure(figsize=(width, 4.0), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
     ring_ax = fig.add_axes((0.02, 0.10, 3.3 / width, 0.74))
     lines = [ring_ax.plot([], [], "-", color=color, lw=1.0, label=label)[0]
              for color, label in zip(CHAIN_COLORS, CHAIN_LABELS)]
@@ -237,7 +231,7 @@ def animate_rings(out: Path, frames: np.ndarray, strains: np.ndarray, factor: fl
         spec_ax.set_title("spectrum of the radial displacement", fontsize=8)
     ordered = sorted(events.items(), key=lambda item: item[1]["strain"])
 
-    def draw(k: int):
+    def draw(k: int, notify: bool = True):
         positions = frames[k]
         drawn = []
         for line, chain in zip(lines, (positions[:n], positions[n:])):
@@ -262,11 +256,24 @@ def animate_rings(out: Path, frames: np.ndarray, strains: np.ndarray, factor: fl
             status.set_text("")
         if spectrum_line is not None:
             spectrum_line.set_data(spectra.mode, spectra.log_power[k])
-        if on_frame is not None:
+        if notify and on_frame is not None:
             on_frame(k, drawn, text)
         return [*lines, label, status] + ([spectrum_line] if spectrum_line is not None else [])
 
-    animation = FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    animation.save(str(out), writer=_canvas_writer()(fps=fps), dpi=dpi)
-    plt.close(fig)
+    # blitting: the axes, ticks, legend and fixed texts are drawn once; each frame
+    # restores that background and draws only what changes (drawing text is
+    # what a full redraw spends its time on)
+    moving = draw(0, notify=False)
+    for artist in moving:
+        artist.set_animated(True)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in range(len(frames)):
+        moving = draw(k)
+        canvas.restore_region(background)
+        for artist in moving:
+            fig.draw_artist(artist)
+        images.append(gif_frame(canvas))
+    save_gif(out, images, fps)
     return len(frames)

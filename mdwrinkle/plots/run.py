@@ -299,8 +299,10 @@ FIGURES = {
 }
 
 
-def plot_run(folder: str | Path) -> list[Path]:
+def plot_run(folder: str | Path, gif: bool = True) -> list[Path]:
     """Draw every figure of a run folder into ``plots/`` (:data:`FIGURES`); returns their paths.
+
+    ``gif = False`` leaves out the animation ``rings.gif`` (``mdwrinkle run --no-gif``).
 
     A folder without ``summary.json`` (no run finished or checkpointed there
     yet) gives no figures.
@@ -312,6 +314,8 @@ def plot_run(folder: str | Path) -> list[Path]:
     plots.mkdir(exist_ok=True)
     made = []
     for name, draw in FIGURES.items():
+        if name.endswith(".gif") and not gif:
+            continue
         draw(folder, plots / name)
         if (plots / name).exists():
             made.append(plots / name)
