@@ -15,5 +15,11 @@ class ParameterError(MdwrinkleError, ValueError):
 class RunFailure(MdwrinkleError, RuntimeError):
     """A run stopped midway (NaN, minimizer failure, chains crossing, ...).
 
-    Everything written before the failure is kept.
+    Everything written before the failure is kept.  ``step_report`` (a
+    :class:`~mdwrinkle.steppers.base.StepReport`, or None) is what the failed
+    step cost, when the stepper knows it: the run records it in observables.csv.
     """
+
+    def __init__(self, message: str = "", step_report=None):
+        super().__init__(message)
+        self.step_report = step_report

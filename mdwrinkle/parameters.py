@@ -43,7 +43,16 @@ from mdwrinkle.protocol import STEPPERS
 BENDING_DEFINITIONS = ("neighbor", "bond")
 
 #: Accepted values of ``noise.symmetry_breaking`` (see mdwrinkle.run).
-SYMMETRY_BREAKING = ("kick", "initial")
+SYMMETRY_BREAKING = ("auto", "kick", "initial")
+
+#: Accepted values of ``protocol.line_search`` (paper_cg: Numerical Recipes' line minimizers).
+LINE_SEARCHES = ("linmin", "dlinmin")
+
+#: Accepted values of ``protocol.line_energy`` (paper_cg: how linmin's f1dim is evaluated).
+LINE_ENERGIES = ("closed_form", "engine")
+
+#: Accepted values of ``protocol.at_itmax`` (paper_cg: a step that reaches ``itmax``).
+AT_ITMAX = ("continue", "stop")
 
 #: Accepted values of ``protocol.kind``: how the rings follow the shrink
 #: (one stepper module each, registered in :data:`mdwrinkle.protocol.STEPPERS`).
@@ -162,6 +171,29 @@ class ProtocolParameters:
         "paper_cg: Numerical Recipes' frprmn stopping rule 2|F_new - F_old| <= ftol (|F_new| + "
         "|F_old| + 1e-10) on the energy F of Eq. (sim)",
     )
+    line_search: str = _param(
+        "linmin",
+        _check(str, "one of 'linmin', 'dlinmin'", choices=LINE_SEARCHES),
+        "paper_cg: Numerical Recipes' line minimizer, 'linmin' (mnbrak + brent, energies only; "
+        "the one the book's frprmn calls) or 'dlinmin' (mnbrak + dbrent, with derivatives)",
+    )
+    line_energy: str = _param(
+        "closed_form",
+        _check(str, "one of 'closed_form', 'engine'", choices=LINE_ENERGIES),
+        "paper_cg: the energy along a line minimization, F(p + alpha xi): 'closed_form' "
+        "(quadratics in alpha set up once per line, mdwrinkle.ring_line; same values to "
+        "round-off, 10x cheaper) or 'engine' (the book's f1dim: one engine call per point)",
+    )
+    itmax: int = _param(
+        200, _check(int, "an integer >= 1", lambda v: v >= 1),
+        "paper_cg: CG iterations allowed per shrink step (the book's frprmn ITMAX = 200)",
+    )
+    at_itmax: str = _param(
+        "continue",
+        _check(str, "one of 'continue', 'stop'", choices=AT_ITMAX),
+        "paper_cg: a step that reaches itmax: 'continue' (the next shrink step starts where "
+        "the CG stopped) or 'stop' (the run fails there, as the book's nrerror)",
+    )
     max_strain: float = _param(0.2, UNIT_OPEN, "stop at this strain s = 1 - a2/a2_0")
     tolerance: float = _param(
         0.0,
@@ -235,11 +267,12 @@ class NoiseParameters:
         1e-3, POSITIVE, "strain between two kicks (at least one step)"
     )
     symmetry_breaking: str = _param(
-        "kick",
-        _check(str, "one of 'kick', 'initial'", choices=SYMMETRY_BREAKING),
+        "auto",
+        _check(str, "one of 'auto', 'kick', 'initial'", choices=SYMMETRY_BREAKING),
         "'kick': add a seeded random kick (kick_amplitude) every kick_interval "
         "of strain, so the run leaves an unstable branch promptly; 'initial': noise only "
-        "at the start (the paper's round-off)",
+        "at the start (the paper's round-off); 'auto': the protocol's own choice (quasistatic: "
+        "'kick'; paper_cg: 'initial', as the paper)",
     )
 
 

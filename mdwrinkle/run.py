@@ -86,9 +86,17 @@ def versions() -> dict[str, str]:
             "python": _platform.python_version()}
 
 
-def conventions(system: SystemParameters, takes_kicks: bool = True) -> dict[str, str]:
+def symmetry_breaking(system: SystemParameters, default: str = "kick") -> str:
+    """``noise.symmetry_breaking`` with ``"auto"`` resolved to the protocol's ``default``
+    (:attr:`~mdwrinkle.steppers.base.Stepper.default_symmetry_breaking`)."""
+    chosen = system.noise.symmetry_breaking
+    return default if chosen == "auto" else chosen
+
+
+def conventions(system: SystemParameters, takes_kicks: bool = True,
+                default_breaking: str = "kick") -> dict[str, str]:
     """Which reading of the two ambiguities of the paper a result uses, and the protocol."""
-    breaking = system.noise.symmetry_breaking if takes_kicks else (
+    breaking = symmetry_breaking(system, default_breaking) if takes_kicks else (
         f"temperature (kT = {system.noise.temperature:g}) and the initial noise")
     return {
         "V_pairing": "equation: V1 on the outer chain 1, V2 on the inner chain 2 (swap V1 and V2 "
@@ -143,8 +151,8 @@ class ShrinkRun:
         start = initial_positions(model) + seeded_noise(2 * model.N, system.noise.amplitude,
                                                         system.noise.seed, draw=0)
         self.stepper = make_stepper(system, start)
-        self.kick_every = (kick_every(system) if self.stepper.takes_kicks
-                           and system.noise.symmetry_breaking == "kick" else None)
+        self.kick_every = (kick_every(system) if self.stepper.takes_kicks and symmetry_breaking(
+            system, self.stepper.default_symmetry_breaking) == "kick" else None)
         self.detector = EventDetector(system)
         self.reporters = self.make_reporters()
         self.step, self.status, self.message, self.finished = 0, "running", "", False
@@ -296,6 +304,8 @@ class ShrinkRun:
                 except RunFailure as exc:
                     fired = self._diverged_through_crossing(before, str(exc))
                     if fired is None:
+                        if exc.step_report is not None:  # what the failed step cost
+                            self.observables.report(self, exc.step_report)
                         raise
                     self.write_checkpoint()  # the state is the last good one: nothing to report
                     break
@@ -336,7 +346,8 @@ class ShrinkRun:
             events, status=self.status, message=self.message, finished=self.finished,
             steps=self.step, final_strain=stepper.strain, linear_stability=self.prediction,
             stepper={**stepper.describe(), "kick_every_steps": self.kick_every},
-            conventions=conventions(self.system, stepper.takes_kicks),
+            conventions=conventions(self.system, stepper.takes_kicks,
+                                    stepper.default_symmetry_breaking),
             parameters=self.system.to_dict(), versions=versions(),
             wall_seconds_this_call=seconds, resume_notes=self.resume_notes,
         )

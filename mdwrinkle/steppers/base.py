@@ -67,6 +67,8 @@ class Stepper(ABC):
     #: Whether the run's symmetry-breaking kicks (``noise.symmetry_breaking``)
     #: apply; dynamics with a temperature needs none.
     takes_kicks: ClassVar[bool] = True
+    #: What ``noise.symmetry_breaking = "auto"`` means for this protocol.
+    default_symmetry_breaking: ClassVar[str] = "kick"
 
     def __init__(self, system: SystemParameters, start: np.ndarray):
         self.system = system

@@ -1,25 +1,45 @@
-"""``protocol.kind = "paper_cg"``: the paper's own relaxation.
+"""``protocol.kind = "paper_cg"``: the paper's own relaxation, Numerical Recipes' ``frprmn``.
 
 "After each step, the particle positions ... are adjusted to minimize the
 energy, Eq. (sim), using the conjugate gradient method [Numerical Recipes]"
 (section "Second Generation Wrinkling").  Here: a shrink of ``delta a2_0``,
-then the reference Polak-Ribiere conjugate gradients
-(:func:`mdwrinkle.reference.conjugate_gradient`, NumPy only) started from the
-previous state and stopped by Numerical Recipes' ``frprmn`` rule on the
-energy, ``2 |F_new - F_old| <= ftol (|F_new| + |F_old| + 1e-10)``
-(``protocol.ftol``).
+then the book's ``frprmn`` (:mod:`mdwrinkle.numerical_recipes`, a
+transcription routine by routine) started from the previous state: Polak-Ribiere
+directions, one line minimization along each, stopped by the energy rule
+``2 |F_new - F_old| <= ftol (|F_new| + |F_old| + 1e-10)`` (``protocol.ftol``).
+Energies and gradients come from the run's engine; along a line, the energy
+is by default the closed form of :mod:`mdwrinkle.ring_line` (the same
+function of the step length to round-off, at a fraction of the cost).
 
-That rule stops when one line minimization lowers the energy by less than
-``ftol`` relative; near a saddle (the circle past its onset) the energy
-changes by ``|lambda| epsilon^2``, far below any ``ftol`` for a round-off
-amplitude epsilon, so a loose ``ftol`` leaves the rings short of the minimum
-after each step: the paper's relaxation was, in effect, a finite rate.  How
-many iterations a step takes is in the ``work`` column of observables.csv.
+The choices, all keys of ``[protocol]``:
 
-Default ``ftol = 1e-10``: about 100 ulps of the energy (|F| ~ N J), the
-tightest value at which the energy difference is still above its round-off,
-i.e. the closest to full relaxation that this rule allows; Numerical Recipes'
-own examples use ``ftol`` = 1e-6 .. 1e-8 (looser: fewer iterations).
+``line_search = "linmin"`` (default) or ``"dlinmin"``
+    The book's ``frprmn`` listing calls ``linmin`` (``mnbrak`` + ``brent``,
+    energies only, ``TOL = 2e-4``); ``dlinmin`` (``dbrent``, with the
+    directional derivative) is offered beside it as "a variant" one swaps in
+    by hand.  A paper that cites the book for "the conjugate gradient
+    method" most likely ran the routine as printed: ``linmin``.
+``itmax = 200`` and ``at_itmax = "continue"`` (defaults)
+    The book's ``ITMAX = 200``; past it the book calls ``nrerror`` (stop).
+    The paper's runs went on past their collapses, so either its ``ITMAX``
+    was larger or its loop went on; ``"continue"`` starts the next shrink
+    step where the CG stopped (a collapse is then spread over several
+    steps), ``"stop"`` fails the run at that step.  Either way the step's
+    iterations are its ``work`` in observables.csv (a stopped step gets its
+    row), and the summary's ``stepper`` counts the steps that reached
+    ``itmax``.
+no symmetry-breaking kicks (``noise.symmetry_breaking = "auto"`` means ``"initial"`` here)
+    The paper perturbs nothing beyond its start and round-off; ``"kick"``
+    remains available and is then stated in the summary's ``conventions``.
+
+That stopping rule ends when one line minimization lowers the energy by
+less than ``ftol`` relative; near a saddle (the circle past its onset) the
+energy changes by ``|lambda| epsilon^2``, far below any ``ftol`` for a
+round-off amplitude epsilon, so a loose ``ftol`` leaves the rings short of
+the minimum after each step: the paper's relaxation was, in effect, a finite
+rate.  Default ``ftol = 1e-10``: about 100 ulps of the energy (|F| ~ N J),
+the tightest value at which the energy difference is still above its
+round-off; the book's own examples use 1e-6 .. 1e-8 (looser: fewer iterations).
 """
 
 from __future__ import annotations
@@ -30,25 +50,30 @@ import numpy as np
 
 from mdwrinkle import reference
 from mdwrinkle.errors import RunFailure
+from mdwrinkle.numerical_recipes import LineSearchError, frprmn
 from mdwrinkle.parameters import SystemParameters
+from mdwrinkle.ring_line import RingLine
 from mdwrinkle.steppers.base import StepReport, Stepper, residuals
-
-#: CG iterations allowed per shrink step before the step counts as failed.
-MAX_ITERATIONS_PER_STEP = 100_000
 
 
 class PaperCGStepper(Stepper):
-    """Shrink, then Polak-Ribiere CG (NumPy) stopped by ``frprmn``'s rule ``protocol.ftol``."""
+    """Shrink, then the book's ``frprmn`` (``protocol.line_search``, ``ftol``, ``itmax``)."""
 
     kind = "paper_cg"
     work_unit = "CG iterations"
+    default_symmetry_breaking = "initial"
 
     def __init__(self, system: SystemParameters, start: np.ndarray):
         super().__init__(system, start)
-        self.ftol = system.protocol.ftol
+        p = system.protocol
+        self.ftol, self.itmax, self.at_itmax = p.ftol, p.itmax, p.at_itmax
+        self.line_search, self.line_energy = p.line_search, p.line_energy
         self._positions = np.array(start, dtype=float)
         self._failed = self._positions
         self._strain = 0.0
+        self.steps_at_itmax = 0
+        self.first_strain_at_itmax: float | None = None
+        self.most_iterations = 0
 
     @property
     def positions(self) -> np.ndarray:
@@ -61,24 +86,52 @@ class PaperCGStepper(Stepper):
     def energy_terms(self) -> dict[str, float]:
         return reference.energy_terms(self._positions, self.model, self.a2)
 
-    def _relax(self, start: np.ndarray, strain: float) -> StepReport:
-        result = reference.conjugate_gradient(start, self.model, self.model.a2_at(strain),
-                                              max_iterations=MAX_ITERATIONS_PER_STEP, ftol=self.ftol)
-        if not np.all(np.isfinite(result.positions)) or not np.isfinite(result.energy):
-            self._failed = result.positions
+    def _minimize(self, start: np.ndarray, a2: float):
+        """``frprmn`` from ``start`` at inner rest length ``a2``."""
+        model = self.model
+
+        def func(x):
+            return reference.energy(x, model, a2)
+
+        def dfunc(x):
+            return -reference.forces(x, model, a2)
+
+        energy, forces = reference.energy_and_forces(start, model, a2)
+        line = RingLine(model, a2).line(dfunc) if self.line_energy == "closed_form" else None
+        return frprmn(start, func, dfunc, self.ftol, itmax=self.itmax,
+                      line_search=self.line_search, line=line, start=(energy, -forces))
+
+    def _relax(self, start: np.ndarray, strain: float, may_stop: bool = True) -> StepReport:
+        a2 = self.model.a2_at(strain)
+        try:
+            result = self._minimize(start, a2)
+        except LineSearchError as exc:
+            self._failed = start
+            raise RunFailure(f"strain {strain:.6g}: {exc}") from exc
+        if not np.all(np.isfinite(result.p)) or not np.isfinite(result.fret):
+            self._failed = result.p
             raise RunFailure(f"strain {strain:.6g}: the energy or positions became NaN")
+        rms, fmax = residuals(reference.forces(result.p, self.model, a2))
+        report = StepReport(strain=float(strain), rms_force=rms, max_force=fmax,
+                            work=result.iterations)
+        self.most_iterations = max(self.most_iterations, result.iterations)
         if not result.converged:
-            self._failed = result.positions
-            raise RunFailure(f"strain {strain:.6g}: CG did not meet ftol = {self.ftol:g} in "
-                             f"{MAX_ITERATIONS_PER_STEP} iterations")
-        self._positions, self._strain = result.positions, float(strain)
-        rms, fmax = residuals(reference.forces(result.positions, self.model, self.a2))
-        return StepReport(strain=self._strain, rms_force=rms, max_force=fmax,
-                          work=result.iterations)
+            self.steps_at_itmax += 1
+            if self.first_strain_at_itmax is None:
+                self.first_strain_at_itmax = float(strain)
+        self._positions, self._strain = result.p, float(strain)
+        if not result.converged and self.at_itmax == "stop" and may_stop:
+            # the run ends here, holding where the CG stopped (its observables row says so)
+            self._failed = result.p
+            raise RunFailure(f"strain {strain:.6g}: frprmn reached itmax = {self.itmax} "
+                             f"iterations without meeting ftol = {self.ftol:g} "
+                             "(protocol.at_itmax = 'stop')", step_report=report)
+        return report
 
     def settle(self) -> None:
-        """Relax the initial noise at zero strain."""
-        self._relax(self._positions, 0.0)
+        """Relax the initial noise at zero strain (goes on at ``itmax`` whatever ``at_itmax``
+        says: it is no shrink step)."""
+        self._relax(self._positions, 0.0, may_stop=False)
 
     def advance(self, strain: float, kick: np.ndarray | None = None) -> StepReport:
         start = self._positions if kick is None else self._positions + kick
@@ -91,12 +144,25 @@ class PaperCGStepper(Stepper):
         return self._failed
 
     def state(self) -> dict[str, np.ndarray]:
-        return {"positions": self._positions.copy(), "strain": np.array(self._strain)}
+        return {"positions": self._positions.copy(), "strain": np.array(self._strain),
+                "itmax_counts": np.array([self.steps_at_itmax, self.most_iterations]),
+                "first_strain_at_itmax": np.array(np.nan if self.first_strain_at_itmax is None
+                                                  else self.first_strain_at_itmax)}
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
         self._positions = np.array(state["positions"], dtype=float)
         self._strain = float(state["strain"])
+        if "itmax_counts" in state:
+            self.steps_at_itmax, self.most_iterations = (int(v) for v in state["itmax_counts"])
+            first = float(state["first_strain_at_itmax"])
+            self.first_strain_at_itmax = None if np.isnan(first) else first
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "ftol": self.ftol,
-                "minimizer": "Polak-Ribiere CG (NumPy), Numerical Recipes frprmn stopping rule"}
+        return {**super().describe(), "ftol": self.ftol, "line_search": self.line_search,
+                "line_energy": self.line_energy,
+                "itmax": self.itmax, "at_itmax": self.at_itmax,
+                "steps_at_itmax": self.steps_at_itmax,
+                "first_strain_at_itmax": self.first_strain_at_itmax,
+                "most_iterations_in_a_step": self.most_iterations,
+                "minimizer": f"Numerical Recipes frprmn (Polak-Ribiere) with {self.line_search} "
+                             "(mdwrinkle.numerical_recipes)"}

@@ -1,0 +1,98 @@
+"""The energy of Eq. (sim) along a line ``x + alpha xi``, in closed form in ``alpha``.
+
+Numerical Recipes' ``linmin`` evaluates ``f1dim(alpha) = F(p + alpha xi)``
+some 10-25 times per line minimization, with ``p`` and ``xi`` fixed.  Every
+term of Eq. (sim) is a function of a few vectors that are linear in alpha:
+a spring's vector ``d + alpha w``, a bending chord's ``c + alpha v``.  So the
+squared lengths and the dot products of consecutive chords are quadratics in
+alpha whose coefficients are computed once per line (:class:`RingLine`):
+
+.. math::
+
+    |d + \\alpha w|^2 = |d|^2 + \\alpha (2 d\\cdot w + \\alpha |w|^2),
+
+    F(\\alpha) = \\sum_{\\rm springs} V (|d + \\alpha w| - a)^2
+        - J \\sum_i \\frac{(c_i + \\alpha v_i)\\cdot(c_{i+1} + \\alpha v_{i+1})}
+                           {|c_i + \\alpha v_i|\\,|c_{i+1} + \\alpha v_{i+1}|},
+
+with the chords of ``model.bending`` (:data:`mdwrinkle.reference.CHORD_OFFSETS`).
+Each evaluation is then a handful of NumPy operations on arrays of length
+``3N`` and ``N``, not a rebuild of every vector.  It is the same function of
+alpha as the engine's energy at ``p + alpha xi``, up to round-off
+(tests/test_numerical_recipes.py checks it against the NumPy reference and
+the OpenMM engine, tolerance ``LINE_ENERGY_RTOL`` of tests/tolerances.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.reference import CHORD_OFFSETS
+
+
+def _chords(chain: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    return np.roll(chain, -hi, axis=0) - np.roll(chain, -lo, axis=0)
+
+
+def _quadratic(d: np.ndarray, w: np.ndarray, e: np.ndarray, v: np.ndarray):
+    """Coefficients of ``(d + alpha w) . (e + alpha v)``: ``(d.e, d.v + w.e, w.v)``, row by row."""
+    return (np.einsum("ij,ij->i", d, e), np.einsum("ij,ij->i", d, v) + np.einsum("ij,ij->i", w, e),
+            np.einsum("ij,ij->i", w, v))
+
+
+class RingLine:
+    """Eq. (sim) at inner rest length ``a2``, restricted to lines (see module docstring).
+
+    Parameters
+    ----------
+    model : ModelParameters
+    a2 : float
+        Inner rest length.
+    """
+
+    def __init__(self, model: ModelParameters, a2: float):
+        n = model.N
+        self.n = n
+        self.rest = np.concatenate([np.full(n, model.a1), np.full(n, float(a2)), np.full(n, model.a3)])
+        self.stiffness = np.concatenate([np.full(n, model.V1), np.full(n, model.V2), np.full(n, model.V3)])
+        self.J = model.J
+        self.offsets = CHORD_OFFSETS[model.bending]
+
+    def _vectors(self, x: np.ndarray):
+        """Spring vectors (outer bonds, inner bonds, rungs) and bending chords of ``x``."""
+        n = self.n
+        outer, inner = x[:n], x[n:]
+        springs = np.concatenate([np.roll(outer, -1, axis=0) - outer,
+                                  np.roll(inner, -1, axis=0) - inner, outer - inner])
+        return springs, _chords(outer, *self.offsets)
+
+    def along(self, p: np.ndarray, xi: np.ndarray):
+        """``f1dim(alpha) = F(p + alpha xi)`` for fixed ``p`` and ``xi`` ((2N, 2) arrays)."""
+        d, c = self._vectors(p)
+        w, v = self._vectors(xi)
+        a, b, q = _quadratic(d, w, d, w)
+        c0, c1, c2 = _quadratic(c, v, c, v)
+        nxt = np.roll(np.arange(self.n), -1)
+        p0, p1, p2 = _quadratic(c, v, c[nxt], v[nxt])
+        rest, stiffness, J = self.rest, self.stiffness, self.J
+
+        def f1dim(alpha: float) -> float:
+            stretch = np.sqrt(a + alpha * (b + alpha * q)) - rest
+            chord_sq = c0 + alpha * (c1 + alpha * c2)
+            cosines = (p0 + alpha * (p1 + alpha * p2)) / np.sqrt(chord_sq * chord_sq[nxt])
+            return float(np.dot(stiffness * stretch, stretch)) - J * float(np.sum(cosines))
+
+        return f1dim
+
+    def line(self, dfunc):
+        """A ``line`` for :func:`mdwrinkle.numerical_recipes.frprmn`: this ``f1dim``, and the
+        book's ``df1dim`` from the gradient ``dfunc``."""
+
+        def make(p: np.ndarray, xi: np.ndarray):
+            def df1dim(alpha: float) -> float:
+                return float(np.vdot(dfunc(p + alpha * xi), xi))
+
+            return self.along(p, xi), df1dim
+
+        return make
