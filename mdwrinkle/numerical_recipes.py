@@ -265,6 +265,19 @@ def plain_line(func: Callable[[np.ndarray], float], dfunc: Callable[[np.ndarray]
     return line
 
 
+def _remembering(f: Callable[[float], float], x_known: float, f_known: float):
+    """``f`` that answers its first call at ``x_known`` with ``f_known`` (``f(x_known)``)."""
+    pending = [True]
+
+    def remembered(x: float) -> float:
+        if pending[0] and x == x_known:
+            pending[0] = False
+            return f_known
+        return f(x)
+
+    return remembered
+
+
 def linmin(p: np.ndarray, xi: np.ndarray, line_of: Line, derivative: bool = False):
     """Minimize along ``xi`` from ``p`` (the book's ``linmin``, or ``dlinmin`` if ``derivative``).
 
@@ -275,7 +288,9 @@ def linmin(p: np.ndarray, xi: np.ndarray, line_of: Line, derivative: bool = Fals
         energy there as brent/dbrent found it.
     """
     f1dim, df1dim = line_of(p, xi)
-    ax, xx, bx, _fa, _fx, _fb = mnbrak(f1dim, 0.0, 1.0)
+    ax, xx, bx, _fa, fx, _fb = mnbrak(f1dim, 0.0, 1.0)
+    # brent/dbrent start by evaluating f1dim(xx), which mnbrak just did: the same number
+    f1dim = _remembering(f1dim, xx, fx)
     if derivative:
         fret, xmin = dbrent(ax, xx, bx, f1dim, df1dim, TOL)
     else:

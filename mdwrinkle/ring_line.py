@@ -57,31 +57,44 @@ class RingLine:
         self.rest = np.concatenate([np.full(n, model.a1), np.full(n, float(a2)), np.full(n, model.a3)])
         self.stiffness = np.concatenate([np.full(n, model.V1), np.full(n, model.V2), np.full(n, model.V3)])
         self.J = model.J
-        self.offsets = CHORD_OFFSETS[model.bending]
+        index = np.arange(n)
+        self.next = np.roll(index, -1)
+        lo, hi = CHORD_OFFSETS[model.bending]
+        #: bond bending: the chords are the outer springs, whose squared lengths are shared
+        self.chords_are_bonds = (lo, hi) == (0, 1)
+        self.chord_ends = ((index + hi) % n, (index + lo) % n)
 
     def _vectors(self, x: np.ndarray):
         """Spring vectors (outer bonds, inner bonds, rungs) and bending chords of ``x``."""
-        n = self.n
+        n, nxt = self.n, self.next
         outer, inner = x[:n], x[n:]
-        springs = np.concatenate([np.roll(outer, -1, axis=0) - outer,
-                                  np.roll(inner, -1, axis=0) - inner, outer - inner])
-        return springs, _chords(outer, *self.offsets)
+        springs = np.concatenate([outer[nxt] - outer, inner[nxt] - inner, outer - inner])
+        end, start = self.chord_ends
+        return springs, springs[:n] if self.chords_are_bonds else outer[end] - outer[start]
 
     def along(self, p: np.ndarray, xi: np.ndarray):
         """``f1dim(alpha) = F(p + alpha xi)`` for fixed ``p`` and ``xi`` ((2N, 2) arrays)."""
         d, c = self._vectors(p)
         w, v = self._vectors(xi)
         a, b, q = _quadratic(d, w, d, w)
-        c0, c1, c2 = _quadratic(c, v, c, v)
-        nxt = np.roll(np.arange(self.n), -1)
+        nxt, n = self.next, self.n
         p0, p1, p2 = _quadratic(c, v, c[nxt], v[nxt])
         rest, stiffness, J = self.rest, self.stiffness, self.J
+        if self.chords_are_bonds:
+            chord_coefficients = None
+        else:
+            chord_coefficients = _quadratic(c, v, c, v)
 
         def f1dim(alpha: float) -> float:
-            stretch = np.sqrt(a + alpha * (b + alpha * q)) - rest
-            chord_sq = c0 + alpha * (c1 + alpha * c2)
+            length_sq = a + alpha * (b + alpha * q)
+            stretch = np.sqrt(length_sq) - rest
+            if chord_coefficients is None:
+                chord_sq = length_sq[:n]
+            else:
+                c0, c1, c2 = chord_coefficients
+                chord_sq = c0 + alpha * (c1 + alpha * c2)
             cosines = (p0 + alpha * (p1 + alpha * p2)) / np.sqrt(chord_sq * chord_sq[nxt])
-            return float(np.dot(stiffness * stretch, stretch)) - J * float(np.sum(cosines))
+            return float(np.dot(stiffness * stretch, stretch)) - J * float(np.add.reduce(cosines))
 
         return f1dim
 

@@ -24,7 +24,7 @@ from mdwrinkle.ring_line import RingLine
 from mdwrinkle.run import ShrinkRun
 from mdwrinkle.steppers import make_stepper
 from mdwrinkle.openmm_system import OpenMMRings
-from tolerances import LINE_ENERGY_RTOL, NR_TRANSCRIPTION_ATOL
+from tolerances import CLOSED_FORM_ENERGY_FTOLS, LINE_ENERGY_RTOL, NR_TRANSCRIPTION_ATOL
 
 # ----------------------------------------------------------------- the book, transcribed
 ITMAX, EPS, TOL = 200, 1.0e-10, 2.0e-4
@@ -275,18 +275,20 @@ def start_of(system):
 
 
 # ----------------------------------------------------------------- the tests
+@pytest.mark.parametrize("engine", ["openmm", "reference"])
 @pytest.mark.parametrize("line_search", ["linmin", "dlinmin"])
-def test_paper_cg_steps_match_the_book_transcription(line_search):
+def test_paper_cg_steps_match_the_book_transcription(line_search, engine):
     """20 shrink steps of the stepper and of the transcription: the same positions."""
-    system = small_system(line_search=line_search, line_energy="engine")
+    system = small_system(line_search=line_search, line_energy="engine", engine=engine)
     m, p = system.model, system.protocol
     stepper = make_stepper(system, start_of(system))
     book = start_of(system)
     worked = []
     for k in range(1, 21):
         a2 = m.a2_at(k * p.delta)
-        its, _ = book_frprmn(book, p.ftol, lambda x, a2=a2: reference.energy(x, m, a2),
-                             lambda x, a2=a2: -reference.forces(x, m, a2),
+        engine = stepper.engine  # the same energy and gradient as the stepper's
+        its, _ = book_frprmn(book, p.ftol, lambda x, a2=a2: engine.energy(x, a2),
+                             lambda x, a2=a2: -engine.forces(x, a2),
                              derivative=line_search == "dlinmin")
         report = stepper.advance(k * p.delta)
         assert report.work == its
@@ -310,6 +312,23 @@ def test_closed_form_line_energy_is_the_engines_along_the_line():
             assert abs(f1(alpha) - expected) <= LINE_ENERGY_RTOL * scale
             rings.set_positions(x + alpha * xi)
             assert abs(f1(alpha) - rings.energy()) <= LINE_ENERGY_RTOL * scale
+
+
+@pytest.mark.parametrize("line_search", ["linmin", "dlinmin"])
+def test_closed_form_line_energy_follows_the_same_branch(line_search):
+    """The closed form changes only round-off, which moves where the ftol rule stops
+    within the rule's own slack: same energy to a few hundred ftol, same state to
+    much less than the shrink's displacement."""
+    runs = [make_stepper(small_system(line_search=line_search, line_energy=kind),
+                         start_of(small_system())) for kind in ("engine", "closed_form")]
+    ftol = runs[0].ftol
+    for k in range(1, 41):
+        for stepper in runs:
+            stepper.advance(k * 1e-3)
+    (a, b), moved = runs, np.max(np.abs(runs[0].positions - start_of(small_system())))
+    energies = [s.engine.energy(s.positions, s.a2) for s in runs]
+    assert abs(energies[0] - energies[1]) <= CLOSED_FORM_ENERGY_FTOLS * ftol * abs(energies[0])
+    assert np.max(np.abs(a.positions - b.positions)) <= 0.05 * moved
 
 
 def test_brent_and_dbrent_find_a_known_minimum():

@@ -49,3 +49,10 @@ NR_TRANSCRIPTION_ATOL = 1e-12
 #: energy at p + alpha xi, relative to sum |term| + N as ENERGY_RTOL: the same
 #: sums in another order.  Seen: <= 3e-16 relative.
 LINE_ENERGY_RTOL = 1e-12
+
+#: paper_cg with the closed-form line energy vs with the engine's f1dim, 40
+#: steps: round-off changes brent's last comparisons, so each run stops where
+#: the ftol rule lets it, a little short of the minimum; their energies differ
+#: by this many ftol relative (seen: 8 and 15 for linmin and dlinmin).  A wrong
+#: term in the closed form is an O(1) relative error.
+CLOSED_FORM_ENERGY_FTOLS = 500

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from mdwrinkle import reference
+from mdwrinkle.engine import make_engine
 from mdwrinkle.errors import RunFailure
 from mdwrinkle.numerical_recipes import LineSearchError, frprmn
 from mdwrinkle.parameters import SystemParameters
@@ -69,6 +69,7 @@ class PaperCGStepper(Stepper):
         self.ftol, self.itmax, self.at_itmax = p.ftol, p.itmax, p.at_itmax
         self.line_search, self.line_energy = p.line_search, p.line_energy
         self._positions = np.array(start, dtype=float)
+        self.engine = make_engine(system, positions=self._positions)
         self._failed = self._positions
         self._strain = 0.0
         self.steps_at_itmax = 0
@@ -84,20 +85,20 @@ class PaperCGStepper(Stepper):
         return self._strain
 
     def energy_terms(self) -> dict[str, float]:
-        return reference.energy_terms(self._positions, self.model, self.a2)
+        return self.engine.energy_terms(self._positions, self.a2)
 
     def _minimize(self, start: np.ndarray, a2: float):
         """``frprmn`` from ``start`` at inner rest length ``a2``."""
-        model = self.model
+        engine = self.engine
 
         def func(x):
-            return reference.energy(x, model, a2)
+            return engine.energy(x, a2)
 
         def dfunc(x):
-            return -reference.forces(x, model, a2)
+            return -engine.forces(x, a2)
 
-        energy, forces = reference.energy_and_forces(start, model, a2)
-        line = RingLine(model, a2).line(dfunc) if self.line_energy == "closed_form" else None
+        energy, forces = engine.energy_and_forces(start, a2)
+        line = RingLine(self.model, a2).line(dfunc) if self.line_energy == "closed_form" else None
         return frprmn(start, func, dfunc, self.ftol, itmax=self.itmax,
                       line_search=self.line_search, line=line, start=(energy, -forces))
 
@@ -111,7 +112,7 @@ class PaperCGStepper(Stepper):
         if not np.all(np.isfinite(result.p)) or not np.isfinite(result.fret):
             self._failed = result.p
             raise RunFailure(f"strain {strain:.6g}: the energy or positions became NaN")
-        rms, fmax = residuals(reference.forces(result.p, self.model, a2))
+        rms, fmax = residuals(self.engine.forces(result.p, a2))
         report = StepReport(strain=float(strain), rms_force=rms, max_force=fmax,
                             work=result.iterations)
         self.most_iterations = max(self.most_iterations, result.iterations)
@@ -158,7 +159,7 @@ class PaperCGStepper(Stepper):
             self.first_strain_at_itmax = None if np.isnan(first) else first
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "ftol": self.ftol, "line_search": self.line_search,
+        return {**super().describe(), **self.engine.describe(), "ftol": self.ftol, "line_search": self.line_search,
                 "line_energy": self.line_energy,
                 "itmax": self.itmax, "at_itmax": self.at_itmax,
                 "steps_at_itmax": self.steps_at_itmax,
