@@ -6,4 +6,4 @@ NumPy reference implementation that validates it, the paper's continuum theory
 (Eqs. 1-13) and the exact linear stability of the discrete rings.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

@@ -1,8 +1,11 @@
 """Parameters of the model, the shrink protocol and the symmetry-breaking noise.
 
-A system is described by a TOML file with three tables, ``[model]``,
-``[protocol]`` and ``[noise]``; every key has a documented default (the field
-metadata below), so an empty file is a valid system.  Values are validated
+A system is described by a TOML file with four tables, ``[model]``,
+``[protocol]``, ``[noise]`` and ``[events]``.  A key a file leaves out takes
+the value of the packaged default system (``mdwrinkle/systems/default.toml``,
+:func:`load_system`), so an empty file is the default system; the dataclass
+defaults below (the literal Fig. 5 model, quasi-static) serve code that
+builds the dataclasses directly.  Values are validated
 before any work starts: unknown keys, wrong types and out-of-range values raise
 :class:`~mdwrinkle.errors.ParameterError` with a message that names the key and
 what it accepts.
@@ -401,19 +404,19 @@ def system_from_dict(data: Mapping[str, Any]) -> SystemParameters:
     )
 
 
-def load_system(path: str | Path) -> SystemParameters:
-    """Read a system file (TOML) and validate it.
+def read_tables(path: str | Path) -> dict[str, Any]:
+    """The raw tables of a TOML file (nothing validated, nothing filled in).
 
     Raises
     ------
     ParameterError
-        If the file is missing, is a folder, cannot be read, is not valid
-        TOML, or holds a bad key or value (the message starts with the path).
+        If the file is missing, is a folder, cannot be read or is not valid
+        TOML (the message starts with the path).
     """
     path = Path(path)
     try:
         with path.open("rb") as handle:
-            data = tomllib.load(handle)
+            return tomllib.load(handle)
     except FileNotFoundError:
         raise ParameterError(f"{path}: no such system file") from None
     except IsADirectoryError:
@@ -424,8 +427,46 @@ def load_system(path: str | Path) -> SystemParameters:
         raise ParameterError(f"{path}: not a text (TOML) file ({exc.reason})") from None
     except OSError as exc:
         raise ParameterError(f"{path}: cannot read the system file ({exc.strerror or exc})") from None
+
+
+def over_defaults(data: Mapping[str, Any]) -> dict[str, Any]:
+    """The tables of a system file laid over those of the packaged default system.
+
+    Table by table, a key the file sets replaces the default file's, and a
+    key it leaves out keeps the default file's value (and a key neither file
+    sets, the dataclass default).  What is not a table is kept as the file has
+    it, for :func:`system_from_dict` to refuse.
+    """
+    merged: dict[str, Any] = {k: dict(v) if isinstance(v, Mapping) else v
+                              for k, v in read_tables(DEFAULT_SYSTEM).items()}
+    for name, values in data.items():
+        if isinstance(values, Mapping) and isinstance(merged.get(name), dict):
+            merged[name].update(values)
+        else:
+            merged[name] = values
+    return merged
+
+
+def load_system(path: str | Path) -> SystemParameters:
+    """Read a system file (TOML) and validate it.
+
+    One source of defaults: a key the file leaves out takes the value of the
+    packaged default system (:data:`DEFAULT_SYSTEM`,
+    ``mdwrinkle/systems/default.toml``), so a file holding only ``[model]
+    J = 0.05`` is the default system with J = 0.05.  (The dataclass defaults
+    of :class:`ModelParameters` etc. fill only what that file itself leaves
+    out; code that builds the dataclasses directly gets them, a file never
+    does.)  ``mdwrinkle show FILE`` prints the complete resolved system.
+
+    Raises
+    ------
+    ParameterError
+        If the file is missing, is a folder, cannot be read, is not valid
+        TOML, or holds a bad key or value (the message starts with the path).
+    """
+    data = read_tables(path)
     try:
-        return system_from_dict(data)
+        return system_from_dict(over_defaults(data))
     except ParameterError as exc:
         raise ParameterError(f"{path}: {exc}") from None
 
@@ -443,7 +484,10 @@ DEFAULT_SYSTEM = Path(str(importlib.resources.files("mdwrinkle") / "systems" / "
 
 def default_system() -> SystemParameters:
     """The packaged default system (:data:`DEFAULT_SYSTEM`), validated."""
-    return load_system(DEFAULT_SYSTEM)
+    try:
+        return system_from_dict(read_tables(DEFAULT_SYSTEM))
+    except ParameterError as exc:
+        raise ParameterError(f"{DEFAULT_SYSTEM}: {exc}") from None
 
 
 # ------------------------------------------------------------------ the size limit
@@ -532,13 +576,16 @@ def check_memory(system: SystemParameters) -> None:
 
 
 def describe_parameters() -> str:
-    """A plain-text table of every key, its default, accepted values and meaning."""
+    """A plain-text table of every key, the value a system file gets when it leaves the key
+    out (the packaged default system's), accepted values and meaning."""
+    defaults = default_system()
     lines = []
     for section, cls in SECTIONS.items():
         lines.append(f"[{section}]")
         for f in dataclasses.fields(cls):
+            value = getattr(getattr(defaults, section), f.name)
             lines.append(
-                f"  {f.name:<20} default {f.default!r:<12} {f.metadata['accepted']}: "
+                f"  {f.name:<20} default {value!r:<12} {f.metadata['accepted']}: "
                 f"{f.metadata['doc']}"
             )
     return "\n".join(lines)

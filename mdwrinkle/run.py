@@ -50,6 +50,7 @@ from mdwrinkle.reporters import (
     SpectraReporter,
     TrajectoryReporter,
 )
+from mdwrinkle.run_checks import after_run_warnings, before_run_warnings
 from mdwrinkle.run_folder import RunFolder
 from mdwrinkle.spectra import StateSpectra, dominant_mode
 from mdwrinkle.steppers import make_stepper
@@ -75,13 +76,20 @@ def kick_every(system: SystemParameters) -> int:
     return max(1, int(round(system.noise.kick_interval / system.protocol.delta)))
 
 
-def versions() -> dict[str, str]:
-    """Versions of mdwrinkle and the libraries a result depends on."""
+def versions() -> dict[str, str | bool | None]:
+    """Versions of mdwrinkle (and its git commit in a source checkout, else None) and of the
+    libraries a result depends on."""
     import mdtraj
     import openmm
     import scipy
 
-    return {"mdwrinkle": __version__, "openmm": openmm.__version__, "numpy": np.__version__,
+    from mdwrinkle.version import git_commit
+
+    git = git_commit()
+    return {"mdwrinkle": __version__,
+            "git_commit": None if git is None else git["commit"],
+            "git_modified": None if git is None else git["modified"],
+            "openmm": openmm.__version__, "numpy": np.__version__,
             "scipy": scipy.__version__, "mdtraj": mdtraj.__version__,
             "python": _platform.python_version()}
 
@@ -166,6 +174,7 @@ class ShrinkRun:
         else:
             self._restore(*checkpoint)
         self.prediction = linear_prediction(system)
+        self.warnings = before_run_warnings(system, self.prediction)
 
     def make_reporters(self) -> list[Reporter]:
         """The reporters of every run (a progress bar is added by :meth:`run`)."""
@@ -350,6 +359,8 @@ class ShrinkRun:
                                     stepper.default_symmetry_breaking),
             parameters=self.system.to_dict(), versions=versions(),
             wall_seconds_this_call=seconds, resume_notes=self.resume_notes,
+            warnings=self.warnings + after_run_warnings(
+                self.system, self.prediction, self.status, "first_generation" in events),
         )
         write_json(self.folder / "summary.json", summary.to_json())
         return summary

@@ -3,21 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
+from mdwrinkle.cli.system_options import add_system_arguments, system_from_args
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.parameters import DEFAULT_SYSTEM, SystemParameters, load_system
-from mdwrinkle.summary import RunSummary
-
-
-def resolve_system(path: str | None) -> tuple[SystemParameters, str]:
-    """The system of a file, or the default system; and a name for it."""
-    if path is not None:
-        return load_system(path), str(path)
-    if DEFAULT_SYSTEM.exists():
-        return load_system(DEFAULT_SYSTEM), str(DEFAULT_SYSTEM)
-    return SystemParameters(), "built-in defaults"
+from mdwrinkle.summary import RunSummary, record_plots
 
 
 def format_summary(summary: RunSummary) -> str:
@@ -61,11 +53,8 @@ def run_main(args: argparse.Namespace) -> int:
     after it."""
     from mdwrinkle.run import ShrinkRun
 
-    system, name = resolve_system(args.system)
-    if args.max_strain is not None:
-        system = system.replace(protocol={"max_strain": args.max_strain})
-    if args.platform is not None:
-        system = system.replace(protocol={"platform": args.platform})
+    system, name = system_from_args(args, **{"protocol.max_strain": args.max_strain,
+                                             "protocol.platform": args.platform})
     out = Path(args.out) if args.out else Path("runs") / (Path(name).stem if args.system else "default")
     if args.resume and not (out / "checkpoint.npz").exists():
         raise ParameterError(f"--resume: {out} holds no checkpoint to resume from")
@@ -75,6 +64,7 @@ def run_main(args: argparse.Namespace) -> int:
            else f"delta = {p.delta:g}")
     print(f"mdwrinkle run: {name} -> {out} ({p.kind}, N = {system.model.N}, J = {system.model.J}, "
           f"bending = {system.model.bending}, {how}, platform = {p.platform})")
+    print_warnings(run.warnings)
     started = time.perf_counter()
     try:
         run.run()
@@ -82,12 +72,20 @@ def run_main(args: argparse.Namespace) -> int:
         if not args.no_plots:
             from mdwrinkle.plots import plot_run
 
-            plot_run(out, gif=not args.no_gif)
-    print(format_summary(RunSummary.read(out)))
+            record_plots(out, plot_run(out, gif=not args.no_gif))
+    summary = RunSummary.read(out)
+    print(format_summary(summary))
+    print_warnings(summary.warnings[len(run.warnings):])
     print(f"wall time {time.perf_counter() - started:.1f} s")
     print(f"outputs in {out}/ (summary.json, observables.csv, spectra.npz, trajectory.dcd, "
-          f"final_state.npz, plots/)")
+          f"final_state.npz{', plots/' if summary.plots else ''})")
     return 0
+
+
+def print_warnings(warnings: list[str]) -> None:
+    """Each warning as one line on stderr."""
+    for warning in warnings:
+        print(f"mdwrinkle run: warning: {warning}", file=sys.stderr, flush=True)
 
 
 def add_cli(subparsers) -> None:
@@ -97,7 +95,7 @@ def add_cli(subparsers) -> None:
                     "the system's protocol.kind: quasistatic, finite_rate or paper_cg. "
                     "Rerunning into the same --out folder resumes from its last checkpoint.",
     )
-    parser.add_argument("system", nargs="?", help="system file (TOML); default: the packaged mdwrinkle/systems/default.toml")
+    add_system_arguments(parser)
     parser.add_argument("--out", help="run folder (default: runs/<system name>)")
     parser.add_argument("--resume", action="store_true",
                         help="require a checkpoint in --out and continue from it")

@@ -66,6 +66,14 @@ class RunSummary:
         wavelength, defect, ...).
     stepper : dict
         The protocol's stated choices (tolerance, time step, ...).
+    warnings : list of str
+        What makes the run unable to show wrinkles (:mod:`mdwrinkle.run_checks`).
+    plots : list of str
+        The figures drawn into ``plots/`` (names relative to the run folder),
+        empty until they are drawn (:func:`record_plots`).
+
+    Every key, with its meaning: ``docs/outputs.md``; its JSON Schema:
+    ``mdwrinkle/summary.schema.json`` (:func:`schema`).
     """
 
     status: str
@@ -85,6 +93,8 @@ class RunSummary:
     versions: dict[str, str]
     wall_seconds_this_call: float
     resume_notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    plots: list[str] = field(default_factory=list)
 
     @classmethod
     def from_events(cls, events: dict[str, dict], **fields) -> "RunSummary":
@@ -135,3 +145,24 @@ class RunSummary:
     def event(self, name: str) -> EventBrief | None:
         """The brief of event ``name`` (one of ``first_generation``, ``second_generation``, ``breakdown``)."""
         return getattr(self, name)
+
+
+def record_plots(folder: str | Path, paths) -> None:
+    """Note in ``folder/summary.json`` the figures just drawn (``plots``, names relative to
+    the folder); the rest of the file is unchanged."""
+    from mdwrinkle.outputs import write_json
+
+    folder = Path(folder)
+    data = RunSummary.read(folder).to_json()
+    data["plots"] = sorted(Path(p).resolve().relative_to(folder.resolve()).as_posix()
+                           for p in paths)
+    write_json(folder / "summary.json", data)
+
+
+#: The JSON Schema of summary.json (package data).
+SCHEMA_FILE = Path(__file__).resolve().parent / "summary.schema.json"
+
+
+def schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) that every ``summary.json`` satisfies."""
+    return json.loads(SCHEMA_FILE.read_text())

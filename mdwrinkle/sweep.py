@@ -3,7 +3,7 @@
 A sweep is a base system plus a list of *points*, each a mapping of dotted
 keys (``"model.J"``, ``"protocol.delta"``, ``"model.bending"`` ...) to values.
 Each point is run with :func:`mdwrinkle.run.run_shrink` into its own
-subfolder of the sweep folder, named after its values (``model.J=0.01`` ...),
+subfolder of the sweep folder, named after its values (``model.J_0.01`` ...),
 and the results are gathered into ``sweep.csv`` (one row per point, see
 :data:`COLUMNS`) and ``sweep.json``.
 
@@ -70,6 +70,7 @@ try:
 except ImportError:  # pragma: no cover - not POSIX: points are not locked
     fcntl = None
 
+from mdwrinkle.configuration import apply_overrides, parse_value
 from mdwrinkle.errors import MdwrinkleError, ParameterError, RunFailure
 from mdwrinkle.summary import RunSummary
 from mdwrinkle.parameters import SECTIONS, SystemParameters, system_from_dict
@@ -100,50 +101,6 @@ PR_SET_PDEATHSIG = 1
 
 
 # ------------------------------------------------------------------ points
-def parse_value(text: str) -> Any:
-    """A command-line value: int, float, true/false, or else the string itself."""
-    text = text.strip()
-    lowered = text.lower()
-    if lowered in ("true", "false"):
-        return lowered == "true"
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
-def parse_assignment(text: str) -> tuple[str, list[Any]]:
-    """``"model.J=0.01,0.1"`` -> ``("model.J", [0.01, 0.1])``."""
-    key, sep, values = text.partition("=")
-    key = key.strip()
-    if not sep or not values.strip():
-        raise ParameterError(f"--set {text!r}: expected KEY=VALUE[,VALUE...], e.g. model.J=0.01,0.1")
-    check_key(key)
-    items = values.split(",")
-    empty = [i for i, v in enumerate(items) if not v.strip()]
-    if empty:
-        raise ParameterError(
-            f"--set {text!r}: value {empty[0] + 1} of {len(items)} is empty; "
-            "accepted: KEY=VALUE[,VALUE...] with no empty value"
-        )
-    return key, [parse_value(v) for v in items]
-
-
-def check_key(key: str) -> tuple[str, str]:
-    """Split a dotted key into (table, name); ParameterError if it is not of that form."""
-    section, dot, name = key.partition(".")
-    if not dot or not name or "." in name:
-        raise ParameterError(
-            f"{key}: expected a dotted key TABLE.NAME with TABLE one of {', '.join(SECTIONS)} "
-            "(e.g. model.J, protocol.delta)"
-        )
-    if section not in SECTIONS:
-        raise ParameterError(f"{key}: unknown table {section!r}; accepted: {', '.join(SECTIONS)}")
-    return section, name
-
-
 def grid(assignments: Mapping[str, Sequence[Any]] | Sequence[tuple[str, Sequence[Any]]]) -> list[dict]:
     """The cartesian product of ``{key: [values]}``: a list of points (first key slowest)."""
     items = list(assignments.items()) if isinstance(assignments, Mapping) else list(assignments)
@@ -156,11 +113,7 @@ def grid(assignments: Mapping[str, Sequence[Any]] | Sequence[tuple[str, Sequence
 
 def point_system(base: SystemParameters, point: Mapping[str, Any]) -> SystemParameters:
     """``base`` with the point's dotted keys set; validated (ParameterError names the key)."""
-    changes: dict[str, dict[str, Any]] = {}
-    for key, value in point.items():
-        section, name = check_key(key)
-        changes.setdefault(section, {})[name] = value
-    return base.replace(**changes)
+    return apply_overrides(base, point)
 
 
 def format_value(value: Any) -> str:
@@ -175,11 +128,16 @@ def format_value(value: Any) -> str:
 
 
 def point_name(point: Mapping[str, Any]) -> str:
-    """Folder name of a point: ``model.J=0.01__protocol.delta=0.0005`` (file-system safe)."""
+    """Folder name of a point: ``model.J_0.01__protocol.delta_0.0005``.
+
+    Key and value are joined by ``_``, points by ``__``; anything but letters,
+    digits and ``.+-`` becomes ``_``, so the name needs no quoting in a shell
+    (no ``=``) and is safe on every file system.
+    """
     if not point:
         return "base"
-    name = "__".join(f"{k}={format_value(v)}" for k, v in point.items())
-    return re.sub(r"[^A-Za-z0-9._=+-]", "_", name)
+    name = "__".join(f"{k}_{format_value(v)}" for k, v in point.items())
+    return re.sub(r"[^A-Za-z0-9._+-]", "_", name)
 
 
 # ------------------------------------------------------------------ one point
@@ -243,8 +201,11 @@ def point_lock(folder: str | Path) -> Iterator[Path]:
     ``folder/sweep_point.lock`` is locked with ``fcntl.flock`` (released by
     the kernel when the holder exits or is killed, so a dead writer never
     blocks a point) and holds ``{"pid", "host", "since"}`` of the holder;
-    it is emptied, not removed, when the block ends.  Without ``fcntl``
-    (not POSIX) nothing is locked.
+    it is removed when the block ends, so a finished sweep leaves no lock
+    file (one left by a killed holder is stale, and taken over).  A lock
+    taken on a file that its holder removed in the meantime is dropped and
+    taken again on the new file, so two processes never both hold a point.
+    Without ``fcntl`` (not POSIX) nothing is locked.
 
     Raises
     ------
@@ -257,11 +218,28 @@ def point_lock(folder: str | Path) -> Iterator[Path]:
     if fcntl is None:  # pragma: no cover
         yield path
         return
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    fd = _locked_file(path, folder)
     try:
+        os.ftruncate(fd, 0)
+        os.write(fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                                 "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}).encode())
+        try:
+            yield path
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()  # while still locked: nobody else can be using it
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _locked_file(path: Path, folder: Path) -> int:
+    """A descriptor of ``path`` holding its exclusive lock (see :func:`point_lock`)."""
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            os.close(fd)
             holder = lock_holder(folder)
             who = (f"PID {holder.get('pid')} on {holder.get('host')} since {holder.get('since')}"
                    if holder else "another process")
@@ -269,15 +247,13 @@ def point_lock(folder: str | Path) -> Iterator[Path]:
                 f"{folder}: being run by {who} (lock file {path}); not run here: rerun the "
                 "sweep when that process has ended"
             ) from None
-        os.ftruncate(fd, 0)
-        os.write(fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
-                                 "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}).encode())
         try:
-            yield path
-        finally:
-            os.ftruncate(fd, 0)
-    finally:
-        os.close(fd)  # releases the lock
+            same = os.path.samestat(os.fstat(fd), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)  # its holder removed the file after we opened it: try the new one
 
 
 def run_point(system_dict: dict, folder: str, options: dict | None = None) -> dict[str, Any]:

@@ -125,6 +125,12 @@ def test_python_m_entry_point_and_no_command(capsys):
     done = subprocess.run([sys.executable, "-m", "mdwrinkle.cli", "--version"],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and done.stdout.startswith("mdwrinkle ")
+    from mdwrinkle import __version__
+    from mdwrinkle.version import git_commit
+
+    assert done.stdout.split()[1] == __version__ != "0.1.0"
+    commit = git_commit()  # in a checkout (CI's clone): the commit is named
+    assert commit is None or f"(git {commit['commit'][:12]}" in done.stdout
     assert cli.main([]) == 2
 
 

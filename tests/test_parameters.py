@@ -20,6 +20,7 @@ from mdwrinkle.parameters import (
     ModelParameters,
     SystemParameters,
     load_system,
+    default_system,
     system_from_dict,
 )
 
@@ -28,7 +29,7 @@ def test_every_shipped_system_loads():
     """Each shipped file loads, and every value it sets is the value the system holds."""
     files = sorted(SYSTEMS_DIR.glob("*.toml")) + [DEFAULT_SYSTEM]
     assert len(files) >= 5, files
-    defaults = SystemParameters().to_dict()
+    defaults = default_system().to_dict()
     for path in files:
         system = load_system(path)
         with path.open("rb") as handle:
@@ -38,7 +39,7 @@ def test_every_shipped_system_loads():
         for section, values in written.items():
             for key, value in values.items():
                 assert loaded[section][key] == value, f"{path}: {section}.{key}"
-        # keys the file leaves out keep their documented defaults
+        # keys the file leaves out take the packaged default system's values
         for section, values in defaults.items():
             for key, value in values.items():
                 if key not in written.get(section, {}):
@@ -52,10 +53,28 @@ def test_fig5_numbers():
     assert system.protocol.delta == 1e-5
 
 
-def test_empty_file_gives_documented_defaults(tmp_path):
+def test_empty_file_is_the_packaged_default_system(tmp_path):
     path = tmp_path / "empty.toml"
     path.write_text("")
-    assert load_system(path) == SystemParameters()
+    assert load_system(path) == default_system()
+    assert default_system() != SystemParameters()  # the dataclass defaults are another system
+
+
+def test_a_partial_file_is_the_default_system_with_its_keys(tmp_path):
+    """Issue 19: a file holding only [model] J = 0.05 is the default system with J = 0.05
+    (s_c = 0.1998, n = 21), not the dataclass defaults' model (s_c = 0.0780, n = 100)."""
+    path = tmp_path / "j.toml"
+    path.write_text("[model]\nJ = 0.05\n")
+    assert load_system(path) == default_system().replace(model={"J": 0.05})
+    # a key the file sets wins over the default file's, table by table
+    path.write_text("[protocol]\nkind = \"quasistatic\"\n[noise]\nseed = 3\n")
+    system = load_system(path)
+    assert (system.protocol.kind, system.noise.seed) == ("quasistatic", 3)
+    assert system.model == default_system().model
+    assert system.protocol.delta == default_system().protocol.delta
+    path.write_text("model = 3\n")
+    with pytest.raises(ParameterError, match="model: expected a table"):
+        load_system(path)
 
 
 def test_stress_free_rest_lengths():

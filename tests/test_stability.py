@@ -291,6 +291,7 @@ def test_onset_map_and_power_law():
 
 # -------------------------------------------------------------------- the CLI
 def system_file(tmp_path, **model):
+    model = {"V3": 30.0, **model}  # the Fig. 5 rungs (the default system's are V3 = 1)
     lines = ["[model]"] + [f"{k} = {v!r}" if isinstance(v, str) else f"{k} = {v}"
                            for k, v in model.items()]
     lines += ["[protocol]", "max_strain = 0.2"]

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from mdwrinkle import sweep
+from mdwrinkle.configuration import parse_assignment
 from mdwrinkle.cli import main
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.parameters import system_from_dict
@@ -39,6 +40,7 @@ V3 = 1.0
 bending = "neighbor"
 
 [protocol]
+kind = "quasistatic"
 delta = 1e-3
 max_strain = 0.025
 platform = "Reference"
@@ -57,10 +59,10 @@ def test_grid_and_names():
     points = sweep.grid({"model.J": [0.01, 0.1], "protocol.delta": [1e-3, 2e-3]})
     assert points == [{"model.J": 0.01, "protocol.delta": 1e-3}, {"model.J": 0.01, "protocol.delta": 2e-3},
                       {"model.J": 0.1, "protocol.delta": 1e-3}, {"model.J": 0.1, "protocol.delta": 2e-3}]
-    assert sweep.point_name({"model.J": 0.01, "model.bending": "bond"}) == "model.J=0.01__model.bending=bond"
-    assert sweep.parse_assignment("model.N=24,48") == ("model.N", [24, 48])
-    assert sweep.parse_assignment("model.bending=bond,neighbor") == ("model.bending", ["bond", "neighbor"])
-    assert sweep.parse_assignment("protocol.stop_at_breakdown=false")[1] == [False]
+    assert sweep.point_name({"model.J": 0.01, "model.bending": "bond"}) == "model.J_0.01__model.bending_bond"
+    assert parse_assignment("model.N=24,48") == ("model.N", [24, 48])
+    assert parse_assignment("model.bending=bond,neighbor") == ("model.bending", ["bond", "neighbor"])
+    assert parse_assignment("protocol.stop_at_breakdown=false")[1] == [False]
 
 
 def test_sweep_table_and_restart(base, tmp_path):
@@ -78,6 +80,10 @@ def test_sweep_table_and_restart(base, tmp_path):
     assert set(sweep.COLUMNS) <= set(table[0])
     assert table[0]["first_mode"] == rows[0]["first_mode"]
     assert table[0]["status"] == "completed"
+    # point folders need no quoting (no "="), and no lock file is left behind
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["model.J_0.01",
+                                                                        "model.J_0.1"]
+    assert not list(tmp_path.rglob(sweep.LOCK_FILE))
 
     # restart: the finished points are reused, their files untouched; a new point runs
     summaries = [tmp_path / sweep.point_name(p) / "summary.json" for p in points]
@@ -211,12 +217,12 @@ def test_missing_dask_message(base, tmp_path, monkeypatch):
 def test_set_refuses_an_empty_value():
     for text in ("model.J=1,,2", "model.J=1,", "model.J=,1"):
         with pytest.raises(ParameterError, match="is empty"):
-            sweep.parse_assignment(text)
+            parse_assignment(text)
 
 
 def test_numpy_values_give_plain_names():
     point = {"model.J": np.float64(0.01), "model.N": np.int64(24)}
-    assert sweep.point_name(point) == "model.J=0.01__model.N=24"
+    assert sweep.point_name(point) == "model.J_0.01__model.N_24"
 
 
 def test_a_held_point_is_not_touched(base, tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""The ``mdwrinkle`` command line: ``run``, ``stability``, ``metrology``, ``sweep``, ``plot``.
+"""The ``mdwrinkle`` command line: ``run``, ``stability``, ``metrology``, ``sweep``, ``plot``, ``show``.
 
 Each subcommand lives in its own module (mostly :mod:`mdwrinkle.cli.*`); that
 module exposes ``add_cli(subparsers)``, which adds its parser and sets
@@ -31,7 +31,6 @@ import importlib
 import os
 import sys
 
-from mdwrinkle import __version__
 
 #: The subcommands and the module that contributes each, in the order ``--help``
 #: lists them (a module that does not exist yet is skipped).  A command line
@@ -43,6 +42,7 @@ SUBCOMMANDS = {
     "metrology": "mdwrinkle.cli.metrology",
     "sweep": "mdwrinkle.cli.sweep",
     "plot": "mdwrinkle.cli.plot",
+    "show": "mdwrinkle.cli.show",
 }
 
 #: Exit status of an interrupted command: 128 + SIGINT, as a shell reports it.
@@ -51,6 +51,16 @@ EXIT_INTERRUPTED = 130
 EXIT_BAD_INPUT = 2
 #: Exit status of a run that failed.
 EXIT_FAILURE = 1
+
+
+class VersionAction(argparse.Action):
+    """``--version``: the version and git commit, looked up only when asked for."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from mdwrinkle.version import version_text
+
+        print(f"mdwrinkle {version_text()}")
+        parser.exit()
 
 
 def requested_subcommands(argv: list[str] | None) -> tuple[str, ...]:
@@ -75,7 +85,8 @@ def build_parser(commands: tuple[str, ...] | None = None) -> argparse.ArgumentPa
         prog="mdwrinkle",
         description="Wrinkling of a bilayer membrane (Concha et al.): simulation and theory.",
     )
-    parser.add_argument("--version", action="version", version=f"mdwrinkle {__version__}")
+    parser.add_argument("--version", action=VersionAction, nargs=0,
+                        help="show the version (and git commit of a source checkout) and exit")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for command in SUBCOMMANDS if commands is None else commands:
         name = SUBCOMMANDS[command]

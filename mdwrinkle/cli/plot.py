@@ -11,11 +11,13 @@ def plot_main(args: argparse.Namespace) -> int:
     """Draw every figure of ``args.run_dir`` into its ``plots/``; print what was written."""
     from mdwrinkle.plots import plot_run
     from mdwrinkle.plots.run import read_summary
+    from mdwrinkle.summary import record_plots
 
     folder = Path(args.run_dir)
     read_summary(folder)  # ParameterError naming the folder if it holds no run
     started = time.perf_counter()
     made = plot_run(folder)
+    record_plots(folder, made)
     print(f"mdwrinkle plot: {len(made)} figures in {folder / 'plots'} "
           f"({time.perf_counter() - started:.1f} s): " + ", ".join(path.name for path in made))
     return 0

@@ -20,7 +20,8 @@ import math
 import sys
 
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.parameters import SystemParameters, default_system, load_system
+from mdwrinkle.cli.system_options import add_system_arguments, system_from_args
+from mdwrinkle.parameters import SystemParameters
 from mdwrinkle.stability import OnsetPrediction, dispersion_strains, linear_onset, onset_map
 
 __all__ = ["add_cli", "describe", "parse_J_values", "run_cli"]
@@ -52,10 +53,7 @@ def describe(prediction: OnsetPrediction) -> str:
 
 
 def _system(args: argparse.Namespace) -> SystemParameters:
-    system = default_system() if args.system is None else load_system(args.system)
-    if args.max_strain is not None:
-        system = system.replace(protocol={"max_strain": args.max_strain})
-    return system
+    return system_from_args(args, **{"protocol.max_strain": args.max_strain})[0]
 
 
 def run_cli(args: argparse.Namespace) -> int:
@@ -92,9 +90,7 @@ def add_cli(subparsers) -> None:
         "the strain s_c at which it first becomes unstable and the mode n_c that goes "
         "first, searched up to the system's protocol.max_strain.",
     )
-    parser.add_argument("system", nargs="?", default=None,
-                        help="system file (TOML); default: the packaged default system "
-                        "(mdwrinkle/systems/default.toml)")
+    add_system_arguments(parser)
     parser.add_argument("--max-strain", type=float, default=None,
                         help="override protocol.max_strain (as for mdwrinkle run)")
     parser.add_argument("--json", action="store_true",

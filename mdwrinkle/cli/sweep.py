@@ -13,6 +13,7 @@ import os
 import time
 from pathlib import Path
 
+from mdwrinkle.cli.system_options import parse_sweep_set
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.parameters import load_system
 from mdwrinkle.sweep import (
@@ -20,7 +21,6 @@ from mdwrinkle.sweep import (
     check_out_folder,
     format_value,
     grid,
-    parse_assignment,
     prepare,
     run_sweep,
 )
@@ -51,7 +51,7 @@ def sweep_main(args: argparse.Namespace) -> int:
     base = load_system(args.system)
     if not args.set:
         raise ParameterError("give at least one --set KEY=VALUES (e.g. --set model.J=0.01,0.1,1)")
-    points = grid([parse_assignment(text) for text in args.set])
+    points = grid(parse_sweep_set(args.set))
     prepare(base, points)  # validate everything before anything runs
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers: got {args.workers}; accepted: an integer >= 1")
