@@ -237,3 +237,119 @@ def test_run_command_draws_the_spectrogram_and_the_animation(tmp_path):
     assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet"]) == 0
     plots = tmp_path / "run" / "plots"
     assert (plots / "spectrogram.png").is_file() and (plots / "rings.gif").is_file()
+
+
+# --- the figures of a run folder: returned, complete and inside their canvas ----------------
+
+def inside_canvas(fig) -> list[str]:
+    """Titles, axis labels, texts and legends of ``fig`` that stick out of its canvas."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    artists = [fig._suptitle, *fig.legends, *fig.texts]
+    for ax in fig.axes:
+        artists += [ax.title, ax.get_legend(), *ax.texts]
+        if ax.axison:
+            artists += [ax.xaxis.label, ax.yaxis.label]
+    box, out = fig.bbox, []
+    for artist in artists:
+        if artist is None or not artist.get_visible() or (hasattr(artist, "get_text") and not artist.get_text()):
+            continue
+        extent = artist.get_window_extent(renderer)
+        if extent.x0 < box.x0 - 1 or extent.x1 > box.x1 + 1 or extent.y0 < box.y0 - 1 or extent.y1 > box.y1 + 1:
+            out.append(artist.get_text() if hasattr(artist, "get_text") else "legend")
+    return out
+
+
+def test_rings_figure_has_one_panel_per_state_each_with_its_factor(eventful_run, tmp_path):
+    from matplotlib.figure import Figure
+
+    from mdwrinkle.plots.run import magnification, plot_rings, ring_panels
+
+    fig = plot_rings(eventful_run, tmp_path / "rings.png")
+    assert isinstance(fig, Figure) and (tmp_path / "rings.png").is_file()
+    panels = ring_panels(eventful_run)
+    axes = [ax for ax in fig.axes if ax.get_title()]
+    assert len(axes) == len(panels)
+    # no two panels draw the same state
+    for i in range(len(panels)):
+        for j in range(i):
+            assert not np.array_equal(panels[i][1], panels[j][1])
+    with np.load(eventful_run / "final_state.npz") as data:
+        final = data["positions"]
+        events = read_events(eventful_run)
+        shown = [name for name in events if f"{name}_positions" in data.files]
+    # every event with saved rings is a panel, and the final state is one (its own or the last event's)
+    assert len(panels) in (len(shown), len(shown) + 1)
+    assert any(np.array_equal(p, final) for _, p in panels) and "final state" in panels[-1][0]
+    for ax, (_, positions) in zip(axes, panels):
+        assert f"x {magnification(positions):.3g}" in ax.get_title()
+    assert inside_canvas(fig) == []
+
+
+def test_observables_figure_shows_every_term_and_s_c(eventful_run):
+    from mdwrinkle.plots.run import ENERGY_STYLE, plot_observables
+
+    fig = plot_observables(eventful_run)
+    top = fig.axes[0]
+    labels = [t.get_text() for t in top.get_legend().get_texts()]
+    assert all(label in labels for label, _, _ in ENERGY_STYLE.values())
+    onset = read_summary(eventful_run)["linear_stability"]["onset_strain"]
+    assert any(f"s_c = {onset:.4f}" in label for label in labels)
+    assert all(any(name.replace("_", " ") in label for label in labels) for name in read_events(eventful_run))
+    # each term is drawn with its own colour and style, and has points on the axes' scale
+    # (a term that stays at zero included: the scale is linear near zero)
+    styles = {(line.get_color(), line.get_linestyle()) for line in top.get_lines()[:len(ENERGY_STYLE)]}
+    assert len(styles) == len(ENERGY_STYLE)
+    low, high = top.get_ylim()
+    for line in top.get_lines()[:len(ENERGY_STYLE)]:
+        y = np.asarray(line.get_ydata(), float)
+        assert np.any((y >= low) & (y <= high)), line.get_label()
+    assert inside_canvas(fig) == []
+
+
+def test_spectra_figure_labels_its_lines_and_states_the_normalization(eventful_run):
+    from mdwrinkle.plots.run import plot_spectra
+
+    fig = plot_spectra(eventful_run)
+    mode = read_events(eventful_run)["first_generation"]["mode"]
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert f"detected mode n = {mode}" in labels
+    assert any(label.startswith("onset threshold") for label in labels)
+    assert "A^2/4" in fig._suptitle.get_text()
+    assert inside_canvas(fig) == []
+
+
+def test_spectrogram_title_names_the_protocol_and_its_rate(eventful_run, tmp_path):
+    from mdwrinkle.plots.run import plot_spectrogram_of
+
+    fig = plot_spectrogram_of(eventful_run, tmp_path / "s.png")
+    title = fig._suptitle.get_text()
+    protocol = read_summary(eventful_run)["parameters"]["protocol"]
+    assert "quasi-static" in title and f"delta = {protocol['delta']:g}" in title
+    finite = json.loads(json.dumps(read_summary(eventful_run)))
+    finite["parameters"]["protocol"].update(kind="finite_rate", rate=2e-4, scheme="auto", dt=0.0)
+    from mdwrinkle.plots.run import protocol_title
+
+    assert "finite rate 0.0002" in protocol_title(finite)
+
+
+def test_dispersion_plot_draws_on_a_given_axes_with_readable_ticks():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from mdwrinkle.parameters import ModelParameters
+    from mdwrinkle.plots.stability import MAX_DECADE_TICKS, plot_dispersion
+
+    fig = Figure()
+    ax = fig.subplots()
+    assert plot_dispersion(ModelParameters(N=60, J=0.01, V3=1.0, bending="bond"), [0.0, 0.05], ax=ax) is fig
+    ticks = ax.get_yticks()
+    assert 0.0 in ticks and len(ticks) <= 2 * MAX_DECADE_TICKS + 1
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in ax.get_yticklabels() if t.get_text()]
+    assert all(not a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[:i])

@@ -51,6 +51,7 @@ def add_cli(subparsers) -> None:
 
 def run_cli(args: argparse.Namespace) -> int:
     """Run ``mdwrinkle metrology``; returns the exit status."""
+    from mdwrinkle.plots.figure import save
     from mdwrinkle.plots.metrology import plot_fit
 
     if args.synthetic is not None:
@@ -65,5 +66,5 @@ def run_cli(args: argparse.Namespace) -> int:
     result = fit_metrology(data, w=args.width, nu=args.poisson, h_min=args.h_min)
     print(result.summary())
     if args.plot is not None:
-        print(f"wrote {plot_fit(data, result, args.plot)}")
+        print(f"wrote {save(plot_fit(data, result), args.plot, dpi=150)}")
     return 0

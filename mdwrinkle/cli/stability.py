@@ -73,10 +73,11 @@ def run_cli(args: argparse.Namespace) -> int:
         for p in scan:
             print("  " + describe(p))
     if args.plot:
-        written = [plot_dispersion(model, dispersion_strains(prediction),
-                                   f"{args.plot}_dispersion.png")]
+        written = [f"{args.plot}_dispersion.png"]
+        plot_dispersion(model, dispersion_strains(prediction), written[0])
         if scan:
-            written.append(plot_onset_map(scan, f"{args.plot}_J.png"))
+            written.append(f"{args.plot}_J.png")
+            plot_onset_map(scan, written[1])
         print("wrote " + ", ".join(map(str, written)), file=sys.stderr if args.json else sys.stdout)
     return 0
 

@@ -8,72 +8,33 @@ draws.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from mdwrinkle.errors import ParameterError
 from mdwrinkle.metrology import BalloonData, MetrologyResult, format_uncertain
+from mdwrinkle.plots.figure import image_path, new_figure, save
 
 __all__ = ["image_path", "plot_fit"]
 
-#: Format of an image path without a suffix (matplotlib's default, which
-#: appends it).
-DEFAULT_SUFFIX = ".png"
 
-
-def image_path(path: str | Path, supported) -> Path:
-    """The file matplotlib writes for ``path``: ``.png`` appended if it has no suffix.
-
-    Parameters
-    ----------
-    path : path
-    supported : iterable of str
-        Accepted formats without the dot (a canvas's ``get_supported_filetypes()``).
-
-    Raises
-    ------
-    ParameterError
-        If the suffix is not an image format matplotlib writes.
-    """
-    path = Path(path)
-    if not path.suffix:
-        return path.with_name(path.name + DEFAULT_SUFFIX)
-    formats = sorted(supported)
-    if path.suffix[1:].lower() not in formats:
-        raise ParameterError(
-            f"--plot {path}: unknown image format {path.suffix!r}; accepted: "
-            + ", ".join("." + f for f in formats)
-        )
-    return path
-
-
-def plot_fit(data: BalloonData, result: MetrologyResult, path) -> Path:
+def plot_fit(data: BalloonData, result: MetrologyResult, path=None):
     """Draw Fig. 2: (a) log-log power law, (b) linear fit of ``lambda`` against ``X``.
 
     Balloons left out of the fit (``h < h_min``) are drawn as open symbols.
-    Uses the Agg canvas (no display needed).
 
     Parameters
     ----------
     data : BalloonData
     result : MetrologyResult
         The fit of ``data`` (:func:`mdwrinkle.metrology.fit_metrology`).
-    path : path
-        Image file; without a suffix ``.png`` is appended.  Its folder is created.
+    path : path, optional
+        Image file to write (without a suffix ``.png`` is appended; its folder is
+        created); :func:`mdwrinkle.plots.figure.save` returns the name used.
 
     Returns
     -------
-    Path
-        The file written (with the suffix actually used).
+    matplotlib.figure.Figure
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10, 4.2), layout="constrained")
-    canvas = FigureCanvasAgg(fig)
-    path = image_path(path, canvas.get_supported_filetypes())
-    path.parent.mkdir(parents=True, exist_ok=True)
+    fig = new_figure(10, 4.2)
     ax_a, ax_b = fig.subplots(1, 2)
     x, rel = data.scaling_variable, data.scaling_variable_rel_err
     lam_mm, err_mm = data.wavelength * 1e3, data.wavelength_err * 1e3
@@ -96,5 +57,6 @@ def plot_fit(data: BalloonData, result: MetrologyResult, path) -> Path:
              ylabel=r"$\lambda$ (mm)", title="(b) linear fit, Eq. (lambda)")
     for ax in (ax_a, ax_b):
         ax.legend(loc="upper left")
-    fig.savefig(path, dpi=150)
-    return path
+    if path is not None:
+        save(fig, path, dpi=150)
+    return fig

@@ -9,7 +9,9 @@
   of Fig. 5);
 * ``observables.png``: energy terms and dominant mode against strain.
 
-This module reads the run folder (the only place that knows its layout on the
+Each ``plot_*`` function takes the run folder and an optional output file,
+and returns the :class:`matplotlib.figure.Figure` (drawn without pyplot, so
+it can be shown in a notebook or saved again).  This module reads the run folder (the only place that knows its layout on the
 plotting side: :func:`read_events`, :func:`frame_strains`,
 :func:`read_frames`); the drawing modules take arrays.
 """
@@ -21,8 +23,8 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 from mdtraj.formats import DCDTrajectoryFile  # noqa: E402
 
 from mdwrinkle.summary import RunSummary  # noqa: E402
@@ -31,6 +33,7 @@ from mdwrinkle.outputs import read_observables  # noqa: E402
 from mdwrinkle.plots.animation import (  # noqa: E402
     MAX_FRAMES, FrameSpectra, animate_rings, choose_frames, common_magnification, magnified,
 )
+from mdwrinkle.plots.figure import new_figure, save  # noqa: E402
 from mdwrinkle.plots.spectrogram import colour_limits, plot_spectrogram, spectrogram_array  # noqa: E402
 from mdwrinkle.spectra import FIRST_SHAPE_MODE, radial_displacement  # noqa: E402
 
@@ -48,16 +51,19 @@ def magnification(positions: np.ndarray, fraction: float = 0.08) -> float:
     return 1.0 if largest == 0 else max(1.0, fraction * mean / largest)
 
 
-def draw_rings(ax, positions: np.ndarray, title: str) -> None:
-    factor = magnification(positions)
+def draw_rings(ax, positions: np.ndarray, title: str, factor: float | None = None) -> float:
+    """Draw both chains on ``ax``, radial displacement magnified by ``factor``
+    (default :func:`magnification`); the title states the factor.  Returns the factor."""
+    factor = magnification(positions) if factor is None else factor
     for chain, name in zip(split_chains(positions), CHAIN_STYLE):
         color, label = CHAIN_STYLE[name]
         shown = magnified(chain, factor)
         closed = np.vstack((shown, shown[:1]))
         ax.plot(closed[:, 0], closed[:, 1], "-", color=color, lw=0.8, label=label)
     ax.set_aspect("equal")
-    ax.set_title(f"{title}\nradial displacement x{factor:.3g}", fontsize=9)
+    ax.set_title(f"{title}\nradial displacement x {factor:.3g}", fontsize=9)
     ax.axis("off")
+    return factor
 
 
 def read_summary(folder: str | Path) -> dict:
@@ -150,6 +156,30 @@ def run_title(summary: dict) -> str:
             f"V = {m.get('V1')}, {m.get('V2')}, {m.get('V3')}, bending = {m.get('bending')}")
 
 
+def protocol_title(summary: dict) -> str:
+    """One line naming the protocol of a run and its rate or step (for figure titles)."""
+    p = summary.get("parameters", {}).get("protocol", {})
+    kind = p.get("kind")
+    if kind == "finite_rate":
+        dt = p.get("dt")
+        text = (f"finite rate {p.get('rate'):g} (strain per unit time), scheme {p.get('scheme')}, "
+                + (f"dt = {dt:g}" if dt else "dt automatic"))
+    elif kind == "quasistatic":
+        text = f"quasi-static (minimizer {p.get('minimizer')})"
+    elif kind == "paper_cg":
+        text = f"the paper's conjugate gradient (ftol = {p.get('ftol'):g})"
+    elif kind:
+        text = str(kind)
+    else:
+        return ""
+    return text + (f", step delta = {p['delta']:g}" if p.get("delta") is not None else "")
+
+
+def titles(summary: dict) -> str:
+    """The model and the protocol of a run, one line each."""
+    return "\n".join(line for line in (run_title(summary), protocol_title(summary)) if line)
+
+
 def onset_threshold(summary: dict) -> float:
     """The first-generation amplitude threshold of a run (``onset_fraction`` times a3)."""
     params = summary.get("parameters", {})
@@ -164,8 +194,10 @@ def threshold_log_power(amplitude: float) -> float:
     return 2.0 * float(np.log10(0.5 * amplitude))
 
 
-def plot_spectrogram_of(folder: Path, out: Path) -> None:
-    """``spectrogram.png``: log10 power of the outer chain's modes n >= 2 against strain."""
+def plot_spectrogram_of(folder: str | Path, out: str | Path | None = None) -> Figure:
+    """``spectrogram.png``: log10 power of the outer chain's modes n >= 2 against strain,
+    titled with the model and the protocol (its rate or step)."""
+    folder = Path(folder)
     summary = read_summary(folder)
     with np.load(folder / "spectra.npz") as data:
         strain, mode, power = data["strain"], data["mode"], data["outer"]
@@ -176,8 +208,8 @@ def plot_spectrogram_of(folder: Path, out: Path) -> None:
         obs = read_observables(folder / "observables.csv")
         pronounced = obs["outer_amplitude"] > threshold
         trace = (obs["strain"][pronounced], obs["outer_mode"][pronounced])
-    plot_spectrogram(out, spectrogram, read_events(folder), summary.get("linear_stability"),
-                     title=run_title(summary), note=note, trace=trace,
+    return plot_spectrogram(out, spectrogram, read_events(folder), summary.get("linear_stability"),
+                     title=titles(summary), note=note, trace=trace,
                      trace_label=f"dominant mode, where its amplitude > {threshold:.3g} (onset threshold)",
                      threshold=threshold_log_power(threshold))
 
@@ -226,67 +258,163 @@ def plot_animation(folder: Path, out: Path, cap: int = MAX_FRAMES, on_frame=None
                          title=run_title(summary), on_frame=on_frame)
 
 
-def plot_rings(folder: Path, out: Path) -> None:
+def ring_panels(folder: Path) -> list[tuple[str, np.ndarray]]:
+    """(title, positions) of each event in order and of the final state; the final state
+    is not a panel of its own where it is the last event's state (a run that stopped there)."""
     with np.load(folder / "final_state.npz") as data:
-        frames = [(f"{name.replace('_', ' ')} (s = {event['strain']:.4f})", data[f"{name}_positions"])
-                  for name, event in read_events(folder).items()]
-        frames.append((f"final (s = {float(data['strain']):.4f})", data["positions"]))
-    fig, axes = plt.subplots(1, len(frames), figsize=(3.6 * len(frames), 3.8), squeeze=False)
-    for ax, (title, positions) in zip(axes[0], frames):
+        panels = [(f"{name.replace('_', ' ')} (s = {event['strain']:.4f})", data[f"{name}_positions"])
+                  for name, event in read_events(folder).items() if f"{name}_positions" in data.files]
+        final = data["positions"]
+        strain = float(data["strain"])
+    if panels and np.array_equal(panels[-1][1], final):
+        panels[-1] = (panels[-1][0] + ", final state", final)
+    else:
+        panels.append((f"final state (s = {strain:.4f})", final))
+    return panels
+
+
+def plot_rings(folder: str | Path, out: str | Path | None = None) -> Figure:
+    """``rings.png``: the rings at each event and at the end.
+
+    Each panel magnifies the radial displacement about the chain's centroid by
+    its own factor (the largest outer-chain displacement drawn as 8 % of the
+    radius, :func:`magnification`), stated in its title: a first generation of
+    amplitude 0.003 and a fold of amplitude 1 are both visible.
+    """
+    folder = Path(folder)
+    panels = ring_panels(folder)
+    fig = new_figure(3.4 * len(panels), 4.0)
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    for ax, (title, positions) in zip(axes, panels):
         draw_rings(ax, positions, title)
-    axes[0][0].legend(loc="lower left", fontsize=7, frameon=False)
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=8, frameon=False)
+    fig.suptitle(titles(read_summary(folder)), fontsize=8, color="0.3")
+    if out is not None:
+        save(fig, out)
+    return fig
 
 
-def plot_spectra(folder: Path, out: Path) -> None:
-    """Outer-chain power spectrum just before and at each onset (cf. the inset of Fig. 5)."""
+def plot_spectra(folder: str | Path, out: str | Path | None = None) -> Figure:
+    """``spectra.png``: the outer chain's power spectrum just before and at each onset
+    (cf. the inset of Fig. 5), with the detected mode and the onset threshold marked.
+
+    Power of mode n: ``P_n = |(1/N) sum_i u_i exp(-2 pi i n i/N)|^2`` of the
+    outer chain's radial displacement ``u_i`` (:func:`mdwrinkle.spectra.power_spectrum`),
+    so that a wrinkle ``u_i = A cos(2 pi n i/N)`` has ``P_n = A^2/4``.
+    """
+    folder = Path(folder)
+    summary = read_summary(folder)
     events = {k: v for k, v in read_events(folder).items() if "mode" in v}
     with np.load(folder / "spectra.npz") as data:
         strain, power, modes = data["strain"], data["outer"], data["mode"]
+    threshold = onset_threshold(summary)
     panels = max(1, len(events))
-    fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 3.6), squeeze=False)
-    for ax, (name, event) in zip(axes[0], events.items()):
+    fig = new_figure(6.4 * panels, 5.0)
+    axes = fig.subplots(1, panels, squeeze=False)[0]
+    for ax, (name, event) in zip(axes, events.items()):
         at = int(np.argmin(np.abs(strain - event["strain"])))
         before = max(0, at - 1)
-        for row, style, label in ((before, "--", "before"), (at, "-", "at onset")):
+        for row, style, label in ((before, "--", "last spectrum before"), (at, "-", "at the onset")):
             ax.semilogy(modes[FIRST_SHAPE_MODE:], power[row, FIRST_SHAPE_MODE:] + 1e-300, style,
                         lw=0.9, label=f"{label}, s = {strain[row]:.4f}")
-        ax.axvline(event["mode"], color="grey", lw=0.5)
+        ax.axvline(event["mode"], color="grey", lw=0.8, ls=":", label=f"detected mode n = {event['mode']}")
+        grown = event.get("growing_mode")
+        if grown is not None and grown != event["mode"]:
+            ax.axvline(grown, color="tab:green", lw=0.8, ls="-.", label=f"mode that grew first, n = {grown}")
+        ax.axhline(10.0 ** threshold_log_power(threshold), color="tab:red", lw=0.8,
+                   label=f"onset threshold: amplitude {threshold:.3g} (power {0.25 * threshold ** 2:.2g})")
         ax.set_title(f"{name.replace('_', ' ')}: n = {event['mode']}", fontsize=9)
-        ax.set_xlabel("mode n")
-        ax.set_ylabel("power of radial displacement")
-        ax.legend(fontsize=7)
+        ax.set_xlabel("shape mode n")
+        ax.set_ylabel(r"power $P_n$ (outer chain's radial displacement)")
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     if not events:
-        axes[0][0].text(0.5, 0.5, "no onset in this run", ha="center", transform=axes[0][0].transAxes)
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+        axes[0].text(0.5, 0.5, "no onset in this run", ha="center", transform=axes[0].transAxes)
+        axes[0].set_axis_off()
+    fig.suptitle(titles(summary) + "\n" + r"$P_n = |\frac{1}{N}\sum_i u_i\,e^{-2\pi i n i/N}|^2$: "
+                 r"a wrinkle $u_i = A\cos(2\pi n i/N)$ has $P_n = A^2/4$", fontsize=8, color="0.3")
+    if out is not None:
+        save(fig, out)
+    return fig
 
 
-def plot_observables(folder: Path, out: Path) -> None:
+#: Style of each energy term of observables.png: (label, colour, line style).
+ENERGY_STYLE = {
+    "energy": ("total F - F(0)", "black", "-"),
+    "inner_springs": ("inner springs (V2)", "tab:blue", "--"),
+    "outer_springs": ("outer springs (V1)", "tab:red", "-."),
+    "rungs": ("rungs (V3)", "tab:purple", ":"),
+    "bending": ("bending (J) - its start", "tab:green", "-"),
+}
+
+#: observables.png: energies below this fraction of the largest are drawn on a linear scale.
+ENERGY_LINEAR_RANGE = 1e-5
+
+#: Colour of an event's line in observables.png, and of the linear-stability onset.
+EVENT_LINE = {"first_generation": "tab:cyan", "second_generation": "tab:olive", "breakdown": "tab:pink"}
+ONSET_LINE = "0.45"
+
+
+def plot_observables(folder: str | Path, out: str | Path | None = None) -> Figure:
+    """``observables.png``: the energy terms of Eq. (sim) (top) and the outer chain's
+    dominant mode and its amplitude (bottom) against strain, with the events and the
+    linear-stability onset s_c marked.
+
+    The energies are drawn above their value at zero strain (bending and
+    total: minus their start; the springs start at zero) on a logarithmic
+    scale that turns linear (grey band) below :data:`ENERGY_LINEAR_RANGE`
+    times the largest, so that a term that stays at zero is a visible line too.
+    """
+    folder = Path(folder)
+    summary = read_summary(folder)
     obs = read_observables(folder / "observables.csv")
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6, 5.5), sharex=True)
-    for term in ("energy", "bending", "outer_springs", "inner_springs", "rungs"):
-        values = obs[term] - (obs[term][0] if term in ("energy", "bending") else 0.0)
-        top.plot(obs["strain"], values, lw=1, label=term + (" - initial" if term in ("energy", "bending") else ""))
-    top.set_ylabel("energy (Eq. sim)")
-    top.legend(fontsize=7)
-    bottom.plot(obs["strain"], obs["outer_mode"], ".", ms=3, label="dominant mode, outer chain")
+    strain = np.asarray(obs["strain"], dtype=float)
+    fig = new_figure(9.0, 6.4)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    largest = 0.0
+    for term, (label, color, style) in ENERGY_STYLE.items():
+        values = np.asarray(obs[term], dtype=float)
+        if term in ("energy", "bending"):
+            values = values - values[0]
+        largest = max(largest, float(np.nanmax(values)) if len(values) else 0.0)
+        top.plot(strain, values, style, color=color, lw=1.6 if term == "energy" else 1.1, label=label)
+    linear_below = ENERGY_LINEAR_RANGE * largest if largest > 0 else 1e-12
+    top.set_yscale("symlog", linthresh=linear_below, linscale=0.5)
+    top.set_ylim(-0.5 * linear_below, 3 * max(largest, linear_below))
+    top.axhspan(-0.5 * linear_below, linear_below, color="0.93", lw=0, zorder=0)
+    top.set_ylabel("energy above the start (Eq. sim)\n(grey: linear scale)")
+    mode_line = bottom.plot(strain, obs["outer_mode"], ".", ms=3, color="tab:blue",
+                            label="dominant mode n (left axis)")
     twin = bottom.twinx()
-    twin.semilogy(obs["strain"], obs["outer_amplitude"] + 1e-300, "-", color="tab:red", lw=0.8,
-                  label="its amplitude")
+    amplitude_line = twin.semilogy(strain, np.asarray(obs["outer_amplitude"], dtype=float) + 1e-300, "-",
+                                   color="tab:red", lw=0.9, label="its amplitude (right axis)")
+    threshold = onset_threshold(summary)
+    threshold_line = twin.axhline(threshold, color="tab:red", lw=0.7, ls=":",
+                                  label=f"onset threshold {threshold:.3g}")
+    marks = []
+    onset = (summary.get("linear_stability") or {}).get("onset_strain")
+    if onset is not None and (not len(strain) or onset <= strain.max()):
+        n_c = summary["linear_stability"].get("mode")
+        for ax in (top, bottom):
+            line = ax.axvline(onset, color=ONSET_LINE, lw=1.2, ls="--",
+                              label=f"linear stability: s_c = {onset:.4f}" + (f", n_c = {n_c}" if n_c else ""))
+        marks.append(line)
     for name, event in read_events(folder).items():
-        bottom.axvline(event["strain"], color="grey", lw=0.6, ls=":")
-        bottom.text(event["strain"], bottom.get_ylim()[1], name.split("_")[0], fontsize=7, rotation=90,
-                    va="top")
+        for ax in (top, bottom):
+            line = ax.axvline(event["strain"], color=EVENT_LINE.get(name, "grey"), lw=1.2,
+                              label=f"{name.replace('_', ' ')}: s = {event['strain']:.4f}"
+                              + (f", n = {event['mode']}" if "mode" in event else ""))
+        marks.append(line)
+    top.legend(handles=top.get_lines()[:len(ENERGY_STYLE)] + marks, fontsize=7, loc="upper left",
+               bbox_to_anchor=(1.01, 1.0), frameon=False)
+    bottom.legend(handles=mode_line + amplitude_line + [threshold_line], fontsize=7, loc="upper left")
     bottom.set_xlabel("strain s = 1 - a2/a2_0")
-    bottom.set_ylabel("mode n")
-    twin.set_ylabel("amplitude", color="tab:red")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    bottom.set_ylabel("dominant mode n", color="tab:blue")
+    twin.set_ylabel("amplitude of the dominant mode", color="tab:red")
+    fig.suptitle(titles(summary), fontsize=8, color="0.3")
+    if out is not None:
+        save(fig, out)
+    return fig
 
 
 #: Figures of a run: file name in plots/ and the function that draws it.

@@ -217,26 +217,32 @@ def draw_spectrogram(ax, spectrogram: Spectrogram, events: dict[str, dict],
 def plot_spectrogram(out, spectrogram: Spectrogram, events: dict[str, dict],
                      prediction: dict | None = None, title: str | None = None,
                      note: Sequence[str] = (), trace: tuple[np.ndarray, np.ndarray] | None = None,
-                     trace_label: str = "dominant mode", threshold: float | None = None) -> None:
-    """Write the spectrogram figure to ``out`` (PNG).
+                     trace_label: str = "dominant mode", threshold: float | None = None):
+    """The spectrogram figure, written to ``out`` (PNG) unless ``out`` is None.
 
     If the events lie in a small part of the run (:func:`zoom_window`), a
     second panel shows that part enlarged, on the same colour scale.
     ``threshold`` is log10 of the power of a mode at the onset threshold: the
     colour scale reaches at least up to it, and the colourbar marks it.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not registered with pyplot (the caller owns it).
     """
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     limits = colour_limits(spectrogram, at_least=threshold)
     common = {"trace": trace, "trace_label": trace_label, "limits": limits, "legend": False}
     zoom = zoom_window(spectrogram, events, prediction)
     if zoom is None:
-        fig, ax = plt.subplots(figsize=(7.5, 4.6))
+        fig = Figure(figsize=(7.5, 4.6))
+        ax = fig.subplots()
         axes = [ax]
         mesh = draw_spectrogram(ax, spectrogram, events, prediction, **common)
     else:
-        fig, axes = plt.subplots(1, 2, figsize=(11.5, 4.6), sharey=True,
-                                 gridspec_kw={"width_ratios": [1.0, 1.25]})
+        fig = Figure(figsize=(11.5, 4.6))
+        axes = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [1.0, 1.25]})
         mesh = draw_spectrogram(axes[0], spectrogram, events, prediction, labels=False, **common)
         axes[0].axvspan(*zoom, ymin=0.0, ymax=1.0, fc="none", ec="white", lw=1.2, ls="-")
         axes[0].set_title("whole run (white box: enlarged on the right)", fontsize=9)
@@ -262,5 +268,6 @@ def plot_spectrogram(out, spectrogram: Spectrogram, events: dict[str, dict],
     for line in note:
         axes[-1].text(0.99, 0.01, line, transform=axes[-1].transAxes, ha="right", va="bottom",
                       fontsize=7, color="white")
-    fig.savefig(out, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    if out is not None:
+        fig.savefig(out, dpi=110, bbox_inches="tight")
+    return fig

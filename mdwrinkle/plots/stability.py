@@ -6,7 +6,7 @@
   bending constant J.
 
 The numbers come from :mod:`mdwrinkle.stability`; this module only draws.
-Output folders are created if missing.
+Each function returns its Figure; output folders are created if missing.
 """
 
 from __future__ import annotations
@@ -15,30 +15,40 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+from matplotlib.ticker import FuncFormatter
 
 from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.plots.figure import new_figure, save
 from mdwrinkle.stability import OnsetPrediction, dispersion
 
 __all__ = ["plot_dispersion", "plot_onset_map"]
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+#: Decades between labelled ticks of the eigenvalue axis at most this many ticks a side.
+MAX_DECADE_TICKS = 4
 
 
-def _target(path: str | Path) -> Path:
-    """``path`` as a Path, its folder created."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return path
+def symlog_ticks(linthresh: float, largest: float) -> list[float]:
+    """Ticks of a symmetric-log axis: 0 and +-10^k from ``linthresh`` up to ``largest``,
+    every few decades so that at most :data:`MAX_DECADE_TICKS` are labelled a side."""
+    low = int(np.floor(np.log10(linthresh)))
+    high = max(low, int(np.ceil(np.log10(max(largest, linthresh)))))
+    step = max(1, int(np.ceil((high - low + 1) / MAX_DECADE_TICKS)))
+    decades = [10.0 ** k for k in range(high, low - 1, -step)]
+    return sorted([-d for d in decades] + [0.0] + decades)
 
 
-def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str | Path) -> Path:
+def mode_ticks(largest: int) -> list[int]:
+    """Ticks 1, 2, 5, 10, 20, 50, ... up to ``largest`` (a logarithmic mode axis)."""
+    ticks, decade = [], 1
+    while decade <= largest:
+        ticks += [t for t in (decade, 2 * decade, 5 * decade) if t <= largest]
+        decade *= 10
+    return ticks
+
+
+def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str | Path | None = None,
+                    *, ax=None):
     """Draw the lowest eigenvalue of ``H(n)`` (Eq. sim) against ``n >= 1`` at each strain.
 
     Parameters
@@ -46,35 +56,45 @@ def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str 
     model : ModelParameters
     strains : sequence of float
         Strains ``s = 1 - a2/a2_0`` (e.g. :func:`mdwrinkle.stability.dispersion_strains`).
-    path : path
+    path : path, optional
         Image file to write (its folder is created).
+    ax : matplotlib Axes, optional
+        Draw on this axes (default: a new figure).
 
     Returns
     -------
-    Path
-        The file written.
+    matplotlib.figure.Figure
+        The figure drawn on.
     """
-    path = _target(path)
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    if ax is None:
+        fig = new_figure(6.0, 4.2)
+        ax = fig.subplots()
     modes = np.arange(1, model.N // 2 + 1)
+    largest, smallest = 0.0, np.inf
     for strain in strains:
-        ax.plot(modes, dispersion(model, strain)[1:], label=f"s = {strain:.4g}")
+        values = dispersion(model, strain)[1:]
+        ax.plot(modes, values, label=f"s = {strain:.4g}")
+        nonzero = np.abs(values[values != 0])
+        largest = max(largest, float(nonzero.max()) if nonzero.size else 0.0)
+        smallest = min(smallest, float(nonzero.min()) if nonzero.size else np.inf)
+    linthresh = max(1e-7, 1e-6 * largest) if np.isfinite(smallest) else 1e-7
     ax.set_xscale("log")
+    ax.set_xticks(mode_ticks(model.N // 2), [str(t) for t in mode_ticks(model.N // 2)])
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set_xlabel("mode n")
     ax.set_ylabel("lowest eigenvalue of H(n)")
     ax.set_title(f"N = {model.N}, J = {model.J:g}, V = {model.V1:g}/{model.V2:g}/{model.V3:g}, "
                  f"{model.bending}", fontsize=9)
-    ax.set_yscale("symlog", linthresh=1e-7)
+    ax.set_yscale("symlog", linthresh=linthresh)
+    ax.set_yticks(symlog_ticks(linthresh, largest))
+    ax.set_yticks([], minor=True)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    if path is not None:
+        save(ax.figure, path, dpi=120)
+    return ax.figure
 
 
-def plot_onset_map(predictions: Sequence[OnsetPrediction], path: str | Path) -> Path:
+def plot_onset_map(predictions: Sequence[OnsetPrediction], path: str | Path | None = None):
     """Draw ``s_c`` and ``n_c`` against J (log-log) for a list of predictions.
 
     Parameters
@@ -82,28 +102,35 @@ def plot_onset_map(predictions: Sequence[OnsetPrediction], path: str | Path) -> 
     predictions : sequence of OnsetPrediction
         E.g. from :func:`mdwrinkle.stability.onset_map`; those without an
         onset are left out.
-    path : path
+    path : path, optional
         Image file to write (its folder is created).
 
     Returns
     -------
-    Path
-        The file written.
+    matplotlib.figure.Figure
     """
-    path = _target(path)
-    plt = _pyplot()
     found = [p for p in predictions if p.onset_strain is not None]
     J = [p.model.J for p in found]
-    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(5.0, 6.0))
+    fig = new_figure(5.0, 6.0)
+    top, bottom = fig.subplots(2, 1, sharex=True)
     top.loglog(J, [p.onset_strain for p in found], "o-")
     top.set_ylabel("onset strain s_c")
     bottom.loglog(J, [p.mode for p in found], "s-")
     bottom.set_ylabel("onset mode n_c")
     bottom.set_xlabel("J")
+    plain = FuncFormatter(lambda value, _: f"{value:g}")
+    for ax in (top, bottom):
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_formatter(plain)
+        ax.yaxis.set_minor_formatter(plain)
+        ax.tick_params(axis="y", which="minor", labelsize=7)
     if predictions:
         m = predictions[0].model
         top.set_title(f"N = {m.N}, V = {m.V1:g}/{m.V2:g}/{m.V3:g}, {m.bending}", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    stable = [p.model.J for p in predictions if p.onset_strain is None]
+    if stable:
+        bottom.text(0.02, 0.02, "circle stable over the range searched at J = "
+                    + ", ".join(f"{j:g}" for j in stable), transform=bottom.transAxes, fontsize=7)
+    if path is not None:
+        save(fig, path, dpi=120)
+    return fig
