@@ -93,7 +93,7 @@ class ObservablesFile:
         another step are refused (ParameterError: cannot resume).
         """
         path = Path(path)
-        advice = "cannot resume; start afresh with --overwrite"
+        advice = "cannot resume; start afresh (overwrite=True)"
         try:
             lines = path.read_bytes().decode().splitlines(keepends=True)
         except FileNotFoundError:
@@ -181,7 +181,7 @@ class Trajectory:
         (a note says so); a missing, unreadable or shorter DCD, or a missing PDB,
         is refused (ParameterError: cannot resume)."""
         trajectory = cls(Path(folder), None, keep_frames=frames)
-        advice = "cannot resume; start afresh with --overwrite"
+        advice = "cannot resume; start afresh (overwrite=True)"
         if not trajectory.pdb_path.exists():
             raise ParameterError(f"{trajectory.pdb_path}: missing; {advice}")
         if frames == 0:

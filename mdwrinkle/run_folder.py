@@ -21,7 +21,7 @@ from mdwrinkle.outputs import save_npz, write_json
 from mdwrinkle.parameters import SystemParameters
 
 #: Advice at the end of every refusal to resume.
-START_AFRESH = "use another --out folder, or --overwrite to start afresh"
+START_AFRESH = "use another run folder, or start afresh (overwrite=True)"
 
 
 class RunFolder:
@@ -35,13 +35,13 @@ class RunFolder:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         if self.path.exists() and not self.path.is_dir():
-            raise ParameterError(f"--out: {self.path} is a file, not a folder")
+            raise ParameterError(f"{self.path}: is a file, not a folder; accepted: a run folder")
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise ParameterError(f"--out: cannot create {self.path} ({exc.strerror})") from None
+            raise ParameterError(f"{self.path}: cannot create the run folder ({exc.strerror})") from None
         if not os.access(self.path, os.W_OK | os.X_OK):
-            raise ParameterError(f"--out: {self.path} is not writable")
+            raise ParameterError(f"{self.path}: the run folder is not writable")
         self.parameters_path = self.path / "parameters.json"
         self.checkpoint_path = self.path / "checkpoint.npz"
 

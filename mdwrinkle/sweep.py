@@ -107,7 +107,7 @@ def grid(assignments: Mapping[str, Sequence[Any]] | Sequence[tuple[str, Sequence
     keys = [k for k, _ in items]
     if len(set(keys)) != len(keys):
         duplicate = next(k for k in keys if keys.count(k) > 1)
-        raise ParameterError(f"{duplicate}: given twice; put all its values in one --set")
+        raise ParameterError(f"{duplicate}: given twice; accepted: each key once, with all its values")
     return [dict(zip(keys, combo)) for combo in itertools.product(*[list(v) for _, v in items])]
 
 
@@ -419,14 +419,14 @@ def check_out_folder(out: str | Path) -> Path:
     """The sweep folder, created if missing; ParameterError if it is a file or not writable."""
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise ParameterError(f"--out {out}: is a file; accepted: a folder (new, or a sweep's)")
+        raise ParameterError(f"{out}: is a file; accepted: a sweep folder (new, or a sweep's)")
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=out):
             pass
     except OSError as exc:
         raise ParameterError(
-            f"--out {out}: cannot write there ({exc.strerror or exc}); accepted: a writable folder"
+            f"{out}: cannot write there ({exc.strerror or exc}); accepted: a writable folder"
         ) from None
     return out
 
@@ -439,7 +439,7 @@ def _dask_client(scheduler):
         from distributed import Client
     except ImportError:
         raise MdwrinkleError(
-            "--scheduler needs Dask distributed: pip install 'dask[distributed]'"
+            "a Dask scheduler needs Dask distributed: pip install 'dask[distributed]'"
         ) from None
     try:
         return Client(scheduler, timeout="20s"), True
@@ -481,7 +481,7 @@ def run_sweep(
     """
     prepared = prepare(base, points)
     if workers is not None and workers < 1:
-        raise ParameterError(f"--workers: got {workers}; accepted: an integer >= 1")
+        raise ParameterError(f"workers: got {workers}; accepted: an integer >= 1")
     out = check_out_folder(out)
     keys = list(dict.fromkeys(k for point, _ in prepared for k in point))
     jobs = [(system.to_dict(), str(out / point_name(point))) for point, system in prepared]

@@ -116,12 +116,24 @@ def error_status(exc: BaseException) -> tuple[int, str] | None:
     if isinstance(exc, KeyboardInterrupt):
         return EXIT_INTERRUPTED, "interrupted (Ctrl-C)"
     if isinstance(exc, ParameterError):
-        return EXIT_BAD_INPUT, _one_line(str(exc))
+        return EXIT_BAD_INPUT, _one_line(in_cli_words(str(exc)))
     if isinstance(exc, MdwrinkleError):
-        return EXIT_FAILURE, _one_line(str(exc))
+        return EXIT_FAILURE, _one_line(in_cli_words(str(exc)))
     if isinstance(exc, OSError):
         return EXIT_BAD_INPUT, _one_line(describe_os_error(exc))
     return None
+
+
+#: The library's words for a choice that the command line makes with an option
+#: (library messages name arguments, the command line's name options).
+CLI_WORDS = {"(overwrite=True)": "(--overwrite)"}
+
+
+def in_cli_words(text: str) -> str:
+    """A library message with the command line's option names (:data:`CLI_WORDS`)."""
+    for library, cli in CLI_WORDS.items():
+        text = text.replace(library, cli)
+    return text
 
 
 def _one_line(text: str) -> str:

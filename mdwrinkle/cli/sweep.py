@@ -55,7 +55,10 @@ def sweep_main(args: argparse.Namespace) -> int:
     prepare(base, points)  # validate everything before anything runs
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers: got {args.workers}; accepted: an integer >= 1")
-    check_out_folder(args.out)
+    try:
+        check_out_folder(args.out)
+    except ParameterError as exc:
+        raise ParameterError(f"--out {exc}") from None
     where = (f"Dask scheduler {args.scheduler}" if args.scheduler
              else f"{min(args.workers or os.cpu_count() or 1, len(points))} local worker(s)")
     print(f"mdwrinkle sweep: {len(points)} point(s) of {args.system} -> {args.out} ({where})",
