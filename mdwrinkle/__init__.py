@@ -1,9 +1,60 @@
 """mdwrinkle: simulation and theory of the wrinkling of a bilayer membrane.
 
 Reproduces and extends Concha et al., "Wrinkling of a bilayer membrane": the
-two-chain discrete model of Eq. (sim), relaxed quasi-statically with OpenMM, a
-NumPy reference implementation that validates it, the paper's continuum theory
-(Eqs. 1-13) and the exact linear stability of the discrete rings.
+two-chain discrete model of Eq. (sim) in OpenMM, shrunk quasi-statically or at
+a finite rate, a NumPy reference implementation that validates it, the
+paper's continuum theory (Eqs. 1-13) and the exact linear stability of the
+discrete rings.
+
+The Python API (``docs/api.md``), in the style of ``openmm.app.Simulation``::
+
+    import mdwrinkle
+
+    system = mdwrinkle.default_system().replace(model={"J": 0.05})
+    run = mdwrinkle.ShrinkRun(system, "runs/j005")   # the run object
+    run.reporters.append(my_reporter)                # describeNextReport / report
+    run.run()
+    run.first_generation                             # events as attributes
+    r = mdwrinkle.load_run("runs/j005")              # .summary .observables .spectra .trajectory
+
+The names below are imported when first used (``import mdwrinkle`` itself
+loads nothing heavy).
 """
 
+import importlib as _importlib
+
 __version__ = "0.2.0"
+
+#: The top-level names and the module that defines each (imported on first use).
+API = {
+    "load_system": "mdwrinkle.parameters",
+    "default_system": "mdwrinkle.parameters",
+    "SystemParameters": "mdwrinkle.parameters",
+    "apply_overrides": "mdwrinkle.configuration",
+    "system_toml": "mdwrinkle.configuration",
+    "ShrinkRun": "mdwrinkle.run",
+    "run_shrink": "mdwrinkle.run",
+    "Reporter": "mdwrinkle.reporters",
+    "RunState": "mdwrinkle.user_reporters",
+    "load_run": "mdwrinkle.results",
+    "RunResult": "mdwrinkle.results",
+    "RunSummary": "mdwrinkle.summary",
+    "linear_onset": "mdwrinkle.stability",
+    "MdwrinkleError": "mdwrinkle.errors",
+    "ParameterError": "mdwrinkle.errors",
+    "RunFailure": "mdwrinkle.errors",
+}
+
+__all__ = ["__version__", *API]
+
+
+def __getattr__(name):
+    if name in API:
+        value = getattr(_importlib.import_module(API[name]), name)
+        globals()[name] = value  # imported once
+        return value
+    raise AttributeError(f"module 'mdwrinkle' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(API))

@@ -55,7 +55,8 @@ from mdwrinkle.run_folder import RunFolder
 from mdwrinkle.spectra import StateSpectra, dominant_mode
 from mdwrinkle.steppers import make_stepper
 from mdwrinkle.steppers.base import StepReport
-from mdwrinkle.summary import RunSummary
+from mdwrinkle.summary import PATTERN_EVENTS, EventBrief, RunSummary
+from mdwrinkle.user_reporters import ReporterList
 
 #: Relative slack of the step count: ``max_strain / delta`` computed in floating
 #: point may fall just below the integer it should be.
@@ -144,8 +145,27 @@ class ShrinkRun:
         The protocol; the one owner of the positions and of a2.
     detector : EventDetector
     step : int
-        Steps done; the state is at strain ``step * delta``.
+        Steps done; the state is at strain ``step * delta`` (``currentStep``, OpenMM's name).
+    reporters : mdwrinkle.user_reporters.ReporterList
+        The run's own reporters (observables, spectra, trajectory, checkpoint);
+        append your own, in OpenMM's shape (``describeNextReport(run)``,
+        ``report(run, state)``), before :meth:`run` (docs/api.md).
+    first_generation, second_generation, breakdown : EventBrief or None
+        The events so far (strain, mode, ...).
+    summary : RunSummary or None
+        What the run reached, once :meth:`run` has returned (``summary.json``).
+    warnings : list of str
+        Why the run may show no wrinkle (:mod:`mdwrinkle.run_checks`).
+
+    Examples
+    --------
+    >>> run = ShrinkRun(default_system().replace(model={"J": 0.05}), "runs/j005")  # doctest: +SKIP
+    >>> run.reporters.append(my_reporter)           # doctest: +SKIP
+    >>> run.run()                                   # doctest: +SKIP
+    >>> run.first_generation.strain                 # doctest: +SKIP
     """
+
+    summary: RunSummary | None = None
 
     def __init__(self, system: SystemParameters, folder: str | Path, overwrite: bool = False,
                  progress: bool = False):
@@ -162,7 +182,7 @@ class ShrinkRun:
         self.kick_every = (kick_every(system) if self.stepper.takes_kicks and symmetry_breaking(
             system, self.stepper.default_symmetry_breaking) == "kick" else None)
         self.detector = EventDetector(system)
-        self.reporters = self.make_reporters()
+        self.reporters = ReporterList(self, self.make_reporters())
         self.step, self.status, self.message, self.finished = 0, "running", "", False
         self.resume_notes: list[str] = []
         self._spectra: StateSpectra | None = None
@@ -184,6 +204,29 @@ class ShrinkRun:
         self.trajectory = TrajectoryReporter(folder, p.trajectory_every)
         return [self.observables, self.spectra, self.trajectory,
                 CheckpointReporter(p.checkpoint_every)]
+
+    @property
+    def currentStep(self) -> int:  # noqa: N802 - OpenMM's name, for reporters written for it
+        """Steps done (:attr:`step`), as OpenMM's ``Simulation.currentStep``."""
+        return self.step
+
+    def _event(self, name: str) -> EventBrief | None:
+        return EventBrief.of(self.detector.events.get(name), name in PATTERN_EVENTS)
+
+    @property
+    def first_generation(self) -> EventBrief | None:
+        """The first generation of wrinkles (strain, mode, ...), or None before it."""
+        return self._event("first_generation")
+
+    @property
+    def second_generation(self) -> EventBrief | None:
+        """The second generation, or None."""
+        return self._event("second_generation")
+
+    @property
+    def breakdown(self) -> EventBrief | None:
+        """The breakdown (chains crossing), or None."""
+        return self._event("breakdown")
 
     def strain_of(self, step: int) -> float:
         """Strain of the run's step ``step``."""
@@ -363,6 +406,7 @@ class ShrinkRun:
                 self.system, self.prediction, self.status, "first_generation" in events),
         )
         write_json(self.folder / "summary.json", summary.to_json())
+        self.summary = summary
         return summary
 
 
