@@ -19,6 +19,29 @@ constructed configurations where the answer is known (tests/test_events.py).
   ``n2 <= (1 - mode_gap) n_lo`` (``n_lo`` the band's lowest mode) has an
   amplitude above the largest at ``n >= n_lo``, i.e. a new, longer wave has
   overtaken the first generation.
+* **The paper's reading** (``events.detector = "prominence"``): the onsets
+  are "easily identified by the sudden appearance of pronounced peaks in the
+  Fourier power spectrum", whatever their absolute size (the inset scales the
+  first generation's peak by 10^7).  A first generation fires when the
+  dominant shape mode's power stands ``prominence`` times above the median
+  power of the shape modes (:func:`prominence_of`) *and* has risen suddenly:
+  by at least ``rise_factor`` in each of the last ``rise_reports`` intervals
+  of ``rise_interval`` strain (:func:`rose_suddenly`).  Suddenness is what
+  tells a wrinkle from the residue that an incomplete relaxation (paper_cg's
+  ftol rule) leaves: that residue can be more prominent than the band
+  (10^6 .. 10^8 against 10^5 .. 10^7) and jumps by x10 .. x40 within one
+  interval, but falls again in the next, while the band grows in every
+  interval (tests/test_events.py, and a paper_cg run there).  The second
+  generation is likewise a prominent, suddenly risen peak at
+  ``n <= (1 - mode_gap) n_lo`` that dominates the whole spectrum.  The
+  default stays ``"amplitude"``: it needs no history, reads every protocol's
+  relaxed states the same way, and every result of the project so far used it.
+* **For every event** the record holds the outer chain's spectrum one step
+  before and at the event (``spectrum_before``, ``spectrum_after``: power per
+  mode n = 0 .. N/2, so that the inset can be drawn from any run), the ratio
+  of their dominant shape peaks' powers (``power_ratio``, after over before:
+  for a second generation the inset's 10^7), the peak's prominence and the
+  detector that fired.
 * **Breakdown**: "the inner chain passes through the outer chain".  Fires when
   an inner-chain segment intersects an outer-chain segment, or when either
   chain no longer winds once around its centre (:func:`turning_number`
@@ -29,6 +52,7 @@ constructed configurations where the answer is known (tests/test_events.py).
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,23 +63,96 @@ from mdwrinkle.spectra import FIRST_SHAPE_MODE, Peak, defect_measure, dominant_m
 
 @dataclass(frozen=True)
 class OnsetCriteria:
-    """Thresholds of the onset detectors (see module docstring and ``[events]``)."""
+    """Thresholds of the onset detectors (see module docstring and ``[events]``).
+
+    ``interval_steps`` is ``events.rise_interval`` in run steps (at least one).
+    """
 
     threshold: float
     mode_gap: float = 0.2
     band_floor: float = 0.1
+    detector: str = "amplitude"
+    prominence: float = 1e3
+    rise_factor: float = 3.0
+    rise_reports: int = 3
+    interval_steps: int = 100
 
     @classmethod
     def of(cls, system) -> "OnsetCriteria":
         """The criteria of a :class:`~mdwrinkle.parameters.SystemParameters`."""
         e = system.events
         return cls(threshold=e.onset_fraction * system.model.a3, mode_gap=e.mode_gap,
-                   band_floor=e.band_floor)
+                   band_floor=e.band_floor, detector=e.detector, prominence=e.prominence,
+                   rise_factor=e.rise_factor, rise_reports=e.rise_reports,
+                   interval_steps=max(1, int(round(e.rise_interval / system.protocol.delta))))
 
 
 def first_generation(peak: Peak, criteria: OnsetCriteria) -> bool:
-    """Whether the dominant peak is a pronounced wrinkle (first-generation onset)."""
+    """Whether the dominant peak is a pronounced wrinkle (amplitude rule of the first generation)."""
     return peak.amplitude > criteria.threshold
+
+
+def prominence_of(power: np.ndarray, mode: int) -> float:
+    """Power of ``mode`` over the median power of the shape modes ``n >= 2``."""
+    median = float(np.median(power[FIRST_SHAPE_MODE:]))
+    return float(power[mode]) / median if median > 0 else float("inf")
+
+
+def rose_suddenly(series: np.ndarray, factor: float) -> bool:
+    """Whether a mode's powers at successive intervals (oldest first) grew by at least
+    ``factor`` in every interval."""
+    series = np.asarray(series, dtype=float)
+    return len(series) >= 2 and bool(np.all(series[1:] >= factor * series[:-1]))
+
+
+class SpectrumHistory:
+    """The outer chain's power spectra of the last steps, by step (what the suddenness
+    rule and the events' ``spectrum_before`` look back at)."""
+
+    def __init__(self, keep: int):
+        self.entries: deque[tuple[int, np.ndarray]] = deque(maxlen=max(2, keep))
+
+    def push(self, step: int, power: np.ndarray) -> None:
+        self.entries.append((int(step), power))
+
+    def at(self, step: int) -> np.ndarray | None:
+        for held, power in self.entries:
+            if held == step:
+                return power
+        return None
+
+    def before(self, step: int) -> tuple[int, np.ndarray] | None:
+        """The latest entry before ``step``."""
+        earlier = [entry for entry in self.entries if entry[0] < step]
+        return earlier[-1] if earlier else None
+
+    def series(self, step: int, power: np.ndarray, mode: int, intervals: int, every: int):
+        """``mode``'s power at ``step - intervals * every, ..., step - every`` and now,
+        or None if one of those steps is not held."""
+        past = [self.at(step - j * every) for j in range(intervals, 0, -1)]
+        if any(p is None for p in past):
+            return None
+        return np.array([p[mode] for p in past] + [power[mode]])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        steps = np.array([step for step, _ in self.entries], dtype=int)
+        powers = np.array([power for _, power in self.entries]) if self.entries else np.zeros((0, 0))
+        return {"history_steps": steps, "history_power": powers}
+
+    def restore(self, arrays: dict[str, np.ndarray]) -> None:
+        self.entries.clear()
+        for step, power in zip(arrays.get("history_steps", ()), arrays.get("history_power", ())):
+            self.push(int(step), np.array(power))
+
+
+def sudden_peak(history: SpectrumHistory, step: int, power: np.ndarray, mode: int,
+                criteria: OnsetCriteria) -> bool:
+    """The prominence rule: ``mode`` stands ``criteria.prominence`` above the median shape
+    mode and rose by ``rise_factor`` in each of the last ``rise_reports`` intervals."""
+    if prominence_of(power, mode) <= criteria.prominence:
+        return False
+    series = history.series(step, power, mode, criteria.rise_reports, criteria.interval_steps)
+    return series is not None and rose_suddenly(series, criteria.rise_factor)
 
 
 def band_edges(power: np.ndarray, n_particles: int, peak_mode: int, floor: float) -> tuple[int, int]:
@@ -71,22 +168,26 @@ def band_edges(power: np.ndarray, n_particles: int, peak_mode: int, floor: float
     return lo, hi
 
 
-def second_generation(outer: np.ndarray, band_lowest_mode: int, criteria: OnsetCriteria) -> Peak | None:
+def second_generation(outer: np.ndarray, band_lowest_mode: int, criteria: OnsetCriteria,
+                      sudden=None) -> Peak | None:
     """The longer-wavelength peak that has overtaken the first generation, if any.
 
     ``band_lowest_mode`` is ``n_lo`` of the first generation's band
     (:func:`band_edges`; for a single-mode first generation, its mode).  The
     peak must lie at ``n <= (1 - mode_gap) n_lo`` and exceed every mode at
-    ``n >= n_lo`` (and the onset threshold).
+    ``n >= n_lo``; and, by the amplitude rule, exceed the onset threshold, or
+    by the prominence rule satisfy ``sudden(power, mode)`` (:func:`sudden_peak`).
     """
     longest_allowed = int(np.floor((1.0 - criteria.mode_gap) * band_lowest_mode))
     if longest_allowed < FIRST_SHAPE_MODE:
         return None
     long_peak, power = dominant_mode(outer, max_mode=longest_allowed)
     band_amplitude = float(np.max(mode_amplitudes(power, len(outer))[band_lowest_mode:]))
-    if long_peak.amplitude > max(band_amplitude, criteria.threshold):
-        return long_peak
-    return None
+    if long_peak.amplitude <= band_amplitude:
+        return None
+    if criteria.detector == "prominence":
+        return long_peak if sudden(power, long_peak.mode) else None
+    return long_peak if long_peak.amplitude > criteria.threshold else None
 
 
 def _segments_cross(p, p2, q, q2) -> np.ndarray:
@@ -177,16 +278,39 @@ class EventDetector:
     """
 
     def __init__(self, system):
-        self.criteria = OnsetCriteria.of(system)
+        self.criteria = c = OnsetCriteria.of(system)
         self.crossing_window = system.events.crossing_window
         self.events: dict[str, dict] = {}
         self.positions: dict[str, np.ndarray] = {}
         self.band_edge: int | None = None
+        keep = c.rise_reports * c.interval_steps + 1 if c.detector == "prominence" else 2
+        self.history = SpectrumHistory(keep)
+        self._now: tuple[int, np.ndarray] | None = None  # (step, outer power) of detect's state
+
+    def _spectra_around(self, step: int, positions: np.ndarray) -> dict:
+        """The record's spectra one step before and at ``step``, and their peaks' power ratio."""
+        if self._now is not None and self._now[0] == step:
+            after = self._now[1]
+        else:  # a state that detect() did not see (a failed step, a placed start)
+            after = dominant_mode(split_chains(positions)[0])[1]
+        n_after = FIRST_SHAPE_MODE + int(np.argmax(after[FIRST_SHAPE_MODE:]))
+        extra = {"detector": self.criteria.detector, "spectrum_after": after.tolist(),
+                 "prominence": prominence_of(after, n_after)}
+        earlier = self.history.before(step)
+        if earlier is not None:
+            before_step, before = earlier
+            n_before = FIRST_SHAPE_MODE + int(np.argmax(before[FIRST_SHAPE_MODE:]))
+            extra.update(spectrum_before=before.tolist(), spectrum_before_step=before_step,
+                         peak_mode_before=n_before, peak_mode_after=n_after,
+                         power_ratio=float(after[n_after] / before[n_before])
+                         if before[n_before] > 0 else float("inf"))
+        return extra
 
     def record(self, name: str, positions: np.ndarray, strain: float, step: int, a2: float,
                peak: Peak | None = None, **extra) -> dict:
         """Record event ``name`` at this state (its mode, amplitude, wavelength, defect if a peak)."""
-        record = {"strain": float(strain), "step": int(step), "a2": float(a2)}
+        record = {"strain": float(strain), "step": int(step), "a2": float(a2),
+                  **self._spectra_around(step, positions)}
         if peak is not None:
             record.update(mode=int(peak.mode), amplitude=peak.amplitude, wavelength=peak.wavelength,
                           defect=defect_measure(split_chains(positions)[0]))
@@ -197,13 +321,20 @@ class EventDetector:
 
     def detect(self, positions: np.ndarray, strain: float, step: int, a2: float) -> list[str]:
         """Look for events in a new state; returns the names of those that fired."""
-        events, fired = self.events, []
+        events, fired, c = self.events, [], self.criteria
         outer = split_chains(positions)[0]
+        peak, power = dominant_mode(outer)
+        self._now = (int(step), power)
+
+        def sudden(power_of: np.ndarray, mode: int) -> bool:
+            return sudden_peak(self.history, step, power_of, mode, c)
+
         why = None if "breakdown" in events else broken(positions, window=self.crossing_window)
         crossed = why is not None
         if "first_generation" not in events:
-            peak, power = dominant_mode(outer)
-            if first_generation(peak, self.criteria) or crossed:
+            onset = (sudden(power, peak.mode) if c.detector == "prominence"
+                     else first_generation(peak, c))
+            if onset or crossed:
                 lo, hi = band_edges(power, len(outer), peak.mode, self.criteria.band_floor)
                 self.record("first_generation", positions, strain, step, a2, peak,
                             band_lowest_mode=lo, band_highest_mode=hi,
@@ -211,7 +342,7 @@ class EventDetector:
                 self.band_edge = lo
                 fired.append("first_generation")
         elif "second_generation" not in events and not crossed and "breakdown" not in events:
-            peak = second_generation(outer, self.band_edge, self.criteria)
+            peak = second_generation(outer, self.band_edge, c, sudden)
             if peak is not None:
                 first = events["first_generation"]
                 self.record("second_generation", positions, strain, step, a2, peak,
@@ -223,14 +354,18 @@ class EventDetector:
                 events["breakdown"]["after_first_generation"] = (
                     float(strain) - events["first_generation"]["strain"])
             fired.append("breakdown")
+        self.history.push(step, power)
         return fired
 
     def state(self) -> tuple[dict, dict[str, np.ndarray]]:
-        """``(meta, arrays)``: JSON-able records and the events' positions."""
+        """``(meta, arrays)``: JSON-able records, the events' positions, the spectra history."""
         return ({"events": self.events, "band_edge": self.band_edge},
-                {f"event_{k}": v for k, v in self.positions.items()})
+                {**{f"event_{k}": v for k, v in self.positions.items()},
+                 **{f"detector_{k}": v for k, v in self.history.arrays().items()}})
 
     def restore(self, meta: dict, arrays: dict[str, np.ndarray]) -> None:
         self.events = meta["events"]
         self.band_edge = meta["band_edge"]
         self.positions = {name: np.array(arrays[f"event_{name}"]) for name in self.events}
+        self.history.restore({k[len("detector_"):]: v for k, v in arrays.items()
+                              if k.startswith("detector_")})

@@ -51,6 +51,9 @@ SYMMETRY_BREAKING = ("auto", "kick", "initial")
 #: Accepted values of ``protocol.line_search`` (paper_cg: Numerical Recipes' line minimizers).
 LINE_SEARCHES = ("linmin", "dlinmin")
 
+#: Accepted values of ``events.detector`` (mdwrinkle.events).
+DETECTORS = ("amplitude", "prominence")
+
 #: Accepted values of ``protocol.line_energy`` (paper_cg: how linmin's f1dim is evaluated).
 LINE_ENERGIES = ("closed_form", "engine")
 
@@ -299,6 +302,33 @@ class EventParameters:
     crossing_window: int = _param(
         3, _check(int, "an integer >= 1", lambda v: v >= 1),
         "chain crossing test compares segments whose indices differ by at most this",
+    )
+    detector: str = _param(
+        "amplitude",
+        _check(str, "one of 'amplitude', 'prominence'", choices=DETECTORS),
+        "onsets: 'amplitude' (the dominant mode's amplitude above onset_fraction a3) or "
+        "'prominence' (the paper's 'sudden appearance of pronounced peaks': the dominant mode's "
+        "power over the median shape-mode power above prominence, and risen by rise_factor in "
+        "each of the last rise_reports intervals of rise_interval strain)",
+    )
+    prominence: float = _param(
+        1e3, POSITIVE,
+        "detector 'prominence': the dominant shape mode's power over the median power of the "
+        "shape modes (n >= 2) must exceed this",
+    )
+    rise_factor: float = _param(
+        3.0, _check(float, "a finite number > 1", lambda v: _finite(v) and v > 1),
+        "detector 'prominence': the peak's power must have grown by at least this factor in "
+        "each of the last rise_reports intervals",
+    )
+    rise_reports: int = _param(
+        3, _check(int, "an integer >= 1", lambda v: v >= 1),
+        "detector 'prominence': how many consecutive intervals of rise_interval the rise must last",
+    )
+    rise_interval: float = _param(
+        1e-3, POSITIVE,
+        "detector 'prominence': the strain of one interval (one report of a paper-sized run: "
+        "100 steps of delta = 1e-5); at least one step",
     )
 
 
