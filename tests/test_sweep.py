@@ -162,6 +162,7 @@ def test_cli(tmp_path, capsys):
                  "--workers", "1"]) == 0
     text = capsys.readouterr().out
     assert "2 point(s)" in text and "sweep.csv" in text
+    assert "figure: " in text and (out / "sweep.png").stat().st_size > 0  # the table drawn
     assert len(sweep.read_table(out / "sweep.csv")) == 2
     assert main(["sweep", str(system), "--set", "model.J=0.01,0.1", "--out", str(out)]) == 0
     assert text.count("reused") == 0 and capsys.readouterr().out.count("(reused)") == 2

@@ -2,7 +2,8 @@
 
 The cartesian product of the ``--set`` lists, each point run into its own
 subfolder of ``--out`` by :func:`mdwrinkle.sweep.run_sweep` (locally, or on a
-Dask scheduler), gathered into ``OUT/sweep.csv``.  Rerunning skips finished
+Dask scheduler), gathered into ``OUT/sweep.csv`` and drawn into ``OUT/sweep.png`` (the onsets against
+the first swept key, :func:`mdwrinkle.plots.sweep.plot_sweep`).  Rerunning skips finished
 points.  Exit status 1 if a point failed or was held by another process.
 """
 
@@ -22,6 +23,7 @@ from mdwrinkle.sweep import (
     format_value,
     grid,
     prepare,
+    read_table,
     run_sweep,
 )
 
@@ -68,8 +70,16 @@ def sweep_main(args: argparse.Namespace) -> int:
                      on_result=lambda i, row: print(format_row(row), flush=True))
     failed = sum(row["status"] == "failed" for row in rows)
     locked = sum(row["status"] == LOCKED for row in rows)
-    print(f"table: {Path(args.out) / 'sweep.csv'} ({len(rows)} rows, {failed} failed, "
+    table = Path(args.out) / "sweep.csv"
+    print(f"table: {table} ({len(rows)} rows, {failed} failed, "
           f"{locked} held by another process, {time.perf_counter() - started:.1f} s)")
+    if not args.no_plot:
+        from mdwrinkle.plots.sweep import plot_sweep
+
+        keys = list(points[0])
+        written = table.with_suffix(".png")
+        plot_sweep(read_table(table), keys[0], written, keys=keys)
+        print(f"figure: {written} (onsets against {keys[0]})")
     return 1 if failed or locked else 0
 
 
@@ -90,4 +100,6 @@ def add_cli(subparsers) -> None:
                         help="local worker processes (default: the number of cores)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="Dask distributed scheduler address (e.g. tcp://host:8786) to run on")
+    parser.add_argument("--no-plot", action="store_true",
+                        help="do not draw OUT/sweep.png (the onsets against the first key)")
     parser.set_defaults(func=sweep_main)
