@@ -126,6 +126,12 @@ def test_events_are_attributes_of_the_run_and_of_the_result(small_run):
     assert result.first_generation.strain > result.summary.linear_stability["onset_strain"]
     assert result.system == small_system()
     assert "first generation: s = " in repr(result)
+    # a finite-rate run with a breakdown satisfies the schema too (tests/test_outputs.py)
+    import jsonschema
+
+    from mdwrinkle.summary import schema
+
+    jsonschema.validate(result.as_dict(), schema(), cls=jsonschema.Draft202012Validator)
 
 
 def test_load_run_reads_every_file(small_run):

@@ -71,8 +71,12 @@ def test_outputs_doc_lists_every_column_key_and_array(tiny_run):
                 generic = re.sub(r"^(first_generation|second_generation|breakdown)_", "<event>_",
                                  array)
                 assert f"| `{array}` |" in OUTPUTS_DOC or f"| `{generic}` |" in OUTPUTS_DOC, array
-    for key in json.loads((tiny_run / "summary.json").read_text())["versions"]:
+    data = json.loads((tiny_run / "summary.json").read_text())
+    for key in data["versions"]:
         assert f"`{key}`" in OUTPUTS_DOC, key
+    for record in data["events"].values():
+        for key in record:
+            assert f"`{key}`" in OUTPUTS_DOC, key
 
 
 def test_summary_names_the_version_and_commit(tiny_run):
