@@ -20,13 +20,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from typing import Any, Iterable, Mapping, Sequence
 
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.parameters import SECTIONS, SystemParameters
 
-__all__ = ["apply_overrides", "check_key", "parse_assignment", "parse_override",
-           "parse_value", "system_toml"]
+__all__ = ["apply_overrides", "check_key", "format_value", "parse_assignment",
+           "parse_override", "parse_value", "point_name", "system_toml"]
 
 
 def parse_value(text: str) -> Any:
@@ -112,6 +113,31 @@ def apply_overrides(system: SystemParameters,
 def parse_overrides(texts: Sequence[str] | None) -> list[tuple[str, Any]]:
     """Every ``KEY=VALUE`` of a list (``--set`` given several times), in order."""
     return [parse_override(text) for text in texts or ()]
+
+
+def format_value(value: Any) -> str:
+    """A point's value as text: plain numbers (also for NumPy scalars), ``1`` for ``1.0``."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        value = value.item()  # NumPy scalar -> Python number
+    if isinstance(value, float):
+        return repr(value) if not value.is_integer() else f"{value:g}"
+    return str(value)
+
+
+def point_name(point: Mapping[str, Any]) -> str:
+    """Folder name of a set of dotted keys: ``model.J_0.01__protocol.delta_0.0005``
+    (a sweep's point, a run's ``--set`` overrides).
+
+    Key and value are joined by ``_``, points by ``__``; anything but letters,
+    digits and ``.+-`` becomes ``_``, so the name needs no quoting in a shell
+    (no ``=``) and is safe on every file system.
+    """
+    if not point:
+        return "base"
+    name = "__".join(f"{k}_{format_value(v)}" for k, v in point.items())
+    return re.sub(r"[^A-Za-z0-9._+-]", "_", name)
 
 
 # ------------------------------------------------------------------ TOML out

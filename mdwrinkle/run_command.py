@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from mdwrinkle.cli.system_options import add_system_arguments, system_from_args
+from mdwrinkle.cli.system_options import add_system_arguments, folder_name, system_from_args
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.summary import RunSummary, record_plots
 
@@ -55,7 +55,7 @@ def run_main(args: argparse.Namespace) -> int:
 
     system, name = system_from_args(args, **{"protocol.max_strain": args.max_strain,
                                              "protocol.platform": args.platform})
-    out = Path(args.out) if args.out else Path("runs") / (Path(name).stem if args.system else "default")
+    out = Path(args.out) if args.out else Path("runs") / folder_name(args)
     if args.resume and not (out / "checkpoint.npz").exists():
         raise ParameterError(f"--resume: {out} holds no checkpoint to resume from")
     run = ShrinkRun(system, out, overwrite=args.overwrite, progress=not args.quiet)
@@ -96,7 +96,8 @@ def add_cli(subparsers) -> None:
                     "Rerunning into the same --out folder resumes from its last checkpoint.",
     )
     add_system_arguments(parser)
-    parser.add_argument("--out", help="run folder (default: runs/<system name>)")
+    parser.add_argument("--out", help="run folder (default: runs/<system name>, then the --set "
+                                      "keys: runs/default__model.J_0.05)")
     parser.add_argument("--resume", action="store_true",
                         help="require a checkpoint in --out and continue from it")
     parser.add_argument("--overwrite", action="store_true", help="start afresh in --out")

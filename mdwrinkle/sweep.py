@@ -53,7 +53,6 @@ import itertools
 import json
 import math
 import os
-import re
 import signal
 import socket
 import sys
@@ -70,7 +69,7 @@ try:
 except ImportError:  # pragma: no cover - not POSIX: points are not locked
     fcntl = None
 
-from mdwrinkle.configuration import apply_overrides, parse_value
+from mdwrinkle.configuration import apply_overrides, format_value, parse_value, point_name
 from mdwrinkle.errors import MdwrinkleError, ParameterError, RunFailure
 from mdwrinkle.summary import RunSummary
 from mdwrinkle.parameters import SECTIONS, SystemParameters, system_from_dict
@@ -114,30 +113,6 @@ def grid(assignments: Mapping[str, Sequence[Any]] | Sequence[tuple[str, Sequence
 def point_system(base: SystemParameters, point: Mapping[str, Any]) -> SystemParameters:
     """``base`` with the point's dotted keys set; validated (ParameterError names the key)."""
     return apply_overrides(base, point)
-
-
-def format_value(value: Any) -> str:
-    """A point's value as text: plain numbers (also for NumPy scalars), ``1`` for ``1.0``."""
-    if isinstance(value, bool):
-        return str(value).lower()
-    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
-        value = value.item()  # NumPy scalar -> Python number
-    if isinstance(value, float):
-        return repr(value) if not value.is_integer() else f"{value:g}"
-    return str(value)
-
-
-def point_name(point: Mapping[str, Any]) -> str:
-    """Folder name of a point: ``model.J_0.01__protocol.delta_0.0005``.
-
-    Key and value are joined by ``_``, points by ``__``; anything but letters,
-    digits and ``.+-`` becomes ``_``, so the name needs no quoting in a shell
-    (no ``=``) and is safe on every file system.
-    """
-    if not point:
-        return "base"
-    name = "__".join(f"{k}_{format_value(v)}" for k, v in point.items())
-    return re.sub(r"[^A-Za-z0-9._+-]", "_", name)
 
 
 # ------------------------------------------------------------------ one point

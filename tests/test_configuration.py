@@ -85,7 +85,7 @@ def test_set_errors_are_one_line_before_any_work(command, texts, words, tmp_path
     assert not out.exists()
 
 
-def test_run_with_set_warns_when_no_onset_is_possible(tmp_path, capsys):
+def test_run_with_set_warns_when_no_onset_is_possible(tmp_path, capsys, monkeypatch):
     out = tmp_path / "run"
     argv = ["run", *sets(*TINY, "protocol.max_strain=0.01"), "--out", str(out), "--quiet",
             "--no-plots"]
@@ -99,11 +99,16 @@ def test_run_with_set_warns_when_no_onset_is_possible(tmp_path, capsys):
     assert summary.parameters["model"]["N"] == 24 and summary.parameters["protocol"]["kind"] == \
         "quasistatic" and summary.parameters["protocol"]["max_strain"] == 0.01
     assert summary.plots == [] and "plots/" not in captured.out  # none drawn
-    # a run that can wrinkle has no warning
-    assert main(["run", *sets(*TINY, "protocol.max_strain=0.025"), "--out", str(tmp_path / "ok"),
-                 "--quiet", "--no-plots"]) == 0
+    # a run that can wrinkle has no warning; without --out its folder names the --set keys
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", *sets(*TINY[:2], "protocol.max_strain=0.025", *TINY[2:]), "--quiet",
+                 "--no-plots"]) == 0
     assert "warning" not in capsys.readouterr().err
-    assert RunSummary.read(tmp_path / "ok").warnings == []
+    folder = tmp_path / "runs" / ("default__model.N_24__model.R0_3__protocol.max_strain_0.025__"
+                                  "model.J_0.01__model.bending_neighbor__protocol.kind_quasistatic"
+                                  "__protocol.delta_0.001__protocol.report_every_5__protocol."
+                                  "trajectory_every_5__protocol.checkpoint_every_10")
+    assert RunSummary.read(folder).warnings == []
 
 
 def test_after_run_warning_when_s_c_is_inside_but_nothing_grew():

@@ -46,7 +46,8 @@ def test_wheel_install_reads_the_packaged_default_system(tmp_path):
     assert installed.returncode == 0, installed.stdout + installed.stderr
     # every subpackage made it (a hand-kept package list would miss new ones)
     for module in ("cli/__init__.py", "cli/stability.py", "plots/__init__.py",
-                   "plots/stability.py", "steppers/__init__.py", "systems/default.toml"):
+                   "plots/stability.py", "steppers/__init__.py", "systems/default.toml",
+                   "summary.schema.json"):
         assert (target / "mdwrinkle" / module).is_file(), module
     probe = subprocess.run([sys.executable, "-S", "-c", PROBE, str(target)], capture_output=True,
                            text=True, timeout=120, cwd=tmp_path)

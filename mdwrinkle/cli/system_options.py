@@ -9,13 +9,15 @@ system) take them from :func:`add_system_arguments`; ``sweep`` takes lists
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any, Callable, TypeVar
 
-from mdwrinkle.configuration import apply_overrides, parse_assignment, parse_override
+from mdwrinkle.configuration import apply_overrides, parse_assignment, parse_override, point_name
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.parameters import DEFAULT_SYSTEM, SystemParameters, default_system, load_system
 
-__all__ = ["SET_HELP", "add_set_option", "add_system_arguments", "parse_set", "system_from_args"]
+__all__ = ["SET_HELP", "add_set_option", "add_system_arguments", "folder_name", "parse_set",
+           "system_from_args"]
 
 #: Help text of ``--set`` (one value per key).
 SET_HELP = ("set one key, e.g. --set model.J=0.05 (repeatable); keys the system file leaves "
@@ -65,6 +67,14 @@ def system_from_args(args: argparse.Namespace, **changes: Any) -> tuple[SystemPa
     except ParameterError as exc:
         raise ParameterError(f"--set {exc}") from None
     return system, name
+
+
+def folder_name(args: argparse.Namespace) -> str:
+    """A default run folder name for the options: the system file's stem (``default``
+    without one), then the ``--set`` overrides (``default__model.J_0.05``)."""
+    stem = "default" if args.system is None else Path(args.system).stem
+    overrides = parse_set(args.set)
+    return stem + ("__" + point_name(dict(overrides)) if overrides else "")
 
 
 def parse_sweep_set(texts: list[str]) -> list[tuple[str, list[Any]]]:
