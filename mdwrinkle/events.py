@@ -26,7 +26,10 @@ constructed configurations where the answer is known (tests/test_events.py).
   dominant shape mode's power stands ``prominence`` times above the median
   power of the shape modes (:func:`prominence_of`) *and* has risen suddenly:
   by at least ``rise_factor`` in each of the last ``rise_reports`` intervals
-  of ``rise_interval`` strain (:func:`rose_suddenly`).  Suddenness is what
+  of ``rise_interval`` strain (:func:`rose_suddenly`), looked at once per
+  interval (at the steps that are multiples of it, as the paper looked at its
+  reports: a rule tried at every step would find, among the many phases, a
+  chance run of rises of a fluctuating residue).  Suddenness is what
   tells a wrinkle from the residue that an incomplete relaxation (paper_cg's
   ftol rule) leaves: that residue can be more prominent than the band
   (10^6 .. 10^8 against 10^5 .. 10^7) and jumps by x10 .. x40 within one
@@ -106,43 +109,47 @@ def rose_suddenly(series: np.ndarray, factor: float) -> bool:
 
 
 class SpectrumHistory:
-    """The outer chain's power spectra of the last steps, by step (what the suddenness
-    rule and the events' ``spectrum_before`` look back at)."""
+    """The outer chain's power spectra a detector looks back at: the last step's (an
+    event's ``spectrum_before``) and those at the last steps that are multiples of
+    ``every`` (the suddenness rule's samples)."""
 
-    def __init__(self, keep: int):
-        self.entries: deque[tuple[int, np.ndarray]] = deque(maxlen=max(2, keep))
+    def __init__(self, every: int, samples: int):
+        self.every = max(1, int(every))
+        self.last: tuple[int, np.ndarray] | None = None
+        self.samples: deque[tuple[int, np.ndarray]] = deque(maxlen=max(1, samples))
 
     def push(self, step: int, power: np.ndarray) -> None:
-        self.entries.append((int(step), power))
-
-    def at(self, step: int) -> np.ndarray | None:
-        for held, power in self.entries:
-            if held == step:
-                return power
-        return None
+        self.last = (int(step), power)
+        if step % self.every == 0:
+            self.samples.append((int(step), power))
 
     def before(self, step: int) -> tuple[int, np.ndarray] | None:
-        """The latest entry before ``step``."""
-        earlier = [entry for entry in self.entries if entry[0] < step]
-        return earlier[-1] if earlier else None
+        """The latest state before ``step``."""
+        return self.last if self.last is not None and self.last[0] < step else None
 
-    def series(self, step: int, power: np.ndarray, mode: int, intervals: int, every: int):
-        """``mode``'s power at ``step - intervals * every, ..., step - every`` and now,
-        or None if one of those steps is not held."""
-        past = [self.at(step - j * every) for j in range(intervals, 0, -1)]
+    def series(self, step: int, power: np.ndarray, mode: int, intervals: int):
+        """``mode``'s power at ``step - intervals * every, ..., step - every`` and now; None
+        unless ``step`` is a multiple of ``every`` and all those steps are held."""
+        if step % self.every:
+            return None
+        held = dict(self.samples)
+        past = [held.get(step - j * self.every) for j in range(intervals, 0, -1)]
         if any(p is None for p in past):
             return None
         return np.array([p[mode] for p in past] + [power[mode]])
 
     def arrays(self) -> dict[str, np.ndarray]:
-        steps = np.array([step for step, _ in self.entries], dtype=int)
-        powers = np.array([power for _, power in self.entries]) if self.entries else np.zeros((0, 0))
+        entries = list(self.samples) + ([self.last] if self.last is not None else [])
+        steps = np.array([step for step, _ in entries], dtype=int)
+        powers = np.array([power for _, power in entries]) if entries else np.zeros((0, 0))
         return {"history_steps": steps, "history_power": powers}
 
     def restore(self, arrays: dict[str, np.ndarray]) -> None:
-        self.entries.clear()
+        self.samples.clear()
+        self.last = None
         for step, power in zip(arrays.get("history_steps", ()), arrays.get("history_power", ())):
-            self.push(int(step), np.array(power))
+            if self.last is None or int(step) != self.last[0]:
+                self.push(int(step), np.array(power))
 
 
 def sudden_peak(history: SpectrumHistory, step: int, power: np.ndarray, mode: int,
@@ -151,7 +158,7 @@ def sudden_peak(history: SpectrumHistory, step: int, power: np.ndarray, mode: in
     mode and rose by ``rise_factor`` in each of the last ``rise_reports`` intervals."""
     if prominence_of(power, mode) <= criteria.prominence:
         return False
-    series = history.series(step, power, mode, criteria.rise_reports, criteria.interval_steps)
+    series = history.series(step, power, mode, criteria.rise_reports)
     return series is not None and rose_suddenly(series, criteria.rise_factor)
 
 
@@ -283,8 +290,7 @@ class EventDetector:
         self.events: dict[str, dict] = {}
         self.positions: dict[str, np.ndarray] = {}
         self.band_edge: int | None = None
-        keep = c.rise_reports * c.interval_steps + 1 if c.detector == "prominence" else 2
-        self.history = SpectrumHistory(keep)
+        self.history = SpectrumHistory(c.interval_steps, c.rise_reports)
         self._now: tuple[int, np.ndarray] | None = None  # (step, outer power) of detect's state
 
     def _spectra_around(self, step: int, positions: np.ndarray) -> dict:

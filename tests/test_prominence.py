@@ -62,7 +62,7 @@ def test_a_prominent_residue_that_jumps_and_falls_back_fires_nothing():
     states = [{6 + (k // 5) % 3: a} for k, a in enumerate(amplitudes)]
     det = detector()
     assert feed(det, states) == {}
-    assert prominence_of(det.history.entries[-1][1], 7) > 1e6 * det.criteria.prominence
+    assert prominence_of(det.history.last[1], 7) > 1e6 * det.criteria.prominence
 
 
 def test_a_band_growing_in_every_interval_fires_at_its_third_rise():
