@@ -66,6 +66,7 @@ from scipy.optimize import least_squares
 
 from mdwrinkle import continuum
 from mdwrinkle.errors import MdwrinkleError, ParameterError
+from mdwrinkle.text_files import decode_utf8
 
 __all__ = [
     "REQUIRED_COLUMNS",
@@ -561,7 +562,7 @@ def read_csv(path) -> BalloonData:
     """
     path = Path(path)
     try:
-        lines = path.read_text().splitlines()
+        lines = decode_utf8(path.read_bytes(), path, "a CSV file").splitlines()
     except OSError as exc:
         raise ParameterError(f"csv: cannot read {path}: {exc.strerror or exc}") from None
     reader = csv.DictReader(line for line in lines if line.strip() and not line.lstrip().startswith("#"))

@@ -1,7 +1,10 @@
 """The files of a run folder, written so that a killed process corrupts nothing.
 
-* JSON and ``.npz`` files are written to a temporary name and renamed
-  (``os.replace`` is atomic), so a reader sees the old or the new file.
+* Every whole file (JSON, ``.npz``, ``.npy``, the DCD, the PDB, the figures)
+  is written to a temporary name beside it and renamed (:func:`atomic_path`;
+  ``os.replace`` is atomic), so a reader sees the old or the new file, and
+  the temporary file is removed if the writing fails.  An I/O error (disk
+  full, file-size limit, permission) is an ``OSError`` naming the file.
 * ``observables.csv`` is appended row by row and flushed (``\n`` line
   endings, a header of names, then one ``#`` line of meanings, so
   ``pandas.read_csv(path, comment="#")`` and
@@ -9,7 +12,9 @@
   it is checked against the checkpoint: rows written after it are cut off
   (and said so); a file with fewer rows, or whose last kept row is not the
   checkpoint's, is refused.
-* ``trajectory.dcd`` (mdtraj's DCD writer, float32 Angstrom) is checked and
+* ``trajectory.dcd`` (mdtraj's DCD writer, float32 Angstrom; that writer takes
+  ASCII paths only, so a non-ASCII path is opened first and handed over as
+  ``/proc/self/fd/N``, :func:`dcd_file`) is checked and
   cut back the same way on resume; ``topology.pdb`` names two chains, A
   (outer) and B (inner), so ``mdtraj.load("trajectory.dcd",
   top="topology.pdb")`` reads it.
@@ -17,17 +22,20 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import io
 import json
 import os
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import mdtraj
 import numpy as np
 from mdtraj.formats import DCDTrajectoryFile
 
+from mdwrinkle.atomic_files import atomic_path, naming, write_json  # noqa: F401 - write_json re-exported
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.geometry import to_xyz
 
@@ -56,18 +64,64 @@ OBSERVABLE_COLUMNS = {
 }
 
 
-def write_json(path: Path, data: Any) -> None:
-    """Write JSON atomically."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
-    os.replace(tmp, path)
-
-
 def save_npz(path: Path, **arrays) -> None:
     """``np.savez`` atomically."""
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **arrays)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        np.savez(tmp, **arrays)
+
+
+def save_npy(path: Path, array: np.ndarray) -> None:
+    """``np.save`` atomically."""
+    with atomic_path(path) as tmp:
+        np.save(tmp, array)
+
+
+@contextlib.contextmanager
+def dcd_file(path: Path, mode: str) -> Iterator[DCDTrajectoryFile]:
+    """mdtraj's ``DCDTrajectoryFile`` of ``path`` (``mode`` "r" or "w"), for any path.
+
+    mdtraj's DCD code encodes its path as ASCII; a path that is not ASCII
+    (``résumé/``) is opened here and handed over as ``/proc/self/fd/N`` (Linux),
+    which names the same file in ASCII.  A write that fails (mdtraj then
+    raises a TypeError and prints its plugin's message) becomes an OSError
+    naming ``path`` with the system's reason (disk full, file-size limit).
+    """
+    path = Path(path)
+    flags = os.O_RDONLY if mode == "r" else os.O_RDWR | os.O_CREAT | os.O_TRUNC
+    fd = None if str(path).isascii() else os.open(path, flags, 0o644)
+    try:
+        name = str(path) if fd is None else f"/proc/self/fd/{fd}"
+        if fd is not None and not os.path.exists(name):
+            raise OSError(errno.EINVAL, "mdtraj's DCD code takes ASCII paths only (and this "
+                                        "system has no /proc/self/fd)", str(path))
+        try:
+            with DCDTrajectoryFile(name, mode) as handle:
+                yield handle
+        except OSError as exc:
+            raise naming(exc, path) from None
+        except (TypeError, ValueError) as exc:
+            if mode == "r":
+                raise
+            raise OSError(_write_errno(path), f"the DCD writer failed ({exc})", str(path)) from None
+    finally:
+        if fd is not None:
+            os.close(fd)
+
+
+def _write_errno(path: Path) -> int:
+    """Why a write to ``path`` fails: the errno of reserving more space there
+    (ENOSPC, EFBIG), else EIO."""
+    try:
+        fd = os.open(path, os.O_WRONLY)
+    except OSError as exc:
+        return exc.errno or errno.EIO
+    try:
+        os.posix_fallocate(fd, 0, os.fstat(fd).st_size + 2**20)
+    except OSError as exc:
+        return exc.errno or errno.EIO
+    finally:
+        os.close(fd)
+    return errno.EIO
 
 
 class ObservablesFile:
@@ -76,7 +130,7 @@ class ObservablesFile:
     def __init__(self, path: Path, keep_rows: int | None = None):
         self.path = Path(path)
         if keep_rows is None:
-            with self.path.open("w", newline="") as handle:
+            with atomic_path(self.path) as tmp, tmp.open("w", newline="") as handle:
                 handle.write(",".join(OBSERVABLE_COLUMNS) + "\n")
                 handle.write("# " + " | ".join(f"{k}: {v}" for k, v in OBSERVABLE_COLUMNS.items()) + "\n")
             self.rows, self.last_step = 0, None
@@ -115,16 +169,18 @@ class ObservablesFile:
             notes.append(f"observables.csv: cut {len(body) - rows} row(s) written after the "
                          f"checkpoint (they are recomputed)")
         header = [line for line in lines[:2] if line is lines[0] or line.startswith("#")]
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_bytes("".join(header + complete[:rows]).encode())
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            tmp.write_bytes("".join(header + complete[:rows]).encode())
         file = cls(path, keep_rows=rows)
         file.rows, file.last_step = rows, last_step
         return file, notes
 
     def append(self, row: dict[str, Any]) -> None:
-        self.writer.writerow(row)
-        self.handle.flush()
+        try:
+            self.writer.writerow(row)
+            self.handle.flush()
+        except OSError as exc:
+            raise naming(exc, self.path) from None
         self.rows += 1
         self.last_step = row["step"]
 
@@ -173,7 +229,8 @@ class Trajectory:
         self.frames: list[np.ndarray] = []
         if keep_frames is None:
             n = len(positions) // 2
-            mdtraj.Trajectory(to_xyz(positions)[None], ring_topology(n)).save_pdb(str(self.pdb_path))
+            with atomic_path(self.pdb_path) as tmp:
+                mdtraj.Trajectory(to_xyz(positions)[None], ring_topology(n)).save_pdb(str(tmp))
 
     @classmethod
     def resume(cls, folder: Path, frames: int) -> tuple["Trajectory", list[str]]:
@@ -190,7 +247,7 @@ class Trajectory:
             raise ParameterError(f"{trajectory.dcd_path}: missing, the checkpoint has {frames} "
                                  f"frames; {advice}")
         try:
-            with DCDTrajectoryFile(str(trajectory.dcd_path), "r") as handle:
+            with dcd_file(trajectory.dcd_path, "r") as handle:
                 xyz = handle.read()[0]
         except Exception as exc:  # mdtraj raises IOError, ValueError, ... on damaged files
             raise ParameterError(f"{trajectory.dcd_path}: unreadable ({exc}); {advice}") from None
@@ -209,11 +266,9 @@ class Trajectory:
         """Rewrite ``trajectory.dcd`` with every frame so far (atomic)."""
         if not self.frames:
             return
-        tmp = self.dcd_path.with_name(self.dcd_path.name + ".tmp")
         xyz = 10.0 * np.stack([to_xyz(f) for f in self.frames]).astype(np.float32)  # nm -> Angstrom
-        with DCDTrajectoryFile(str(tmp), "w") as handle:
+        with atomic_path(self.dcd_path) as tmp, dcd_file(tmp, "w") as handle:
             handle.write(xyz)
-        os.replace(tmp, self.dcd_path)
 
 
 def stack(rows: Sequence[np.ndarray]) -> np.ndarray:

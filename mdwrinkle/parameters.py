@@ -30,7 +30,7 @@ import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, ClassVar, Mapping
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -39,6 +39,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.protocol import STEPPERS
+from mdwrinkle.text_files import decode_utf8
 
 #: Accepted values of ``model.bending``: the literal reading of the paper
 #: (normal to the line joining a particle's two neighbours, a 4-body term) and
@@ -86,14 +87,45 @@ POSITIVE = _check(float, "a finite number > 0", lambda v: _finite(v) and v > 0)
 NON_NEGATIVE = _check(float, "a finite number >= 0", lambda v: _finite(v) and v >= 0)
 UNIT_OPEN = _check(float, "a finite number with 0 < value < 1", lambda v: _finite(v) and 0 < v < 1)
 
+#: Largest length (R0, a3) and model constant (V1, V2, V3, J) accepted: the
+#: energy of Eq. (sim), V (length)^2 N, and the float32 Angstrom of the DCD stay
+#: far from overflow (R0 = 1e308 would make every position infinite).
+MAX_MODEL_VALUE = 1e8
+LENGTH = _check(float, f"a finite number > 0 and <= {MAX_MODEL_VALUE:g}",
+                lambda v: _finite(v) and 0 < v <= MAX_MODEL_VALUE)
+CONSTANT = _check(float, f"a finite number > 0 and <= {MAX_MODEL_VALUE:g}",
+                  lambda v: _finite(v) and 0 < v <= MAX_MODEL_VALUE)
+CONSTANT_OR_ZERO = _check(float, f"a finite number >= 0 and <= {MAX_MODEL_VALUE:g}",
+                          lambda v: _finite(v) and 0 <= v <= MAX_MODEL_VALUE)
+
+#: Largest C ``int`` (OpenMM's random seed and iteration counts are 32-bit).
+INT32_MAX = 2**31 - 1
+
+#: Most steps a run may take (a signed 64-bit count: the ``step`` columns).
+MAX_STEPS = 2**63 - 1
+
 
 def _param(default, check, doc):
     return field(default=default, metadata={**check, "doc": doc})
 
 
+class _CheckedOnBuild:
+    """Validation at the source: every field is checked against its metadata
+    (:func:`_coerce`) when the dataclass is built, from a system file or
+    directly in Python (``ModelParameters(N=3)`` raises like ``model.N = 3``
+    in a file), and stored typed (an int given for a float becomes a float)."""
+
+    #: The table of a system file this dataclass is (the ``section`` of ``section.key``).
+    section: ClassVar[str]
+
+    def __post_init__(self):
+        for spec in dataclasses.fields(self):
+            object.__setattr__(self, spec.name, _coerce(self.section, spec, getattr(self, spec.name)))
+
+
 # ------------------------------------------------------------------ the dataclasses
 @dataclass(frozen=True)
-class ModelParameters:
+class ModelParameters(_CheckedOnBuild):
     """The two-ring model of Eq. (sim).
 
     Chain 1 is the outer chain (the stiff strip, carrying the bending term J and
@@ -104,13 +136,15 @@ class ModelParameters:
     system file obtains by swapping the two numbers.
     """
 
+    section: ClassVar[str] = "model"
+
     N: int = _param(200, _check(int, "an integer >= 4", lambda v: v >= 4), "particles per chain")
-    R0: float = _param(15.0, POSITIVE, "radius of the inner ring at the stress-free start")
-    a3: float = _param(0.3, POSITIVE, "rest length of the rungs (membrane thickness)")
-    J: float = _param(0.5, NON_NEGATIVE, "bending constant of the outer chain")
-    V1: float = _param(50.0, POSITIVE, "spring constant of the outer chain (chain 1)")
-    V2: float = _param(2.0, POSITIVE, "spring constant of the inner chain (chain 2)")
-    V3: float = _param(30.0, POSITIVE, "spring constant of the rungs")
+    R0: float = _param(15.0, LENGTH, "radius of the inner ring at the stress-free start")
+    a3: float = _param(0.3, LENGTH, "rest length of the rungs (membrane thickness)")
+    J: float = _param(0.5, CONSTANT_OR_ZERO, "bending constant of the outer chain")
+    V1: float = _param(50.0, CONSTANT, "spring constant of the outer chain (chain 1)")
+    V2: float = _param(2.0, CONSTANT, "spring constant of the inner chain (chain 2)")
+    V3: float = _param(30.0, CONSTANT, "spring constant of the rungs")
     bending: str = _param(
         "neighbor",
         _check(str, "one of 'neighbor', 'bond'", choices=BENDING_DEFINITIONS),
@@ -134,7 +168,7 @@ class ModelParameters:
 
 
 @dataclass(frozen=True)
-class ProtocolParameters:
+class ProtocolParameters(_CheckedOnBuild):
     """How a2 shrinks and how the rings follow it.
 
     The run advances in steps of ``delta`` of strain; after each step it
@@ -144,6 +178,8 @@ class ProtocolParameters:
     dynamics while a2 shrinks at ``rate``), ``"paper_cg"`` (shrink, then the
     paper's conjugate gradients with Numerical Recipes' stopping rule ``ftol``).
     """
+
+    section: ClassVar[str] = "protocol"
 
     kind: str = _param(
         "quasistatic",
@@ -223,7 +259,8 @@ class ProtocolParameters:
         "analysis/BENCHMARK.md)",
     )
     max_iterations: int = _param(
-        0, _check(int, "an integer >= 0", lambda v: v >= 0),
+        0, _check(int, f"an integer >= 0 and <= {INT32_MAX} (OpenMM's limit)",
+                  lambda v: 0 <= v <= INT32_MAX),
         "minimizer iterations per call; 0 = until converged",
     )
     report_every: int = _param(
@@ -255,8 +292,10 @@ class ProtocolParameters:
 
 
 @dataclass(frozen=True)
-class NoiseParameters:
+class NoiseParameters(_CheckedOnBuild):
     """Seeded in-plane perturbation that breaks the circular symmetry."""
+
+    section: ClassVar[str] = "noise"
 
     amplitude: float = _param(1e-6, NON_NEGATIVE, "RMS in-plane displacement of each particle")
     temperature: float = _param(
@@ -264,7 +303,10 @@ class NoiseParameters:
         "finite_rate: kT of the overdamped Langevin noise sqrt(2 kT dt) per coordinate per step "
         "(the default is RMS 1e-9 per step at dt = 0.003: round-off, independent of dt)",
     )
-    seed: int = _param(0, _check(int, "an integer >= 0", lambda v: v >= 0), "random seed")
+    seed: int = _param(
+        0, _check(int, f"an integer >= 0 and <= {INT32_MAX - 1} (OpenMM's seed is a 32-bit "
+                       "int, and it gets seed + 1)", lambda v: 0 <= v <= INT32_MAX - 1),
+        "random seed")
     kick_amplitude: float = _param(
         3e-4, NON_NEGATIVE,
         "RMS displacement per particle of each symmetry-breaking kick (symmetry_breaking = 'kick')",
@@ -283,8 +325,10 @@ class NoiseParameters:
 
 
 @dataclass(frozen=True)
-class EventParameters:
+class EventParameters(_CheckedOnBuild):
     """Thresholds of the event detectors (mdwrinkle.events)."""
+
+    section: ClassVar[str] = "events"
 
     onset_fraction: float = _param(
         0.01, POSITIVE,
@@ -342,6 +386,10 @@ class SystemParameters:
     events: EventParameters = field(default_factory=EventParameters)
 
     def __post_init__(self):
+        for name, cls in SECTIONS.items():
+            if not isinstance(getattr(self, name), cls):
+                raise ParameterError(f"{name}: expected {cls.__name__}, got "
+                                     f"{type(getattr(self, name)).__name__}")
         strain_left = 1.0 - self.protocol.max_strain
         if self.model.a2_at(self.protocol.max_strain) <= 0 or strain_left <= 0:
             raise ParameterError(
@@ -352,6 +400,12 @@ class SystemParameters:
                 f"protocol.delta: got {self.protocol.delta!r}, larger than protocol.max_strain = "
                 f"{self.protocol.max_strain!r} (the run would do no step); accepted: "
                 "0 < delta <= max_strain"
+            )
+        if self.protocol.max_strain / self.protocol.delta > MAX_STEPS:
+            raise ParameterError(
+                f"protocol.delta: got {self.protocol.delta!r}, which makes max_strain / delta = "
+                f"{self.protocol.max_strain / self.protocol.delta:.3g} steps; accepted: "
+                f"delta >= max_strain / {MAX_STEPS} (2^63 - 1 steps at most)"
             )
         check_memory(self)
 
@@ -446,15 +500,13 @@ def read_tables(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     try:
         with path.open("rb") as handle:
-            return tomllib.load(handle)
+            return tomllib.loads(decode_utf8(handle.read(), path, "a system file (TOML)"))
     except FileNotFoundError:
         raise ParameterError(f"{path}: no such system file") from None
     except IsADirectoryError:
         raise ParameterError(f"{path}: is a folder; accepted: a system file (TOML)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{path}: not valid TOML ({exc})") from None
-    except UnicodeDecodeError as exc:
-        raise ParameterError(f"{path}: not a text (TOML) file ({exc.reason})") from None
     except OSError as exc:
         raise ParameterError(f"{path}: cannot read the system file ({exc.strerror or exc})") from None
 

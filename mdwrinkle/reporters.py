@@ -24,7 +24,7 @@ import numpy as np
 
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.geometry import split_chains
-from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npz
+from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npy, save_npz
 from mdwrinkle.spectra import defect_measure
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -178,8 +178,7 @@ class TrajectoryReporter(Reporter):
 
     def save(self) -> None:
         self.trajectory.save()
-        np.save(self.folder / "trajectory_strain.npy.tmp.npy", np.array(self.strain))
-        (self.folder / "trajectory_strain.npy.tmp.npy").replace(self.folder / "trajectory_strain.npy")
+        save_npy(self.folder / "trajectory_strain.npy", np.array(self.strain))
 
     def checkpoint(self):
         self.save()

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import math
 import platform as _platform
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -36,7 +38,7 @@ from typing import Any, Callable
 import numpy as np
 
 from mdwrinkle import __version__
-from mdwrinkle.errors import MdwrinkleError, RunFailure
+from mdwrinkle.errors import Interrupted, MdwrinkleError, RunFailure, describe_os_error
 from mdwrinkle.events import EventDetector, broken
 from mdwrinkle.geometry import initial_positions, seeded_noise, split_chains
 from mdwrinkle.openmm_system import get_platform
@@ -52,6 +54,7 @@ from mdwrinkle.reporters import (
 )
 from mdwrinkle.run_checks import after_run_warnings, before_run_warnings
 from mdwrinkle.run_folder import RunFolder
+from mdwrinkle.sanity import check_state, system_warnings
 from mdwrinkle.spectra import StateSpectra, dominant_mode
 from mdwrinkle.steppers import make_stepper
 from mdwrinkle.steppers.base import StepReport
@@ -188,13 +191,14 @@ class ShrinkRun:
         self._spectra: StateSpectra | None = None
         self.started_fresh = checkpoint is None
         if checkpoint is None:
+            self.folder.clear_outputs()  # an earlier run's files never mix with this one's
             self.folder.write_parameters(system, versions())
             self.observables.start()
             self.trajectory.start(start)
         else:
             self._restore(*checkpoint)
         self.prediction = linear_prediction(system)
-        self.warnings = before_run_warnings(system, self.prediction)
+        self.warnings = before_run_warnings(system, self.prediction) + system_warnings(system)
 
     def make_reporters(self) -> list[Reporter]:
         """The reporters of every run (a progress bar is added by :meth:`run`)."""
@@ -342,6 +346,7 @@ class ShrinkRun:
         last = self.n_steps if max_steps is None else min(self.n_steps, self.step + max_steps)
         due = {id(r): r.next_report(self.step) for r in reporters}
         p = self.system.protocol
+        stop = GracefulStop()
         try:
             while not self.finished and self.step < last:
                 self.step += 1
@@ -349,6 +354,7 @@ class ShrinkRun:
                 report: StepReport | None = None
                 try:
                     report = self.stepper.advance(self.strain_of(self.step), self._kick(self.step))
+                    check_state(self.stepper.positions, self.system, self.stepper.strain)
                     fired = self.detector.detect(self.stepper.positions, self.stepper.strain,
                                                  self.step, self.stepper.a2)
                     if "first_generation" in fired:
@@ -372,12 +378,22 @@ class ShrinkRun:
                         due[id(reporter)] = reporter.next_report(self.step)
                 if on_step is not None:
                     on_step(self.step)
+                if stop.signum is not None and not self.finished:
+                    self.write_checkpoint()
+                    self.finish(time.perf_counter() - started)
+                    raise Interrupted(stop.signum, f"{stop.name} at step {self.step}: checkpoint "
+                                                   "written; rerun the same command to resume")
         except MdwrinkleError as exc:
             self.finished, self.status, self.message = True, "failed", str(exc)
             self.write_checkpoint()
             self.finish(time.perf_counter() - started)
             raise RunFailure(f"step {self.step} (strain {self.strain_of(self.step):.6g}): {exc}") from exc
+        except OSError as exc:  # disk full, file-size limit: the last checkpoint stands
+            raise RunFailure(f"{describe_os_error(exc)} (at step {self.step}; the outputs up to "
+                             "the last checkpoint are kept: free the space and rerun the same "
+                             "command to resume)") from exc
         finally:
+            stop.restore()
             for reporter in reporters[len(self.reporters):]:
                 reporter.close()
         if not self.finished:
@@ -410,7 +426,48 @@ class ShrinkRun:
         return summary
 
 
+class GracefulStop:
+    """SIGINT and SIGTERM during a run's loop: the first one stops the run at the end
+    of the step under way (a checkpoint, then :class:`~mdwrinkle.errors.Interrupted`),
+    a second one at once.
+
+    Installed only in the main thread and not over a signal that is ignored (a
+    sweep's worker processes ignore SIGINT: their parent stops them); the
+    previous handlers come back with :meth:`restore`.
+    """
+
+    SIGNALS = {signal.SIGINT: "interrupted (Ctrl-C)", signal.SIGTERM: "terminated (SIGTERM)"}
+
+    def __init__(self):
+        self.signum: int | None = None
+        self.previous: dict[int, Any] = {}
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for signum in self.SIGNALS:
+            handler = signal.getsignal(signum)
+            if handler is not signal.SIG_IGN:
+                self.previous[signum] = signal.signal(signum, self._handle)
+
+    @property
+    def name(self) -> str:
+        return self.SIGNALS.get(self.signum, "stopped")
+
+    def _handle(self, signum, frame) -> None:
+        if self.signum is not None:
+            raise Interrupted(signum, f"{self.SIGNALS[signum]} again: stopped at once; the last "
+                                      "checkpoint stands, rerun the same command to resume")
+        self.signum = signum
+
+    def restore(self) -> None:
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+        self.previous = {}
+
+
 def run_shrink(system: SystemParameters, folder: str | Path, **options) -> dict[str, Any]:
-    """Run (or resume) a shrink into ``folder``; returns the summary dict."""
+    """Run (or resume) a shrink into ``folder`` holding its lock (one run per folder);
+    returns the summary dict."""
     run_options = {k: options.pop(k) for k in ("max_steps", "on_step") if k in options}
-    return ShrinkRun(system, folder, **options).run(**run_options)
+    run_folder = RunFolder(folder)
+    with run_folder.lock():
+        return ShrinkRun(system, folder, **options).run(**run_options)

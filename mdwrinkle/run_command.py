@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from mdwrinkle.cli.system_options import add_system_arguments, folder_name, system_from_args
-from mdwrinkle.errors import ParameterError
+from mdwrinkle.errors import ParameterError, RunFailure, describe_os_error
 from mdwrinkle.summary import RunSummary, record_plots
 
 
@@ -47,32 +47,54 @@ def format_summary(summary: RunSummary) -> str:
     return "\n".join(lines)
 
 
+def describe_step(run) -> str:
+    """The header's step: ``delta``, or for a finite rate the rate and the dt that runs,
+    with the dt asked for when the run had to change it (never silently)."""
+    p = run.system.protocol
+    if p.kind != "finite_rate":
+        return f"delta = {p.delta:g}"
+    used = run.stepper.describe()["dt"]
+    asked = "automatic" if p.dt == 0 else f"asked {p.dt:.4g}, shortened so that whole steps span delta"
+    text = f"rate = {p.rate:g}, dt = {used:.4g}"
+    return text if p.dt == used else f"{text} ({asked})"
+
+
+def draw_plots(out: Path, gif: bool) -> None:
+    """Draw the run's figures and note them in summary.json; an I/O error there is a
+    failure of the work (exit 1)."""
+    from mdwrinkle.plots import plot_run
+
+    try:
+        record_plots(out, plot_run(out, gif=gif))
+    except OSError as exc:
+        raise RunFailure(f"plots: {describe_os_error(exc)}") from exc
+
+
 def run_main(args: argparse.Namespace) -> int:
     """Run (or resume) the shrink, then draw: ``summary.json`` and ``final_state.npz`` are
     written by the run before any figure, and the plotting libraries are imported only
     after it."""
     from mdwrinkle.run import ShrinkRun
+    from mdwrinkle.run_folder import RunFolder
 
     system, name = system_from_args(args, **{"protocol.max_strain": args.max_strain,
                                              "protocol.platform": args.platform})
     out = Path(args.out) if args.out else Path("runs") / folder_name(args)
     if args.resume and not (out / "checkpoint.npz").exists():
         raise ParameterError(f"--resume: {out} holds no checkpoint to resume from")
-    run = ShrinkRun(system, out, overwrite=args.overwrite, progress=not args.quiet)
-    p = system.protocol
-    how = (f"rate = {p.rate:g}, dt = {run.stepper.describe()['dt']:.4g}" if p.kind == "finite_rate"
-           else f"delta = {p.delta:g}")
-    print(f"mdwrinkle run: {name} -> {out} ({p.kind}, N = {system.model.N}, J = {system.model.J}, "
-          f"bending = {system.model.bending}, {how}, platform = {p.platform})")
-    print_warnings(run.warnings)
-    started = time.perf_counter()
-    try:
-        run.run()
-    finally:
-        if not args.no_plots:
-            from mdwrinkle.plots import plot_run
-
-            record_plots(out, plot_run(out, gif=not args.no_gif))
+    with RunFolder(out).lock():  # one run per folder: a second is refused, naming this one
+        run = ShrinkRun(system, out, overwrite=args.overwrite, progress=not args.quiet)
+        p = system.protocol
+        print(f"mdwrinkle run: {name} -> {out} ({p.kind}, N = {system.model.N}, J = "
+              f"{system.model.J}, bending = {system.model.bending}, {describe_step(run)}, "
+              f"platform = {p.platform})")
+        print_warnings(run.warnings)
+        started = time.perf_counter()
+        try:
+            run.run()
+        finally:
+            if not args.no_plots:
+                draw_plots(out, gif=not args.no_gif)
     summary = RunSummary.read(out)
     print(format_summary(summary))
     print_warnings(summary.warnings[len(run.warnings):])

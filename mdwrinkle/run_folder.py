@@ -4,12 +4,21 @@ Every check that can refuse a run happens here, before any work: ``--out``
 that is a file or not writable, a ``parameters.json`` that is damaged or of
 other parameters, a ``checkpoint.npz`` that is damaged.  Each refusal is one
 line (:class:`~mdwrinkle.errors.ParameterError`) naming the file.
+
+One run per folder: ``mdwrinkle run`` and ``mdwrinkle plot`` hold the
+folder's lock (:meth:`RunFolder.lock`, ``run.lock``) while they work; a
+second one is refused in one line naming the holder's PID.  A run that
+starts afresh (``--overwrite``, or a folder without a checkpoint) first
+removes the outputs of any earlier run (:meth:`RunFolder.clear_outputs`,
+the checkpoint first), so old and new files never mix, and a start killed
+midway is simply started again.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -17,8 +26,19 @@ from typing import Any
 import numpy as np
 
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.folder_lock import RUN_LOCK, folder_lock
 from mdwrinkle.outputs import save_npz, write_json
 from mdwrinkle.parameters import SystemParameters
+
+#: The files a run writes into its folder (README "Outputs"), in the order a fresh
+#: start removes them: the checkpoint first, so that a start killed while
+#: clearing leaves no checkpoint to resume from, only leftovers to clear again.
+RUN_OUTPUTS = ("checkpoint.npz", "summary.json", "parameters.json", "observables.csv",
+               "spectra.npz", "trajectory.dcd", "topology.pdb", "trajectory_strain.npy",
+               "final_state.npz")
+
+#: The figures' folder (all of it is the run's).
+PLOTS = "plots"
 
 #: Advice at the end of every refusal to resume.
 START_AFRESH = "use another run folder, or start afresh (overwrite=True)"
@@ -47,6 +67,24 @@ class RunFolder:
 
     def __truediv__(self, name: str) -> Path:
         return self.path / name
+
+    def lock(self):
+        """Hold the folder's lock while the block runs (a context manager;
+        :func:`mdwrinkle.folder_lock.folder_lock`).  Raises FolderLocked, naming
+        the holder, if another process holds it."""
+        return folder_lock(self.path, RUN_LOCK,
+                           advice="one run per folder: wait until it has ended, or use another run folder")
+
+    def clear_outputs(self) -> None:
+        """Remove every output of an earlier run (:data:`RUN_OUTPUTS`, ``plots/`` and
+        temporary files left by a killed writer); other files are not touched."""
+        for name in RUN_OUTPUTS:
+            (self.path / name).unlink(missing_ok=True)
+        if (self.path / PLOTS).is_dir():
+            shutil.rmtree(self.path / PLOTS)
+        for name in RUN_OUTPUTS:
+            for leftover in self.path.glob(f".{name}.*.tmp*"):
+                leftover.unlink(missing_ok=True)
 
     # ------------------------------------------------------------ parameters
     def write_parameters(self, system: SystemParameters, versions: dict[str, str]) -> None:

@@ -46,7 +46,6 @@ model.J=0.01,0.1,1 --out DIR`` is :mod:`mdwrinkle.cli.sweep`.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import ctypes
 import itertools
@@ -54,7 +53,6 @@ import json
 import math
 import os
 import signal
-import socket
 import sys
 import tempfile
 import threading
@@ -62,15 +60,12 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
-try:
-    import fcntl
-except ImportError:  # pragma: no cover - not POSIX: points are not locked
-    fcntl = None
-
+from mdwrinkle.atomic_files import atomic_path, write_json
 from mdwrinkle.configuration import apply_overrides, format_value, parse_value, point_name
-from mdwrinkle.errors import MdwrinkleError, ParameterError, RunFailure
+from mdwrinkle.errors import FolderLocked, MdwrinkleError, ParameterError, RunFailure
+from mdwrinkle.folder_lock import folder_lock, lock_holder as folder_lock_holder
 from mdwrinkle.summary import RunSummary
 from mdwrinkle.parameters import SECTIONS, SystemParameters, system_from_dict
 
@@ -157,78 +152,26 @@ def summary_row(summary: dict | RunSummary) -> dict[str, Any]:
     }
 
 
-class PointLocked(MdwrinkleError):
-    """Another live process holds a point's lock (:func:`point_lock`)."""
+#: A point that another live process is running (:func:`point_lock`).
+PointLocked = FolderLocked
 
 
 def lock_holder(folder: str | Path) -> dict:
     """What a point's lock file says about its holder (``pid``, ``host``, ``since``), or {}."""
-    try:
-        return json.loads((Path(folder) / LOCK_FILE).read_text() or "{}")
-    except (OSError, ValueError):
-        return {}
+    return folder_lock_holder(folder, LOCK_FILE)
 
 
-@contextlib.contextmanager
-def point_lock(folder: str | Path) -> Iterator[Path]:
-    """Hold the exclusive lock of a point folder while the block runs.
-
-    ``folder/sweep_point.lock`` is locked with ``fcntl.flock`` (released by
-    the kernel when the holder exits or is killed, so a dead writer never
-    blocks a point) and holds ``{"pid", "host", "since"}`` of the holder;
-    it is removed when the block ends, so a finished sweep leaves no lock
-    file (one left by a killed holder is stale, and taken over).  A lock
-    taken on a file that its holder removed in the meantime is dropped and
-    taken again on the new file, so two processes never both hold a point.
-    Without ``fcntl`` (not POSIX) nothing is locked.
+def point_lock(folder: str | Path):
+    """Hold the exclusive lock ``folder/sweep_point.lock`` of a point while the block runs
+    (:func:`mdwrinkle.folder_lock.folder_lock`: removed when the block ends).
 
     Raises
     ------
     PointLocked
         If another process holds the lock; the message names its PID.
     """
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / LOCK_FILE
-    if fcntl is None:  # pragma: no cover
-        yield path
-        return
-    fd = _locked_file(path, folder)
-    try:
-        os.ftruncate(fd, 0)
-        os.write(fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
-                                 "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}).encode())
-        try:
-            yield path
-        finally:
-            with contextlib.suppress(FileNotFoundError):
-                path.unlink()  # while still locked: nobody else can be using it
-    finally:
-        os.close(fd)  # releases the lock
-
-
-def _locked_file(path: Path, folder: Path) -> int:
-    """A descriptor of ``path`` holding its exclusive lock (see :func:`point_lock`)."""
-    while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            holder = lock_holder(folder)
-            who = (f"PID {holder.get('pid')} on {holder.get('host')} since {holder.get('since')}"
-                   if holder else "another process")
-            raise PointLocked(
-                f"{folder}: being run by {who} (lock file {path}); not run here: rerun the "
-                "sweep when that process has ended"
-            ) from None
-        try:
-            same = os.path.samestat(os.fstat(fd), os.stat(path))
-        except FileNotFoundError:
-            same = False
-        if same:
-            return fd
-        os.close(fd)  # its holder removed the file after we opened it: try the new one
+    return folder_lock(folder, LOCK_FILE,
+                       advice="not run here: rerun the sweep when that process has ended")
 
 
 def run_point(system_dict: dict, folder: str, options: dict | None = None) -> dict[str, Any]:
@@ -278,7 +221,7 @@ def _run_locked(system: SystemParameters, folder_path: Path, options: dict | Non
     previous = _read_point_file(folder_path).get("wall_seconds") or 0.0
     total = previous + seconds  # a resumed point adds to its earlier calls
     folder_path.mkdir(parents=True, exist_ok=True)
-    (folder_path / POINT_FILE).write_text(json.dumps({"wall_seconds": total}))
+    write_json(folder_path / POINT_FILE, {"wall_seconds": total})
     return {**row, "wall_seconds": total, "reused": False, "folder": str(folder_path)}
 
 
@@ -301,8 +244,7 @@ def _cell(value: Any) -> Any:
 def write_table(path: str | Path, keys: Sequence[str], rows: Sequence[dict]) -> Path:
     """Write ``sweep.csv``: the swept keys, then :data:`COLUMNS`."""
     path = Path(path)
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as handle:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["point", *keys, *COLUMNS])
         for index, row in enumerate(rows):
@@ -310,7 +252,6 @@ def write_table(path: str | Path, keys: Sequence[str], rows: Sequence[dict]) -> 
                 continue
             writer.writerow([index, *[_cell(row["point"][k]) for k in keys],
                              *[_cell(row.get(c)) for c in COLUMNS]])
-    tmp.replace(path)
     return path
 
 
@@ -513,7 +454,8 @@ def run_sweep(
                 raise
             pool.shutdown(wait=True)
 
-    (out / "sweep.json").write_text(json.dumps(
-        {"base": base.to_dict(), "keys": keys, "rows": rows}, indent=1, default=str))
+    with atomic_path(out / "sweep.json") as tmp:
+        tmp.write_text(json.dumps({"base": base.to_dict(), "keys": keys, "rows": rows}, indent=1,
+                                  default=str))
     write_table(out / "sweep.csv", keys, rows)
     return [row for row in rows if row is not None]

@@ -15,9 +15,12 @@ raised                                     status  meaning
 :class:`~mdwrinkle.errors.ParameterError`  2       bad input (key, value, file)
 :class:`OSError`                           2       a path that cannot be read or
                                                    written (the message names it)
-:class:`~mdwrinkle.errors.RunFailure` and  1       the work itself failed
-other :class:`~mdwrinkle.errors.MdwrinkleError`
+:class:`~mdwrinkle.errors.FolderLocked`    2       the folder is another run's
+:class:`~mdwrinkle.errors.RunFailure` and  1       the work itself failed (an
+other :class:`~mdwrinkle.errors.MdwrinkleError`            I/O error midway included)
 :class:`KeyboardInterrupt` (Ctrl-C)        130     interrupted (128 + SIGINT)
+SIGTERM                                    143     terminated (128 + SIGTERM), as
+                                                   Ctrl-C: a run checkpoints first
 =========================================  ======  ==============================
 
 Anything else is a bug and keeps its traceback.  ``MDWRINKLE_TRACEBACK=1`` in
@@ -27,9 +30,12 @@ the environment shows the traceback of the handled kinds too.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
+import threading
 
 
 #: The subcommands and the module that contributes each, in the order ``--help``
@@ -100,22 +106,14 @@ def build_parser(commands: tuple[str, ...] | None = None) -> argparse.ArgumentPa
     return parser
 
 
-def describe_os_error(exc: OSError) -> str:
-    """One line for an OSError: the path(s) it concerns and the system's reason."""
-    reason = exc.strerror or str(exc) or type(exc).__name__
-    paths = [str(p) for p in (exc.filename, exc.filename2) if p is not None]
-    if not paths:
-        return reason
-    return f"{' -> '.join(paths)}: {reason}"
-
-
 def error_status(exc: BaseException) -> tuple[int, str] | None:
     """``(exit status, one-line message)`` of a handled exception, or None (a bug)."""
-    from mdwrinkle.errors import MdwrinkleError, ParameterError
+    from mdwrinkle.errors import FolderLocked, MdwrinkleError, ParameterError, describe_os_error
 
     if isinstance(exc, KeyboardInterrupt):
-        return EXIT_INTERRUPTED, "interrupted (Ctrl-C)"
-    if isinstance(exc, ParameterError):
+        signum = getattr(exc, "signum", signal.SIGINT)
+        return 128 + signum, _one_line(str(exc)) if str(exc) else "interrupted (Ctrl-C)"
+    if isinstance(exc, (ParameterError, FolderLocked)):
         return EXIT_BAD_INPUT, _one_line(in_cli_words(str(exc)))
     if isinstance(exc, MdwrinkleError):
         return EXIT_FAILURE, _one_line(in_cli_words(str(exc)))
@@ -140,8 +138,34 @@ def _one_line(text: str) -> str:
     return " ".join(text.split()) or "(no message)"
 
 
+def _terminated(signum, frame) -> None:
+    from mdwrinkle.errors import Interrupted
+
+    raise Interrupted(signum, "terminated (SIGTERM)")
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """While the block runs, SIGTERM raises :class:`~mdwrinkle.errors.Interrupted`
+    (as Ctrl-C raises KeyboardInterrupt), so it ends in one line and status 143;
+    the previous handler comes back after (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (see the module docstring)."""
+    with sigterm_as_interrupt():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     command = "mdwrinkle"
     try:
         parser = build_parser(requested_subcommands(argv))
@@ -156,8 +180,8 @@ def main(argv: list[str] | None = None) -> int:
         if handled is None or os.environ.get("MDWRINKLE_TRACEBACK"):
             raise
         status, message = handled
-        print(f"{command}: error: {message}" if status != EXIT_INTERRUPTED
-              else f"{command}: {message}", file=sys.stderr, flush=True)
+        print(f"{command}: {message}" if isinstance(exc, KeyboardInterrupt)
+              else f"{command}: error: {message}", file=sys.stderr, flush=True)
         return status
 
 

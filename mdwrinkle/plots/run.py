@@ -25,11 +25,10 @@ import matplotlib
 matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
-from mdtraj.formats import DCDTrajectoryFile  # noqa: E402
 
 from mdwrinkle.summary import RunSummary  # noqa: E402
 from mdwrinkle.geometry import split_chains  # noqa: E402
-from mdwrinkle.outputs import read_observables  # noqa: E402
+from mdwrinkle.outputs import atomic_path, dcd_file, read_observables  # noqa: E402
 from mdwrinkle.plots.animation import (  # noqa: E402
     MAX_FRAMES, FrameSpectra, animate_rings, choose_frames, common_magnification, magnified,
 )
@@ -89,7 +88,7 @@ def read_frames(folder: str | Path) -> np.ndarray:
     path = Path(folder) / "trajectory.dcd"
     if not path.is_file():
         return np.zeros((0, 0, 2))
-    with DCDTrajectoryFile(str(path), "r") as handle:
+    with dcd_file(path, "r") as handle:
         xyz = handle.read()[0]
     return xyz[:, :, :2].astype(float) / 10.0  # float32 Angstrom -> nm
 
@@ -444,7 +443,8 @@ def plot_run(folder: str | Path, gif: bool = True) -> list[Path]:
     for name, draw in FIGURES.items():
         if name.endswith(".gif") and not gif:
             continue
-        draw(folder, plots / name)
+        with atomic_path(plots / name) as tmp:  # a killed plot leaves the old figure or none
+            draw(folder, tmp)
         if (plots / name).exists():
             made.append(plots / name)
     return made

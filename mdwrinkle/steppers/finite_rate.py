@@ -49,9 +49,9 @@ import numpy as np
 import openmm
 
 from mdwrinkle import reference
-from mdwrinkle.errors import RunFailure
+from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.openmm_system import A2_PARAMETER, OpenMMRings
-from mdwrinkle.parameters import ModelParameters, SystemParameters
+from mdwrinkle.parameters import INT32_MAX, MAX_STEPS, ModelParameters, SystemParameters
 from mdwrinkle.stability import mode_eigenvalues
 from mdwrinkle.steppers.base import StepReport, Stepper, residuals
 
@@ -70,6 +70,44 @@ def automatic_time_step(model: ModelParameters, lambda_max: float | None = None)
     computed unless given)."""
     lambda_max = largest_eigenvalue(model, 0.0) if lambda_max is None else lambda_max
     return STABILITY_MARGIN * 2.0 / lambda_max
+
+
+def requested_time_step(system: SystemParameters, lambda_max: float | None = None) -> float:
+    """The time step a finite-rate run asks for, before :func:`time_grid` fits it to
+    ``delta``: ``protocol.dt``, or the scheme's automatic step; checked, so that
+    nothing unstable or uncountable starts.
+
+    Raises
+    ------
+    ParameterError
+        Explicit Euler with ``protocol.dt >= 2 / lambda_max`` (its stability
+        limit: the run would blow up, and the blow-up read as wrinkles); or a
+        rate so small that the run needs more than ``2^31 - 1`` time steps per
+        ``delta`` (OpenMM's ``step`` takes a C int) or ``2^63 - 1`` in all.
+    """
+    p = system.protocol
+    if p.scheme == "explicit":
+        lambda_max = largest_eigenvalue(system.model, 0.0) if lambda_max is None else lambda_max
+        limit = 2.0 / lambda_max
+        if p.dt >= limit:
+            raise ParameterError(
+                f"protocol.dt: got {p.dt!r}, at or above the stability limit of explicit Euler "
+                f"2 / lambda_max = {limit:.4g} for this system; accepted: 0 < dt < {limit:.4g}, "
+                f"0 (automatic: {STABILITY_MARGIN * limit:.4g}), or protocol.scheme = 'implicit'")
+        wanted = p.dt if p.dt > 0 else automatic_time_step(system.model, lambda_max)
+    else:
+        from mdwrinkle import implicit
+
+        wanted = p.dt if p.dt > 0 else implicit.automatic_time_step(system.model, p.rate, p.max_strain)
+    per_delta = p.delta / (p.rate * wanted)
+    total = per_delta * math.ceil(p.max_strain / p.delta)
+    if not (per_delta <= INT32_MAX and total <= MAX_STEPS):
+        lowest = max(p.delta / (INT32_MAX * wanted), p.max_strain / (MAX_STEPS * wanted))
+        raise ParameterError(
+            f"protocol.rate: got {p.rate!r}, for which the run needs {total:.3g} time steps of dt = "
+            f"{wanted:.4g} ({per_delta:.3g} per delta); accepted: rate >= {lowest:.3g} (at most "
+            f"{INT32_MAX} time steps per delta and {MAX_STEPS} in all), or a larger protocol.delta")
+    return wanted
 
 
 def time_grid(system: SystemParameters, dt: float | None = None) -> tuple[float, int]:
@@ -155,7 +193,7 @@ class FiniteRateStepper(OverdampedStepper):
         super().__init__(system, start)
         p = system.protocol
         self.lambda_max = largest_eigenvalue(system.model, 0.0)
-        wanted = p.dt if p.dt > 0 else automatic_time_step(system.model, self.lambda_max)
+        wanted = requested_time_step(system, self.lambda_max)
         self.dt, self.steps_per_delta = time_grid(system, wanted)
         self.rate_dt = p.delta / self.steps_per_delta
         # OpenMM's seed 0 means "pick one at random": shift so every seed is reproducible

@@ -34,7 +34,9 @@ from mdwrinkle import implicit, reference
 from mdwrinkle.errors import RunFailure
 from mdwrinkle.parameters import SystemParameters
 from mdwrinkle.steppers.base import StepReport, Stepper, residuals
-from mdwrinkle.steppers.finite_rate import FiniteRateStepper, OverdampedStepper, time_grid
+from mdwrinkle.steppers.finite_rate import (
+    FiniteRateStepper, OverdampedStepper, requested_time_step, time_grid,
+)
 
 
 #: Refactor ``I + dt H`` every this many steps: measured to move no event by more
@@ -54,8 +56,7 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
 
     def __init__(self, system: SystemParameters, start: np.ndarray):
         super().__init__(system, start)
-        p = system.protocol
-        wanted = p.dt if p.dt > 0 else implicit.automatic_time_step(system.model, p.rate, p.max_strain)
+        wanted = requested_time_step(system)
         dt, steps_per_delta = time_grid(system, wanted)
         self.dt_reductions: list[dict[str, float]] = []
         self._segment(0.0, dt, steps_per_delta, start, rng_state=None)
