@@ -102,23 +102,28 @@ def dcd_file(path: Path, mode: str) -> Iterator[DCDTrajectoryFile]:
         except (TypeError, ValueError) as exc:
             if mode == "r":
                 raise
-            raise OSError(_write_errno(path), f"the DCD writer failed ({exc})", str(path)) from None
+            code = _write_errno(path)
+            raise OSError(code, f"{os.strerror(code)} (mdtraj's DCD writer failed: {exc})",
+                          str(path)) from None
     finally:
         if fd is not None:
             os.close(fd)
 
 
 def _write_errno(path: Path) -> int:
-    """Why a write to ``path`` fails: the errno of reserving more space there
-    (ENOSPC, EFBIG), else EIO."""
+    """Why a write to ``path`` fails: the errno of appending 64 KiB to it (ENOSPC,
+    EFBIG, ...; the file is cut back after), else EIO."""
     try:
         fd = os.open(path, os.O_WRONLY)
     except OSError as exc:
         return exc.errno or errno.EIO
     try:
-        os.posix_fallocate(fd, 0, os.fstat(fd).st_size + 2**20)
-    except OSError as exc:
-        return exc.errno or errno.EIO
+        size = os.fstat(fd).st_size
+        try:
+            os.pwrite(fd, bytes(2**16), size)
+        except OSError as exc:
+            return exc.errno or errno.EIO
+        os.ftruncate(fd, size)
     finally:
         os.close(fd)
     return errno.EIO

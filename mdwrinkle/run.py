@@ -390,8 +390,8 @@ class ShrinkRun:
             raise RunFailure(f"step {self.step} (strain {self.strain_of(self.step):.6g}): {exc}") from exc
         except OSError as exc:  # disk full, file-size limit: the last checkpoint stands
             raise RunFailure(f"{describe_os_error(exc)} (at step {self.step}; the outputs up to "
-                             "the last checkpoint are kept: free the space and rerun the same "
-                             "command to resume)") from exc
+                             "the last checkpoint are kept: rerun the same command to resume "
+                             "once the cause is fixed)") from exc
         finally:
             stop.restore()
             for reporter in reporters[len(self.reporters):]:

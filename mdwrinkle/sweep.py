@@ -262,14 +262,34 @@ def read_table(path: str | Path) -> list[dict[str, Any]]:
     return [{k: (None if v == "" else parse_value(v)) for k, v in row.items()} for row in rows]
 
 
+def check_before_work(system: SystemParameters) -> None:
+    """What a run of ``system`` refuses before its first step and validation cannot see:
+    an OpenMM platform that is not installed; for a finite rate, an explicit step above
+    its stability limit or a run of too many time steps
+    (:func:`mdwrinkle.steppers.finite_rate.requested_time_step`)."""
+    from mdwrinkle.openmm_system import get_platform
+
+    get_platform(system.protocol.platform)
+    if system.protocol.kind == "finite_rate":
+        from mdwrinkle.steppers.finite_rate import requested_time_step
+
+        requested_time_step(system)
+
+
 def prepare(base: SystemParameters, points: Iterable[Mapping[str, Any]]):
-    """Validate every point; returns [(point, system)].  Raises before any work."""
+    """Validate every point; returns [(point, system)].  Raises before any work.
+
+    Each point's system is checked as a run would check it before its first
+    step (:func:`check_before_work`: the platform, a finite rate's time step),
+    so that a bad point stops the sweep before any point has started.
+    """
     prepared = []
     names: dict[str, int] = {}
     for index, point in enumerate(points):
         point = dict(point)
         try:
             system = point_system(base, point)
+            check_before_work(system)
         except ParameterError as exc:
             raise ParameterError(f"point {index} ({point_name(point)}): {exc}") from None
         name = point_name(point)

@@ -26,6 +26,7 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from mdwrinkle.errors import ParameterError  # noqa: E402
 from mdwrinkle.summary import RunSummary  # noqa: E402
 from mdwrinkle.geometry import split_chains  # noqa: E402
 from mdwrinkle.outputs import atomic_path, dcd_file, read_observables  # noqa: E402
@@ -437,6 +438,9 @@ def plot_run(folder: str | Path, gif: bool = True) -> list[Path]:
     folder = Path(folder)
     if not (folder / "summary.json").exists():
         return []
+    if not read_observables(folder / "observables.csv")["step"].size:
+        raise ParameterError(f"{folder / 'observables.csv'}: holds no rows, only its header: "
+                             "nothing to plot (rerun the run, with --overwrite to start afresh)")
     plots = folder / "plots"
     plots.mkdir(exist_ok=True)
     made = []

@@ -1,0 +1,406 @@
+"""Issue 20: each scenario of the second reliability probe, small and fast.
+
+Every scenario ends in a correct result or in one line on stderr with the
+exit status README.md documents (0 done, 2 bad input or a folder in use, 1 a
+run that failed midway, 130 Ctrl-C, 143 SIGTERM), and nothing written before
+is lost.  Tiny systems (N = 16, a few dozen steps) keep the module fast.
+"""
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mdwrinkle import cli
+from mdwrinkle.errors import Diverged, FolderLocked, ParameterError
+from mdwrinkle.folder_lock import RUN_LOCK, folder_lock
+from mdwrinkle.outputs import atomic_path, dcd_file
+from mdwrinkle.parameters import (
+    EventParameters, ModelParameters, NoiseParameters, ProtocolParameters, SystemParameters,
+    load_system, system_from_dict,
+)
+from mdwrinkle.run import ShrinkRun, run_shrink
+from mdwrinkle.run_folder import RunFolder
+from mdwrinkle.sanity import check_state, system_warnings
+from mdwrinkle.steppers import make_stepper
+from mdwrinkle.summary import RunSummary
+
+#: A quasi-static run of 10 steps (well under a second).
+TINY = {"model": {"N": 16, "R0": 3.0},
+        "protocol": {"kind": "quasistatic", "delta": 1e-3, "max_strain": 0.01, "report_every": 2,
+                     "trajectory_every": 3, "checkpoint_every": 4}}
+
+#: A finite-rate run of the same size (soft rungs, so that it goes unstable).
+FINITE = {"model": {"N": 16, "R0": 3.0, "J": 0.01, "V3": 1.0},
+          "protocol": {"kind": "finite_rate", "scheme": "explicit", "delta": 1e-3,
+                       "max_strain": 0.01, "rate": 0.01, "report_every": 2, "trajectory_every": 3,
+                       "checkpoint_every": 4}}
+
+
+def toml(data: dict) -> str:
+    return "".join(f"[{section}]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in values.items())
+                   for section, values in data.items())
+
+
+def merged(base: dict, **tables) -> dict:
+    return {name: {**base.get(name, {}), **tables.get(name, {})} for name in {*base, *tables}}
+
+
+def system_file(tmp_path: Path, data: dict, name: str = "system.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(toml(data))
+    return path
+
+
+def run_cli(args: list[str], capsys) -> tuple[int, str, str]:
+    status = cli.main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def one_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if "warning:" not in line]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def outputs_of(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+# ---------------------------------------------------------------- numerics read as physics
+@pytest.mark.parametrize("dt", [10.0, 0.006 * 3])
+def test_explicit_dt_above_the_stability_limit_is_refused_before_any_work(tmp_path, capsys, dt):
+    """Scenarios 'dt = 10 silently cut to 0.25' and 'dt just over the limit'."""
+    system = system_from_dict(merged(FINITE, protocol={"dt": dt}))
+    with pytest.raises(ParameterError, match=r"protocol\.dt: .*stability limit .*2 / lambda_max"):
+        make_stepper(system, np.zeros((32, 2)))
+    folder = tmp_path / "run"
+    status, _, err = run_cli(["run", system_file(tmp_path, system.to_dict()), "--out", folder,
+                              "--quiet", "--no-plots"], capsys)
+    assert status == 2 and "protocol.dt" in one_line(err) and "stability limit" in err
+    assert not (folder / "observables.csv").exists()
+
+
+def test_just_over_the_limit_is_refused_and_just_under_runs(tmp_path):
+    """Scenario 'dt = 0.006, just over the limit 0.005': the limit is the stepper's own."""
+    system = system_from_dict(FINITE)
+    limit = 2.0 / make_stepper(system, np.zeros((32, 2))).lambda_max
+    over = system.replace(protocol={"dt": limit * 1.2})
+    with pytest.raises(ParameterError, match=f"{limit:.4g}"):
+        make_stepper(over, np.zeros((32, 2)))
+    under = system.replace(protocol={"dt": limit * 0.5})
+    summary = run_shrink(under, tmp_path / "under")
+    assert summary["status"] == "completed"
+
+
+def test_a_dt_the_run_changes_is_stated(tmp_path, capsys):
+    """Scenario 'dt silently cut': summary.json and the header say asked and used."""
+    system = system_from_dict(FINITE)
+    limit = 2.0 / make_stepper(system, np.zeros((32, 2))).lambda_max
+    asked = limit * 0.45  # not a whole number of steps per delta: shortened
+    path = system_file(tmp_path, system.replace(protocol={"dt": asked}).to_dict())
+    status, out, _ = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
+    stepper = RunSummary.read(tmp_path / "run").stepper
+    assert status == 0 and stepper["dt_requested"] == asked and stepper["dt"] < asked
+    assert f"dt = {stepper['dt']:.4g} (asked {asked:.4g}" in out
+
+
+def test_a_diverging_run_fails_and_is_never_an_event(tmp_path, capsys):
+    """Scenarios 'temperature = 1e6 read as a first generation' and 'completed with an
+    energy of 3e62' (stop_at_breakdown = false): exit 1, status failed, no event."""
+    data = merged(FINITE, noise={"temperature": 1e6}, protocol={"stop_at_breakdown": False})
+    folder = tmp_path / "hot"
+    status, _, err = run_cli(["run", system_file(tmp_path, data), "--out", folder, "--quiet",
+                              "--no-plots"], capsys)
+    assert status == 1 and "diverged" in one_line(err)
+    assert "thermal motion swamps the model" in err  # warned before
+    summary = RunSummary.read(folder)
+    assert summary.status == "failed" and summary.events == {} and summary.first_generation is None
+    assert (folder / "checkpoint.npz").exists() and (folder / "observables.csv").exists()
+
+
+def test_check_state_refuses_non_finite_and_runaway_rings():
+    system = system_from_dict(TINY)
+    from mdwrinkle.geometry import initial_positions
+
+    good = initial_positions(system.model)
+    check_state(good, system, 0.0)
+    with pytest.raises(Diverged, match="no longer finite"):
+        check_state(np.where(np.arange(32)[:, None] == 3, np.nan, good), system, 0.1)
+    with pytest.raises(Diverged, match="beyond 4"):
+        check_state(good * 1e31, system, 0.1)  # the 3e62 energy of the probe
+
+
+def test_a_temperature_that_swamps_the_model_is_warned_about():
+    assert system_warnings(system_from_dict(FINITE)) == []
+    hot = system_from_dict(merged(FINITE, noise={"temperature": 1e6}))
+    assert any("swamps" in w for w in system_warnings(hot))
+
+
+def test_a_loose_ftol_is_warned_about():
+    """Scenario 'paper_cg with ftol = 1: one iteration per step, completed'."""
+    data = merged(TINY, protocol={"kind": "paper_cg", "ftol": 1.0})
+    assert any("ftol = 1 is too loose" in w for w in system_warnings(system_from_dict(data)))
+    assert system_warnings(system_from_dict(merged(TINY, protocol={"kind": "paper_cg"}))) == []
+
+
+# ---------------------------------------------------------------- one folder, one run
+def test_a_second_run_into_a_held_folder_is_refused_naming_the_holder(tmp_path, capsys):
+    """Scenario 'two runs into the same --out both exit 0, interleaved rows'."""
+    folder = tmp_path / "run"
+    path = system_file(tmp_path, TINY)
+    with RunFolder(folder).lock():
+        status, _, err = run_cli(["run", path, "--out", folder, "--quiet", "--no-plots"], capsys)
+        assert status == 2 and f"PID {os.getpid()}" in one_line(err)
+        assert [p.name for p in folder.iterdir()] == [RUN_LOCK]  # nothing written
+        with pytest.raises(FolderLocked):
+            run_shrink(system_from_dict(TINY), folder)
+    status, _, _ = run_cli(["run", path, "--out", folder, "--quiet", "--no-plots"], capsys)
+    assert status == 0 and not (folder / RUN_LOCK).exists()
+
+
+def test_plot_of_a_running_run_names_the_run(tmp_path, capsys):
+    """Scenario '`plot` of a running run says "not a run folder?"'."""
+    folder = tmp_path / "run"
+    with RunFolder(folder).lock():
+        status, _, err = run_cli(["plot", folder], capsys)
+    assert status == 2 and f"being run by PID {os.getpid()}" in one_line(err)
+
+
+def test_overwrite_clears_the_old_outputs_before_anything_new(tmp_path, capsys):
+    """Scenarios '--overwrite leaves the old checkpoint, summary, DCD and plots until the
+    first checkpoint' and '--overwrite --no-plots keeps the old plots'."""
+    folder = tmp_path / "run"
+    system = system_from_dict(TINY)
+    run_shrink(system, folder)
+    (folder / "plots").mkdir()
+    (folder / "plots" / "rings.gif").write_bytes(b"old")
+    (folder / ".trajectory.dcd.123.tmp.dcd").write_bytes(b"left by a killed writer")
+    (folder / "notes.txt").write_text("the user's own file")
+    ShrinkRun(system.replace(model={"J": 0.25}), folder, overwrite=True)  # killed before a step
+    left = set(outputs_of(folder))
+    assert left == {"parameters.json", "observables.csv", "topology.pdb", "notes.txt"}, left
+    status, _, err = run_cli(["run", system_file(tmp_path, system.to_dict()), "--out", folder,
+                              "--quiet", "--no-plots", "--overwrite"], capsys)
+    assert status == 0, err
+    assert not (folder / "plots").exists() and (folder / "notes.txt").exists()
+
+
+def test_a_killed_overwrite_can_be_rerun(tmp_path, capsys):
+    """Scenario 'a kill in that window makes the rerun crash (KeyError)'."""
+    folder = tmp_path / "run"
+    system = system_from_dict(TINY)
+    run_shrink(system, folder)
+    other = system.replace(model={"J": 0.25})
+    ShrinkRun(other, folder, overwrite=True)  # the kill: parameters and header of the new run only
+    status, _, err = run_cli(["run", system_file(tmp_path, other.to_dict()), "--out", folder,
+                              "--quiet", "--no-plots"], capsys)
+    assert status == 0, err
+    assert RunSummary.read(folder).parameters["model"]["J"] == 0.25
+
+
+# ---------------------------------------------------------------- files
+def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
+    """Scenario 'a killed plot leaves rings.gif at 0 bytes'."""
+    path = tmp_path / "rings.gif"
+    path.write_bytes(b"the old figure")
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_path(path) as tmp:
+            tmp.write_bytes(b"half")
+            raise KeyboardInterrupt
+    assert path.read_bytes() == b"the old figure" and os.listdir(tmp_path) == ["rings.gif"]
+
+
+def test_a_file_size_limit_ends_in_one_line_naming_the_file(tmp_path):
+    """Scenario '`ulimit -f` gives a 25-line TypeError and leaves trajectory.dcd.tmp'."""
+    import resource
+
+    data = merged(TINY, protocol={"trajectory_every": 1, "checkpoint_every": 40,
+                                  "max_strain": 0.04})
+    path = system_file(tmp_path, data)
+    folder = tmp_path / "run"
+    limit = 12_000  # above every file of the start, below the DCD of 40 frames
+
+    def limited():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    done = subprocess.run([sys.executable, "-m", "mdwrinkle.cli", "run", str(path), "--out",
+                           str(folder), "--quiet", "--no-plots"], capture_output=True, text=True,
+                          preexec_fn=limited, timeout=120)
+    assert done.returncode == 1, done.stderr
+    line = one_line(done.stderr)
+    assert "File too large" in line and str(folder) in line, line
+    assert not [p for p in folder.iterdir() if ".tmp" in p.name]
+    assert (folder / "parameters.json").exists() and (folder / "observables.csv").exists()
+
+
+def test_a_full_disk_midway_is_exit_1_naming_the_file(tmp_path, capsys, monkeypatch):
+    """Scenario 'ENOSPC exits 2 (not 1) and names no file'."""
+    import mdwrinkle.atomic_files as atomic_files
+
+    real = atomic_files.os.replace
+
+    def full_disk(src, dst):
+        if Path(dst).name == "spectra.npz":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(atomic_files.os, "replace", full_disk)
+    folder = tmp_path / "run"
+    status, _, err = run_cli(["run", system_file(tmp_path, TINY), "--out", folder, "--quiet",
+                              "--no-plots"], capsys)
+    assert status == 1
+    assert f"{folder / 'spectra.npz'}: No space left on device" in one_line(err)
+    assert not [p for p in folder.iterdir() if ".tmp" in p.name]
+
+
+def test_a_folder_that_cannot_be_written_is_exit_2_before_work(tmp_path, capsys):
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        if os.access(folder, os.W_OK):
+            pytest.skip("running as root: permissions are not enforced")
+        status, _, err = run_cli(["run", system_file(tmp_path, TINY), "--out", folder, "--quiet",
+                                  "--no-plots"], capsys)
+    finally:
+        folder.chmod(0o700)
+    assert status == 2 and str(folder) in one_line(err)
+
+
+def test_a_non_ascii_folder_works_dcd_included(tmp_path, capsys):
+    """Scenario 'a non-ASCII --out (résumé) crashes at the first checkpoint'."""
+    folder = tmp_path / "résumé"
+    system = system_from_dict(TINY)
+    run = ShrinkRun(system, folder)
+    run.run(max_steps=5)  # a checkpoint with frames, then a resume
+    status, _, err = run_cli(["run", system_file(tmp_path, system.to_dict()), "--out", folder,
+                              "--quiet", "--no-plots"], capsys)
+    assert status == 0, err
+    with dcd_file(folder / "trajectory.dcd", "r") as handle:
+        frames = handle.read()[0]
+    assert len(frames) == len(np.load(folder / "trajectory_strain.npy")) >= 4
+
+
+# ---------------------------------------------------------------- tracebacks on accepted inputs
+@pytest.mark.parametrize("table, key, value, words", [
+    ("noise", "seed", 2**31 - 1, "<= 2147483646"),
+    ("protocol", "max_iterations", 10**11, "<= 2147483647"),
+    ("model", "R0", 1e308, "<= 1e+08"),
+    ("protocol", "delta", -1e-3, "0 < value < 1"),
+])
+def test_values_beyond_what_openmm_or_a_step_count_takes_are_refused(tmp_path, capsys, table, key,
+                                                                    value, words):
+    """Scenarios 'seed = 2147483647', 'max_iterations = 1e11', 'R0 = 1e308 blames R1'."""
+    path = system_file(tmp_path, merged(TINY, **{table: {key: value}}))
+    status, _, err = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
+    line = one_line(err)
+    assert status == 2 and f"{table}.{key}: got" in line and words in line, line
+
+
+def test_the_largest_seed_runs(tmp_path):
+    system = system_from_dict(merged(FINITE, noise={"seed": 2**31 - 2}))
+    assert run_shrink(system, tmp_path / "run")["status"] == "completed"
+
+
+def test_a_rate_that_needs_too_many_steps_is_refused(tmp_path, capsys):
+    """Scenario 'rate = 1e-300'."""
+    path = system_file(tmp_path, merged(FINITE, protocol={"rate": 1e-300}))
+    status, _, err = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
+    assert status == 2 and "protocol.rate: got 1e-300" in one_line(err)
+
+
+@pytest.mark.parametrize("build, key", [
+    (lambda: ModelParameters(N=3), "model.N"),
+    (lambda: ProtocolParameters(delta=-1e-3), "protocol.delta"),
+    (lambda: NoiseParameters(seed=2**31), "noise.seed"),
+    (lambda: EventParameters(mode_gap=1.5), "events.mode_gap"),
+    (lambda: ModelParameters(R0="15"), "model.R0"),
+    (lambda: SystemParameters(model={"N": 16}), "model"),
+])
+def test_dataclasses_built_directly_are_validated(build, key):
+    """Scenario 'ModelParameters(N=3) built directly in Python (no validation)'."""
+    with pytest.raises(ParameterError) as info:
+        build()
+    assert str(info.value).startswith(key)
+
+
+def test_max_iterations_as_a_float_is_refused():
+    with pytest.raises(ParameterError, match="protocol.max_iterations: expected int"):
+        ProtocolParameters(max_iterations=1e11)
+
+
+def test_dataclasses_built_directly_store_typed_values():
+    model = ModelParameters(N=np.int64(16), R0=3)
+    assert type(model.N) is int and type(model.R0) is float
+
+
+def test_a_utf8_bom_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + toml(TINY).encode())
+    assert load_system(path).model.N == 16
+
+
+def test_a_utf16_system_file_and_metrology_csv_are_named(tmp_path, capsys):
+    """Scenario 'a UTF-16 metrology CSV' (traceback)."""
+    csv = tmp_path / "data.csv"
+    csv.write_text("R,h,wavelength\n1,2,3\n", encoding="utf-16")
+    status, _, err = run_cli(["metrology", csv], capsys)
+    assert status == 2 and "UTF-16" in one_line(err) and str(csv) in err
+    path = tmp_path / "system.toml"
+    path.write_text(toml(TINY), encoding="utf-16")
+    with pytest.raises(ParameterError, match="encoded as UTF-16"):
+        load_system(path)
+
+
+def test_plot_of_a_header_only_observables_file_is_one_line(tmp_path, capsys):
+    folder = tmp_path / "run"
+    run_shrink(system_from_dict(TINY), folder)
+    observables = folder / "observables.csv"
+    observables.write_text("".join(observables.read_text().splitlines(keepends=True)[:2]))
+    status, _, err = run_cli(["plot", folder], capsys)
+    assert status == 2 and "holds no rows" in one_line(err)
+
+
+def test_a_sweep_checks_every_point_before_it_starts_any(tmp_path, capsys):
+    """Scenario '`sweep` with a bad platform fails after work starts'."""
+    path = system_file(tmp_path, TINY)
+    out = tmp_path / "sweep"
+    status, _, err = run_cli(["sweep", path, "--set", "protocol.platform=Reference,Nowhere",
+                              "--out", out, "--workers", "1"], capsys)
+    assert status == 2 and "point 1" in one_line(err) and "Nowhere" in err
+    assert not out.exists() or not any(out.iterdir())
+
+
+# ---------------------------------------------------------------- signals
+def test_sigterm_checkpoints_and_exits_143_and_the_rerun_resumes(tmp_path):
+    """Scenario 'SIGTERM is silent'."""
+    data = merged(TINY, protocol={"delta": 2e-4, "max_strain": 0.06, "checkpoint_every": 20})
+    path = system_file(tmp_path, data)
+    folder = tmp_path / "run"
+    command = [sys.executable, "-m", "mdwrinkle.cli", "run", str(path), "--out", str(folder),
+               "--quiet", "--no-plots"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (folder / "checkpoint.npz").exists() and time.time() < deadline:
+        time.sleep(0.02)
+    process.send_signal(signal.SIGTERM)
+    err = process.communicate(timeout=60)[1]
+    if process.returncode == 0:
+        pytest.skip("the run finished before SIGTERM arrived")
+    assert process.returncode == 143, err
+    assert one_line(err).startswith("mdwrinkle run: terminated (SIGTERM) at step")
+    summary = RunSummary.read(folder)
+    assert summary.status == "running" and not summary.finished
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert RunSummary.read(folder).finished
