@@ -220,6 +220,26 @@ def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
     assert path.read_bytes() == b"the old figure" and os.listdir(tmp_path) == ["rings.gif"]
 
 
+def test_a_killed_plot_keeps_the_old_figure(tmp_path, monkeypatch):
+    """Scenario 'a killed `mdwrinkle plot` leaves rings.gif at 0 bytes'."""
+    from mdwrinkle.plots import run as plots_run
+
+    folder = tmp_path / "run"
+    run_shrink(system_from_dict(TINY), folder)
+    (folder / "plots").mkdir()
+    (folder / "plots" / "rings.gif").write_bytes(b"GIF89a the old animation")
+
+    def killed_midway(run_folder, out):
+        Path(out).write_bytes(b"")  # what a writer leaves when it is killed
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots_run, "FIGURES", {"rings.gif": killed_midway})
+    with pytest.raises(KeyboardInterrupt):
+        plots_run.plot_run(folder)
+    assert os.listdir(folder / "plots") == ["rings.gif"]
+    assert (folder / "plots" / "rings.gif").read_bytes() == b"GIF89a the old animation"
+
+
 def test_a_file_size_limit_ends_in_one_line_naming_the_file(tmp_path):
     """Scenario '`ulimit -f` gives a 25-line TypeError and leaves trajectory.dcd.tmp'."""
     import resource
@@ -313,10 +333,18 @@ def test_the_largest_seed_runs(tmp_path):
 
 
 def test_a_rate_that_needs_too_many_steps_is_refused(tmp_path, capsys):
-    """Scenario 'rate = 1e-300'."""
+    """Scenario 'rate = 1e-300' (explicit Euler: too many time steps)."""
     path = system_file(tmp_path, merged(FINITE, protocol={"rate": 1e-300}))
     status, _, err = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
     assert status == 2 and "protocol.rate: got 1e-300" in one_line(err)
+
+
+def test_a_vanishing_rate_with_the_implicit_scheme_is_warned_and_fails_in_one_line(tmp_path, capsys):
+    """Scenario 'rate = 1e-300' (implicit Euler: a step of 1e297 time units, whose noise
+    drift is warned about before and whose first step fails in one line)."""
+    path = system_file(tmp_path, merged(FINITE, protocol={"rate": 1e-300, "scheme": "implicit"}))
+    status, _, err = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
+    assert status == 1 and "step 1" in one_line(err) and "drifts" in err
 
 
 @pytest.mark.parametrize("build, key", [
