@@ -283,18 +283,22 @@ def test_a_full_disk_midway_is_exit_1_naming_the_file(tmp_path, capsys, monkeypa
     assert not [p for p in folder.iterdir() if ".tmp" in p.name]
 
 
-def test_a_folder_that_cannot_be_written_is_exit_2_before_work(tmp_path, capsys):
-    folder = tmp_path / "locked"
-    folder.mkdir()
-    folder.chmod(0o500)
-    try:
-        if os.access(folder, os.W_OK):
-            pytest.skip("running as root: permissions are not enforced")
-        status, _, err = run_cli(["run", system_file(tmp_path, TINY), "--out", folder, "--quiet",
-                                  "--no-plots"], capsys)
-    finally:
-        folder.chmod(0o700)
-    assert status == 2 and str(folder) in one_line(err)
+def test_a_folder_that_cannot_be_made_is_exit_2_before_work(tmp_path, capsys, monkeypatch):
+    """EACCES before any work: exit 2, one line naming the folder (permissions are
+    simulated: as root they are not enforced)."""
+    folder = tmp_path / "forbidden"
+    real_mkdir = Path.mkdir
+
+    def no_permission(self, *args, **kwargs):
+        if self == folder:
+            raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(self))
+        return real_mkdir(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "mkdir", no_permission)
+    status, _, err = run_cli(["run", system_file(tmp_path, TINY), "--out", folder, "--quiet",
+                              "--no-plots"], capsys)
+    line = one_line(err)
+    assert status == 2 and str(folder) in line and "Permission denied" in line, line
 
 
 def test_a_non_ascii_folder_works_dcd_included(tmp_path, capsys):
