@@ -109,6 +109,23 @@ def test_run_with_set_warns_when_no_onset_is_possible(tmp_path, capsys, monkeypa
                                   "__protocol.delta_0.001__protocol.report_every_5__protocol."
                                   "trajectory_every_5__protocol.checkpoint_every_10")
     assert RunSummary.read(folder).warnings == []
+    # mdwrinkle plot names that run by the same options (its folder is checked, not guessed)
+    import argparse
+
+    from mdwrinkle.cli.plot import run_folder
+
+    same = sets(*TINY[:2], "protocol.max_strain=0.025", *TINY[2:])[1::2]
+    assert run_folder(argparse.Namespace(target=None, set=same)).resolve() == folder
+    capsys.readouterr()
+    other = [t.replace("protocol.delta=1e-3", "protocol.delta=5e-4") for t in same]
+    (tmp_path / "runs" / folder.name.replace("0.001", "0.0005")).mkdir()
+    folder.replace(tmp_path / "runs" / folder.name.replace("0.001", "0.0005"))
+    assert main(["plot", *sets(*other)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "holds a run of another system (protocol.delta = 0.001 " \
+        "there, 0.0005 here)" in err
+    assert main(["plot", str(tmp_path), *sets("model.J=1")]) == 2
+    assert "--set: names a run by its system" in capsys.readouterr().err
 
 
 def test_after_run_warning_when_s_c_is_inside_but_nothing_grew():

@@ -1,4 +1,10 @@
-"""``mdwrinkle plot RUN_DIR``: draw (or redraw) the figures of an existing run folder."""
+"""``mdwrinkle plot [RUN_DIR | SYSTEM.toml] [--set KEY=VALUE ...]``: (re)draw a run's figures.
+
+The run is named either by its folder, or as ``mdwrinkle run`` names it: by
+the same system file and ``--set`` options, whose run is in the folder
+``mdwrinkle run`` writes by default (``runs/default__model.J_0.05`` for
+``--set model.J=0.05``).  That folder must hold a run of exactly that system.
+"""
 
 from __future__ import annotations
 
@@ -6,16 +12,49 @@ import argparse
 import time
 from pathlib import Path
 
+from mdwrinkle.cli.system_options import add_set_option, folder_name, system_from_args
+from mdwrinkle.errors import ParameterError
+
+
+def first_difference(recorded: dict, wanted: dict) -> str | None:
+    """``table.key: recorded vs wanted`` of the first key where two systems differ, or None."""
+    for section, values in wanted.items():
+        for key, value in values.items():
+            held = recorded.get(section, {}).get(key)
+            if held != value:
+                return f"{section}.{key} = {held!r} there, {value!r} here"
+    return None
+
+
+def run_folder(args: argparse.Namespace) -> Path:
+    """The run folder the arguments name (see the module docstring)."""
+    from mdwrinkle.summary import RunSummary
+
+    target = args.target
+    if target is not None and not target.endswith(".toml"):
+        if args.set:
+            raise ParameterError("--set: names a run by its system, as `mdwrinkle run` does; "
+                                 "give a system file or none, not a run folder")
+        return Path(target)
+    system, _ = system_from_args(argparse.Namespace(system=target, set=args.set))
+    folder = Path("runs") / folder_name(argparse.Namespace(system=target, set=args.set))
+    recorded = RunSummary.read(folder).parameters  # a one-line error if nothing ran there
+    difference = first_difference(recorded, system.to_dict())
+    if difference is not None:
+        raise ParameterError(f"{folder}: holds a run of another system ({difference}); give "
+                             "its folder")
+    return folder
+
 
 def plot_main(args: argparse.Namespace) -> int:
-    """Draw every figure of ``args.run_dir`` into its ``plots/``; print what was written."""
+    """Draw every figure of the run into its ``plots/``; print what was written."""
+    folder = run_folder(args)
     from mdwrinkle.errors import RunFailure, describe_os_error
     from mdwrinkle.folder_lock import RUN_LOCK, folder_lock
     from mdwrinkle.plots import plot_run
     from mdwrinkle.plots.run import read_summary
     from mdwrinkle.summary import record_plots
 
-    folder = Path(args.run_dir)
     if not folder.is_dir():
         read_summary(folder)  # ParameterError naming the folder: it holds no run
     with folder_lock(folder, RUN_LOCK, advice="plot it when that run has ended"):
@@ -34,10 +73,15 @@ def plot_main(args: argparse.Namespace) -> int:
 def add_cli(subparsers) -> None:
     parser = subparsers.add_parser(
         "plot", help="draw the figures of an existing run folder",
-        description="Draw the figures of a run folder (written by `mdwrinkle run`) into its plots/: "
+        description="Draw the figures of a run (written by `mdwrinkle run`) into its plots/: "
                     "spectrogram.png (log power of the outer chain's modes against strain), "
                     "rings.gif (the rings over the run, displacement magnified), rings.png, "
-                    "spectra.png and observables.png.",
+                    "spectra.png and observables.png. Name the run by its folder, or by the "
+                    "system file and --set options it was run with (its default folder).",
     )
-    parser.add_argument("run_dir", metavar="RUN_DIR", help="run folder (holds summary.json)")
+    parser.add_argument("target", nargs="?", default=None, metavar="RUN_DIR | SYSTEM.toml",
+                        help="run folder (holds summary.json), or the system file the run used; "
+                             "default: the packaged default system")
+    add_set_option(parser, help="a key the run was run with, as for mdwrinkle run "
+                                "(repeatable): selects its default folder runs/<name>__<keys>")
     parser.set_defaults(func=plot_main)

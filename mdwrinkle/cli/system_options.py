@@ -1,8 +1,8 @@
 """The options that name a system on the command line: ``[SYSTEM]`` and ``--set KEY=VALUE``.
 
-``run``, ``stability``, ``show`` (and ``plot``, for a run folder's recorded
-system) take them from :func:`add_system_arguments`; ``sweep`` takes lists
-(``--set KEY=V1,V2``).  Every ``--set`` text is read by
+``run``, ``stability`` and ``show`` take them from :func:`add_system_arguments`;
+``plot`` takes the same to find the run they name (:func:`folder_name`, the
+folder ``run`` writes by default); ``sweep`` takes lists (``--set KEY=V1,V2``).  Every ``--set`` text is read by
 :func:`mdwrinkle.configuration.parse_assignment`, one parser for all.
 """
 
