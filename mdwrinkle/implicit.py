@@ -371,6 +371,7 @@ class LinearlyImplicitStepper:
         self._factor = None
         self._factor_step = -1
         self._factor_positions = None
+        self._forces = None  # forces at (self._x, step), once computed
 
     # -------------------------------------------------------------- state
     @property
@@ -382,6 +383,13 @@ class LinearlyImplicitStepper:
     def step(self) -> int:
         """Steps taken since strain 0."""
         return self._step
+
+    def forces(self) -> np.ndarray:
+        """Forces of Eq. (sim) at the current state (do not modify): evaluated once, and
+        that evaluation is the right-hand side of the next step."""
+        if self._forces is None:
+            self._forces = reference.forces(self._x, self.model, self.a2)
+        return self._forces
 
     @property
     def strain(self) -> float:
@@ -447,7 +455,7 @@ class LinearlyImplicitStepper:
         if x.shape != self._x.shape:
             raise ParameterError(f"state.positions: got shape {x.shape}; accepted: {self._x.shape}")
         self._x = x
-        self._step = int(state["step"])
+        self._step, self._forces = int(state["step"]), None
         self._rng.bit_generator.state = json.loads(str(state["rng_state"]))
         self._factor, self._factor_positions, self._factor_step = None, None, -1
         if "factor_positions" in state:
@@ -480,17 +488,16 @@ class LinearlyImplicitStepper:
     def _advance(self, n_steps: int, model: ModelParameters, order: np.ndarray, shape) -> None:
         for _ in range(n_steps):
             x, k = self._x, self._step
-            a2 = model.a2_0 * (1.0 - self._strain_at(k))
             if self._factor is None or k - self._factor_step >= self.jacobian_every:
                 self._factorize(x, k)
-            rhs = self.dt * reference.forces(x, model, a2)
+            rhs = self.dt * self.forces()
             rhs += self._noise * self._rng.standard_normal(shape)
             folded = scipy.linalg.cho_solve_banded((self._factor, False), rhs.reshape(-1)[order],
                                                    check_finite=False)
             dx = np.empty(self._x.size)
             dx[order] = folded
             self._x = x + dx.reshape(shape)
-            self._step = k + 1
+            self._step, self._forces = k + 1, None
             if not np.all(np.isfinite(self._x)):
                 raise RunFailure(f"positions: not finite after step {self._step}; "
                                  f"accepted: a smaller protocol.dt")
@@ -513,12 +520,11 @@ class ExplicitEulerStepper(LinearlyImplicitStepper):
         """Take ``n_steps`` explicit Euler steps of size ``dt``."""
         if int(n_steps) != n_steps or n_steps < 0:
             raise ParameterError(f"n_steps: got {n_steps!r}; accepted: an integer >= 0")
-        model, shape = self.model, self._x.shape
+        shape = self._x.shape
         for _ in range(int(n_steps)):
-            a2 = model.a2_0 * (1.0 - self._strain_at(self._step))
-            x = self._x + self.dt * reference.forces(self._x, model, a2)
+            x = self._x + self.dt * self.forces()
             self._x = x + self._noise * self._rng.standard_normal(shape)
-            self._step += 1
+            self._step, self._forces = self._step + 1, None
         if not np.all(np.isfinite(self._x)):
             raise RunFailure(f"positions: not finite after step {self._step}; "
                              f"accepted: protocol.dt < 2 / lambda_max")

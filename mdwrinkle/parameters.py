@@ -69,6 +69,13 @@ PROTOCOL_KINDS = tuple(STEPPERS)
 #: per run, or the NumPy reference that validates it.
 ENGINES = ("openmm", "reference")
 
+#: ``protocol.delta`` of a system that leaves it at 0, by ``protocol.kind``.  The
+#: shrink step of the minimizing protocols is the paper's; finite rate only looks
+#: every delta (its time step is apart): 5e-4 resolves the events to 5e-4 of
+#: strain while the looks (events, rows) cost 8 % of the stepping at N = 200
+#: (analysis/BENCHMARK.md, ``benchmark.py --goals``).
+DEFAULT_DELTA = {"quasistatic": 1e-5, "paper_cg": 1e-5, "finite_rate": 5e-4}
+
 #: Accepted values of ``protocol.scheme`` (time stepping of ``finite_rate``).
 SCHEMES = ("auto", "explicit", "implicit")
 
@@ -189,9 +196,11 @@ class ProtocolParameters(_CheckedOnBuild):
         "gradients after each shrink step, stopped by ftol",
     )
     delta: float = _param(
-        1e-5, UNIT_OPEN,
+        0.0, _check(float, "a finite number with 0 <= value < 1 (0: the protocol's default)",
+                    lambda v: _finite(v) and 0 <= v < 1),
         "strain per step of the run (quasistatic, paper_cg: the shrink step of a2 relative to "
-        "a2_0; finite_rate: the strain between two looks at the rings)",
+        "a2_0; finite_rate: the strain between two looks at the rings, independent of dt); "
+        "0 = the protocol's default: 1e-5 (quasistatic, paper_cg), 5e-4 (finite_rate)",
     )
     rate: float = _param(
         2e-4, POSITIVE, "finite_rate: strain per unit time (time in units of the mobility, 1)"
@@ -289,6 +298,10 @@ class ProtocolParameters(_CheckedOnBuild):
     stop_at_breakdown: bool = _param(
         True, _check(bool, "true or false"), "stop when the inner chain crosses the outer chain"
     )
+
+    def __post_init__(self):
+        if self.delta == 0:  # the protocol's default (frozen: set once, here)
+            object.__setattr__(self, "delta", DEFAULT_DELTA.get(self.kind, DEFAULT_DELTA["quasistatic"]))
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from mdwrinkle.geometry import ring
 from mdwrinkle.parameters import system_from_dict
 from mdwrinkle.run import run_shrink
 from mdwrinkle.stability import circular_equilibrium, dispersion, linear_onset, lowest_mode
-from mdwrinkle.steppers.finite_rate import FiniteRateStepper, automatic_time_step, time_grid
+from mdwrinkle.steppers.finite_rate import FiniteRateStepper, automatic_time_step, requested_time_step
 
 #: The finite-mode reading of issue 9 (bond normals, soft rungs): linear onset
 #: s_c = 0.089 at n_c = 33; under the finite rate a first generation n ~ 70.
@@ -82,13 +82,15 @@ def test_growth_rate_of_the_unstable_mode_is_minus_its_eigenvalue():
     assert amplitudes[-1] > 20 * amplitudes[0]  # it grew, as exp(4)
 
 
-def test_automatic_time_step_is_stable_and_fits_the_strain_grid():
+def test_automatic_time_step_is_stable_and_set_by_the_springs_alone():
     system = finite_rate(dt=0.0)
-    dt, steps = time_grid(system)
-    assert dt <= automatic_time_step(system.model) * (1 + 1e-12)
-    assert steps * dt * system.protocol.rate == pytest.approx(system.protocol.delta, rel=1e-12)
+    dt = FiniteRateStepper(system, _start(system)).dt
+    assert dt == automatic_time_step(system.model)
+    # the look interval is not a whole number of steps, and dt does not depend on it
+    assert FiniteRateStepper(finite_rate(dt=0.0, delta=7e-4), _start(system)).dt == dt
     # k = 2 V1 = 100 springs: lambda_max ~ 4 k = 400, dt ~ 1 / 400
     assert 0.002 < dt < 0.003
+    assert requested_time_step(finite_rate(dt=0.001)) == 0.001
 
 
 def test_integrator_shrinks_a2_exactly_and_stays_in_the_plane(tmp_path):
@@ -98,7 +100,7 @@ def test_integrator_shrinks_a2_exactly_and_stays_in_the_plane(tmp_path):
     with np.load(tmp_path / "final_state.npz") as final:
         assert float(final["a2"]) == pytest.approx(system.model.a2_at(0.01), rel=1e-13)
         assert final["positions"].shape == (400, 2)
-    assert summary["stepper"]["dt"] == pytest.approx(time_grid(system)[0])
+    assert summary["stepper"]["dt"] == automatic_time_step(system.model)
 
 
 #: The rate series: a decade of rates, and the middle one at half the time step.
@@ -114,7 +116,7 @@ def rate_series(tmp_path_factory):
     out = tmp_path_factory.mktemp("rates")
     runs = {}
     for rate, dt in [(rate, "auto") for rate in RATES] + [(1e-3, "half")]:
-        step = time_grid(finite_rate(rate=rate))[0] / 2 if dt == "half" else 0.0
+        step = automatic_time_step(finite_rate().model) / 2 if dt == "half" else 0.0
         system = finite_rate(rate=rate, dt=step, max_strain=0.2 if rate == 1e-3 else 0.25,
                              report_every=1000, trajectory_every=1000, checkpoint_every=1000)
         runs[(rate, dt)] = run_shrink(system, out / f"{rate}_{dt}")

@@ -80,3 +80,90 @@ def test_results_are_written_before_the_plots_and_no_gif_keeps_the_others(tmp_pa
     assert seen["summary.json"] and seen["final_state.npz"]
     made = {p.name for p in (folder / "plots").iterdir()}
     assert "rings.gif" not in made and {"spectrogram.png", "rings.png", "observables.png"} <= made
+
+
+# ------------------------------------------------ the finite-rate time step apart from the looks
+#: The finite-mode reading of the default system (tests/test_finite_rate.py MODEL).
+MODEL = {"N": 200, "R0": 15.0, "a3": 0.3, "V1": 50.0, "V2": 2.0, "V3": 1.0, "J": 0.01,
+         "bending": "bond"}
+
+
+def finite_rate(**protocol):
+    return system_from_dict({"model": MODEL, "protocol": {"kind": "finite_rate", "max_strain": 0.2,
+                                                          "platform": "Reference", **protocol}})
+
+
+def test_each_protocol_has_its_default_delta():
+    from mdwrinkle.parameters import DEFAULT_DELTA
+
+    assert system_from_dict({}).protocol.delta == DEFAULT_DELTA["quasistatic"] == 1e-5
+    assert finite_rate().protocol.delta == DEFAULT_DELTA["finite_rate"]
+    assert finite_rate(delta=1e-5).protocol.delta == 1e-5
+
+
+def looked_at(system, strains):
+    """The stepper of ``system`` after looking at each of ``strains`` in turn."""
+    from mdwrinkle.geometry import initial_positions, seeded_noise
+    from mdwrinkle.steppers import make_stepper
+
+    start = initial_positions(system.model) + seeded_noise(2 * system.model.N, 1e-6, 0, draw=0)
+    stepper = make_stepper(system, start)
+    reports = [stepper.advance(s) for s in strains]
+    return stepper, reports
+
+
+@pytest.mark.parametrize("scheme, dt, rate, end, looks", [
+    # implicit: 3 steps per 1e-3 of strain; explicit: 4000 steps to the end
+    ("implicit", 1 / 9, 3e-3, 0.01, (10, 77)),
+    ("explicit", 0.0023, 1e-3, 0.0092, (10, 70)),
+])
+def test_how_often_a_run_looks_changes_no_trajectory(scheme, dt, rate, end, looks):
+    """The engine steps on its own grid: looking every delta (implicit: 2.6 looks per step;
+    explicit: a look every 57.1 steps, none on a step but the last) leaves the state at a
+    common step bit-identical."""
+    finals = []
+    for n in looks:
+        system = finite_rate(scheme=scheme, dt=dt, rate=rate, delta=end / n)
+        stepper, reports = looked_at(system, [end * k / n for k in range(1, n + 1)])
+        assert stepper.dt == dt and stepper.strain == end
+        assert sum(r.work for r in reports) == round(end / (rate * dt))
+        finals.append(stepper.positions)
+    np.testing.assert_array_equal(finals[0], finals[1])
+
+
+def test_a_look_between_steps_interpolates_the_two_steps_around_it():
+    system = finite_rate(scheme="implicit", dt=1 / 9, rate=3e-3, delta=1e-4)
+    step = 3e-3 / 9  # strain per step
+    stepper, _ = looked_at(system, [step, 1.25 * step])  # a step, then a quarter into the next
+    behind, ahead = looked_at(system, [step])[0].positions, looked_at(system, [2 * step])[0].positions
+    np.testing.assert_allclose(stepper.positions, behind + 0.25 * (ahead - behind), rtol=0, atol=1e-14)
+    assert stepper.strain == 1.25 * step and stepper.a2 == system.model.a2_at(1.25 * step)
+
+
+def test_the_implicit_scheme_evaluates_the_forces_once_per_step(monkeypatch):
+    from mdwrinkle import reference
+
+    calls = []
+    forces = reference.forces
+    monkeypatch.setattr(reference, "forces", lambda *a, **k: calls.append(1) or forces(*a, **k))
+    system = finite_rate(scheme="implicit", dt=1 / 9, rate=3e-3, delta=1e-4)
+    _, reports = looked_at(system, [1e-4 * k for k in range(1, 31)])  # 3 looks per step
+    steps = sum(r.work for r in reports)
+    assert steps == 9 and len(calls) == steps + 1  # one per state: the start and each step's
+
+
+def test_events_do_not_move_with_how_often_the_run_looks(tmp_path):
+    """The default system at its automatic dt, looked at every 5e-4 and every 2e-4 of
+    strain: the same trajectory, so its events agree within the coarser look (5e-4)."""
+    from mdwrinkle.parameters import default_system
+    from mdwrinkle.run import run_shrink
+
+    events = {}
+    for delta in (5e-4, 2e-4):
+        system = default_system().replace(protocol={
+            "delta": delta, "report_every": 10_000, "trajectory_every": 10_000,
+            "checkpoint_every": 10_000})
+        summary = run_shrink(system, tmp_path / str(delta))
+        events[delta] = {name: summary[name]["strain"] for name in ("first_generation", "breakdown")}
+    for name in ("first_generation", "breakdown"):
+        assert abs(events[5e-4][name] - events[2e-4][name]) <= 5e-4 + 1e-12, events

@@ -26,9 +26,18 @@ which sets the context parameter a2 of the inner springs itself, so a whole
 interval between two looks of the run is one ``integrator.step`` call with no
 Python per step.  It is stable for ``dt < 2 / lambda_max``; ``dt = 0`` picks
 ``1 / lambda_max`` of the exact Hessian at the start
-(:func:`automatic_time_step`).  The step is shortened so that a whole number
-of steps spans each ``delta`` of strain (:func:`time_grid`); the run states
-the ``dt`` it used.
+(:func:`automatic_time_step`).
+
+The time step apart from the looks.  ``dt`` (or its automatic value) is set
+by stability and accuracy alone; ``protocol.delta`` is only how often the
+run looks at the rings (rows, spectra, events).  The dynamics steps on its
+own time grid ``t_k = k dt`` whatever ``delta``, so ``delta`` changes no
+trajectory (tests/test_speed.py).  A look at strain ``s`` takes the engine
+to the first step at or past ``s``, keeping the step before it, and the
+state at ``s`` is the linear interpolation between those two steps (their
+positions and forces; exact where a step lands on ``s``): the time-stepping
+scheme's own first-order accuracy, no force evaluation beyond the steps'.
+A look is then cheap, and several looks may fall within one step.
 
 Reproducibility: the integrator's random numbers come from
 ``noise.seed``; the checkpoint is OpenMM's own (``Context.createCheckpoint``:
@@ -73,9 +82,9 @@ def automatic_time_step(model: ModelParameters, lambda_max: float | None = None)
 
 
 def requested_time_step(system: SystemParameters, lambda_max: float | None = None) -> float:
-    """The time step a finite-rate run asks for, before :func:`time_grid` fits it to
-    ``delta``: ``protocol.dt``, or the scheme's automatic step; checked, so that
-    nothing unstable or uncountable starts.
+    """The time step of a finite-rate run: ``protocol.dt``, or the scheme's automatic
+    step; set by stability and accuracy alone, never by ``protocol.delta`` (module
+    docstring); checked, so that nothing unstable or uncountable starts.
 
     Raises
     ------
@@ -110,14 +119,9 @@ def requested_time_step(system: SystemParameters, lambda_max: float | None = Non
     return wanted
 
 
-def time_grid(system: SystemParameters, dt: float | None = None) -> tuple[float, int]:
-    """``(dt_used, steps_per_delta)``: the largest step ``<= dt`` (``protocol.dt``, or
-    :func:`automatic_time_step` for 0) that puts a whole number of steps in each
-    ``delta`` of strain, ``rate * dt_used * steps_per_delta = delta``."""
-    p = system.protocol
-    wanted = dt if dt is not None else (p.dt if p.dt > 0 else automatic_time_step(system.model))
-    steps = max(1, math.ceil(p.delta / (p.rate * wanted) - 1e-9))
-    return p.delta / (p.rate * steps), steps
+#: A look lands on an engine step when their strains agree within this fraction
+#: of the strain per step (round-off of ``k * rate * dt``).
+LANDING_SLACK = 1e-9
 
 
 def overdamped_integrator(model: ModelParameters, dt: float, rate: float, temperature: float,
@@ -154,7 +158,12 @@ def overdamped_integrator(model: ModelParameters, dt: float, rate: float, temper
 
 class OverdampedStepper(Stepper):
     """What the finite-rate schemes share: the kind, no kicks, energies from the
-    NumPy reference, and the stated choices."""
+    NumPy reference, the stated choices, and the looks between time steps
+    (module docstring: an engine steps on its own grid, a look interpolates).
+
+    A scheme implements :meth:`engine_strain`, :meth:`take_steps` and
+    :meth:`engine_state`, and sets ``dt`` and ``rate_dt`` (strain per step).
+    """
 
     kind = "finite_rate"
     work_unit = "time steps"
@@ -162,7 +171,102 @@ class OverdampedStepper(Stepper):
     #: ``protocol.scheme`` this stepper implements, and its integrator in words.
     scheme: str
     integrator_name: str
+    #: How a look between two time steps is made, in words (``summary.json`` ``stepper``).
+    LANDING = ("linear interpolation of positions and forces between the time steps just "
+               "before and at or after each look (exact where a step lands on it)")
 
+    def __init__(self, system: SystemParameters, start: np.ndarray):
+        super().__init__(system, start)
+        self._strain = 0.0
+        #: ``(strain, positions, forces)`` of the engine's last step, and of the step before.
+        self._ahead: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._behind: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._positions = np.array(start, dtype=float)
+
+    # ------------------------------------------------------------ the engine
+    def engine_strain(self) -> float:
+        """Strain of the engine's current step."""
+        raise NotImplementedError
+
+    def take_steps(self, n: int) -> None:
+        """Take ``n`` time steps (RunFailure on a failure)."""
+        raise NotImplementedError
+
+    def engine_state(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """``(strain, positions, forces)`` of the engine's current step, its forces from the
+        evaluation the next step uses (RunFailure if not finite)."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------ the looks
+    @property
+    def positions(self) -> np.ndarray:
+        return self._positions
+
+    @property
+    def strain(self) -> float:
+        return self._strain
+
+    @property
+    def time(self) -> float:
+        """Time since zero strain, ``strain / rate``."""
+        return self._strain / self.system.protocol.rate
+
+    def steps_to(self, strain: float) -> int:
+        """Steps from the engine's current step to the first at or past ``strain``."""
+        ahead = (strain - self.engine_strain()) / self.rate_dt
+        return max(0, math.ceil(ahead - LANDING_SLACK))
+
+    def reach(self, strain: float) -> int:
+        """Step the engine to the first step at or past ``strain``, keeping the one before;
+        returns the steps taken."""
+        steps = self.steps_to(strain)
+        if steps > 0:
+            self.take_steps(steps - 1)
+            self._behind = self.engine_state()
+            self.take_steps(1)
+            self._ahead = self.engine_state()
+        elif self._ahead is None:
+            self._ahead = self.engine_state()
+        return steps
+
+    def advance(self, strain: float, kick: np.ndarray | None = None) -> StepReport:
+        self.refuse_kick(kick)
+        work = self.reach(strain)
+        s1, x1, f1 = self._ahead
+        if self._behind is None or abs(s1 - strain) <= LANDING_SLACK * self.rate_dt:
+            positions, forces = x1, f1
+        else:
+            s0, x0, f0 = self._behind
+            w = (strain - s0) / (s1 - s0)
+            positions, forces = x0 + w * (x1 - x0), f0 + w * (f1 - f0)
+        self._positions, self._strain = positions, float(strain)
+        rms, fmax = residuals(forces)
+        return StepReport(strain=self._strain, rms_force=rms, max_force=fmax, work=work)
+
+    def look_state(self) -> dict[str, np.ndarray]:
+        """The look and the two engine steps around it, for a checkpoint."""
+        out = {"look_strain": np.array(self._strain), "look_positions": self._positions.copy()}
+        for name, held in (("ahead", self._ahead), ("behind", self._behind)):
+            if held is not None:
+                out[f"{name}_strain"] = np.array(held[0])
+                out[f"{name}_positions"], out[f"{name}_forces"] = held[1].copy(), held[2].copy()
+        return out
+
+    def restore_look(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from a :meth:`look_state`."""
+        self._strain = float(state["look_strain"])
+        self._positions = np.array(state["look_positions"], dtype=float)
+        self._ahead, self._behind = (
+            (float(state[f"{name}_strain"]), np.array(state[f"{name}_positions"], dtype=float),
+             np.array(state[f"{name}_forces"], dtype=float))
+            if f"{name}_strain" in state else None for name in ("ahead", "behind"))
+
+    def place_look(self, positions: np.ndarray, strain: float) -> None:
+        """After the engine was placed at ``strain`` holding ``positions``."""
+        self._strain, self._positions = float(strain), np.array(positions, dtype=float)
+        self._behind, self._ahead = None, self.engine_state()
+
+    # ------------------------------------------------------------ the rest
     def energy_terms(self) -> dict[str, float]:
         """Energy by term from the NumPy reference (parity-tested against OpenMM): an
         energy query of an OpenMM integrator's context shifts OpenMM's random-number
@@ -179,8 +283,9 @@ class OverdampedStepper(Stepper):
         p = self.system.protocol
         return {**super().describe(), "scheme": self.scheme, "dt": self.dt,
                 "dt_requested": p.dt if p.dt > 0 else "automatic",
-                "steps_per_delta": self.steps_per_delta, "rate": p.rate,
-                "temperature": self.system.noise.temperature, "integrator": self.integrator_name}
+                "time_steps_per_look": p.delta / self.rate_dt, "looks": self.LANDING,
+                "rate": p.rate, "temperature": self.system.noise.temperature,
+                "integrator": self.integrator_name}
 
 
 class FiniteRateStepper(OverdampedStepper):
@@ -193,9 +298,8 @@ class FiniteRateStepper(OverdampedStepper):
         super().__init__(system, start)
         p = system.protocol
         self.lambda_max = largest_eigenvalue(system.model, 0.0)
-        wanted = requested_time_step(system, self.lambda_max)
-        self.dt, self.steps_per_delta = time_grid(system, wanted)
-        self.rate_dt = p.delta / self.steps_per_delta
+        self.dt = requested_time_step(system, self.lambda_max)
+        self.rate_dt = p.rate * self.dt
         # OpenMM's seed 0 means "pick one at random": shift so every seed is reproducible
         self.integrator = overdamped_integrator(system.model, self.dt, p.rate,
                                                 system.noise.temperature, system.noise.seed + 1)
@@ -203,64 +307,44 @@ class FiniteRateStepper(OverdampedStepper):
                                  integrator=self.integrator)
         plane = [openmm.Vec3(1.0, 1.0, 0.0)] * (2 * system.model.N)
         self.integrator.setPerDofVariableByName("plane", plane)
-        self._positions = np.array(start, dtype=float)
         self._failed = self._positions
 
     @property
-    def positions(self) -> np.ndarray:
-        return self._positions
+    def step(self) -> float:
+        """Time steps taken since zero strain (not a whole number after :meth:`place`)."""
+        return self.integrator.getGlobalVariableByName("nstep")
 
-    @property
-    def step(self) -> int:
-        """Time steps taken since zero strain."""
-        return int(round(self.integrator.getGlobalVariableByName("nstep")))
-
-    @property
-    def strain(self) -> float:
+    def engine_strain(self) -> float:
         return self.rate_dt * self.step
 
-    @property
-    def a2(self) -> float:
-        return self.rings.a2
+    def take_steps(self, n: int) -> None:
+        if n > 0:
+            self.integrator.step(n)
 
-    @property
-    def time(self) -> float:
-        """Time since zero strain, ``step * dt``."""
-        return self.step * self.dt
-
-    def advance(self, strain: float, kick: np.ndarray | None = None) -> StepReport:
-        self.refuse_kick(kick)
-        target = int(round(strain / self.rate_dt))
-        steps = target - self.step
-        if steps > 0:
-            self.integrator.step(steps)
+    def engine_state(self) -> tuple[float, np.ndarray, np.ndarray]:
         positions, forces = self.rings.positions_and_forces()
-        rms, fmax = residuals(forces)
-        if not (np.all(np.isfinite(positions)) and np.isfinite(rms)):
+        if not (np.all(np.isfinite(positions)) and np.all(np.isfinite(forces))):
             self._failed = positions
-            raise RunFailure(f"strain {strain:.6g}: the positions or forces became NaN "
-                             f"(dt = {self.dt:.4g}; a smaller protocol.dt may help)")
-        self._positions = positions
-        return StepReport(strain=self.strain, rms_force=rms, max_force=fmax, work=steps)
+            raise RunFailure(f"strain {self.engine_strain():.6g}: the positions or forces became "
+                             f"NaN (dt = {self.dt:.4g}; a smaller protocol.dt may help)")
+        return self.engine_strain(), positions, forces
 
     def place(self, positions, strain, previous=None) -> None:
-        step = int(round(strain / self.rate_dt))
-        self.integrator.setGlobalVariableByName("nstep", float(step))
-        self.rings.set_a2(self.model.a2_at(self.rate_dt * step))
+        self.integrator.setGlobalVariableByName("nstep", float(strain) / self.rate_dt)
+        self.rings.set_a2(self.model.a2_at(float(strain)))
         self.rings.set_positions(positions)
-        self._positions = np.array(positions, dtype=float)
+        self.place_look(positions, strain)
 
     def failed_positions(self) -> np.ndarray:
         return self._failed
 
     def state(self) -> dict[str, np.ndarray]:
         checkpoint = self.rings.context.createCheckpoint()
-        return {"openmm_checkpoint": np.frombuffer(checkpoint, dtype=np.uint8),
-                "positions": self._positions.copy()}
+        return {"openmm_checkpoint": np.frombuffer(checkpoint, dtype=np.uint8), **self.look_state()}
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
         self.rings.context.loadCheckpoint(np.asarray(state["openmm_checkpoint"], dtype=np.uint8).tobytes())
-        self._positions = np.array(state["positions"], dtype=float)
+        self.restore_look(state)
 
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "lambda_max_at_start": self.lambda_max}

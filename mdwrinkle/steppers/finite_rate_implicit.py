@@ -5,7 +5,8 @@ by linearly implicit Euler (:class:`mdwrinkle.implicit.LinearlyImplicitStepper`,
 NumPy/SciPy: a banded Cholesky of ``I + dt H`` per step), whose step is set
 by the growth rates of the wrinkles, not by the stiff springs: ``dt = 0``
 picks :func:`mdwrinkle.implicit.automatic_time_step` (``dt sigma_max = 0.3``),
-shortened so that a whole number of steps spans each ``delta`` of strain.
+whatever ``protocol.delta``: a look between two steps interpolates
+(:class:`~mdwrinkle.steppers.finite_rate.OverdampedStepper`).
 That automatic step is set by the fastest growth rate of the circle at
 ``max_strain``, so two runs that differ only in ``max_strain`` take different
 steps (and noise realizations): set ``protocol.dt`` to compare them step for
@@ -16,8 +17,8 @@ two schemes give different realizations of the same physics.
 Shorter steps where the wrinkles outgrow the step.  The automatic step is set
 by the circle's growth rates; a fold after the first generation can grow
 faster, until ``dt`` times its rate reaches 1 and ``I + dt H`` stops being
-positive definite.  The interval of strain where that happens is then redone
-from its start with half the step (and the rest of the run keeps it), up to
+positive definite.  The steps of the look where that happens are then redone
+from the engine's step where they began with half the step (and the rest of the run keeps it), up to
 :data:`MAX_HALVINGS` times; ``summary.json`` ``stepper.dt_reductions`` lists
 where.  The noise stream continues, so the run stays reproducible and a
 resumed run is bit-identical.
@@ -30,13 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from mdwrinkle import implicit, reference
+from mdwrinkle import implicit
 from mdwrinkle.errors import RunFailure
 from mdwrinkle.parameters import SystemParameters
-from mdwrinkle.steppers.base import StepReport, Stepper, residuals
-from mdwrinkle.steppers.finite_rate import (
-    FiniteRateStepper, OverdampedStepper, requested_time_step, time_grid,
-)
+from mdwrinkle.steppers.base import Stepper
+from mdwrinkle.steppers.finite_rate import FiniteRateStepper, OverdampedStepper, requested_time_step
 
 
 #: Refactor ``I + dt H`` every this many steps: measured to move no event by more
@@ -56,17 +55,14 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
 
     def __init__(self, system: SystemParameters, start: np.ndarray):
         super().__init__(system, start)
-        wanted = requested_time_step(system)
-        dt, steps_per_delta = time_grid(system, wanted)
+        dt = requested_time_step(system)
         self.dt_reductions: list[dict[str, float]] = []
-        self._segment(0.0, dt, steps_per_delta, start, rng_state=None)
+        self._segment(0.0, dt, start, rng_state=None)
 
-    def _segment(self, strain: float, dt: float, steps_per_delta: int, positions: np.ndarray,
-                 rng_state) -> None:
-        """Start an engine at ``strain`` (a point of the run's grid) with step ``dt``."""
+    def _segment(self, strain: float, dt: float, positions: np.ndarray, rng_state) -> None:
+        """Start an engine at ``strain`` with step ``dt``."""
         p = self.system.protocol
-        self.dt, self.steps_per_delta = dt, int(steps_per_delta)
-        self.rate_dt = p.delta / self.steps_per_delta
+        self.dt, self.rate_dt = dt, p.rate * dt
         self.segment_start = float(strain)
         self.engine = implicit.LinearlyImplicitStepper(
             self.model, positions, rate=p.rate, dt=dt, temperature=self.system.noise.temperature,
@@ -75,60 +71,51 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
             state = self.engine.state()
             state["rng_state"] = rng_state
             self.engine.restore(state)
-        self._positions = self.engine.positions
 
-    @property
-    def positions(self) -> np.ndarray:
-        return self._positions
-
-    @property
-    def strain(self) -> float:
+    def engine_strain(self) -> float:
         return self.engine.strain
 
-    @property
-    def time(self) -> float:
-        return self.strain / self.system.protocol.rate
+    def take_steps(self, n: int) -> None:
+        self.engine.advance(n)
 
-    def advance(self, strain: float, kick: np.ndarray | None = None) -> StepReport:
-        self.refuse_kick(kick)
-        before, work = self.engine.state(), 0
+    def engine_state(self) -> tuple[float, np.ndarray, np.ndarray]:
+        return self.engine.strain, self.engine.positions, self.engine.forces()
+
+    def reach(self, strain: float) -> int:
+        """:meth:`OverdampedStepper.reach`, halving the step where ``I + dt H`` stops being
+        positive definite (module docstring)."""
+        before = self.engine.state()
         while True:
-            steps = max(0, int(round((strain - self.segment_start) / self.rate_dt)) - self.engine.step)
             try:
-                self.engine.advance(steps)
-                work += steps
-                break
+                return super().reach(strain)
             except RunFailure:
                 if len(self.dt_reductions) >= MAX_HALVINGS:
                     raise
                 start = self.strain_of(before)
                 self.dt_reductions.append({"strain": start, "dt": self.dt / 2})
-                self._segment(start, self.dt / 2, 2 * self.steps_per_delta,
-                              np.array(before["positions"]), before["rng_state"])
+                self._segment(start, self.dt / 2, np.array(before["positions"]), before["rng_state"])
                 before = self.engine.state()
-        self._positions = self.engine.positions
-        rms, fmax = residuals(reference.forces(self._positions, self.model, self.a2))
-        return StepReport(strain=self.strain, rms_force=rms, max_force=fmax, work=work)
 
     def strain_of(self, state: dict[str, np.ndarray]) -> float:
         """Strain of an engine state of the current segment."""
         return self.segment_start + self.rate_dt * int(state["step"])
 
     def place(self, positions, strain, previous=None) -> None:
-        self._segment(float(strain), self.dt, self.steps_per_delta, np.array(positions, dtype=float),
+        self._segment(float(strain), self.dt, np.array(positions, dtype=float),
                       self.engine.state()["rng_state"])
+        self.place_look(positions, strain)
 
     def state(self) -> dict[str, np.ndarray]:
-        return {**self.engine.state(),
-                "segment": np.array([self.segment_start, self.dt, self.steps_per_delta]),
+        return {**self.engine.state(), **self.look_state(),
+                "segment": np.array([self.segment_start, self.dt]),
                 "dt_reductions": np.array(json.dumps(self.dt_reductions))}
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
-        start, dt, steps_per_delta = (float(v) for v in state["segment"])
+        start, dt = (float(v) for v in state["segment"])
         self.dt_reductions = json.loads(str(state["dt_reductions"]))
-        self._segment(start, dt, int(steps_per_delta), np.array(state["positions"]), None)
+        self._segment(start, dt, np.array(state["positions"]), None)
         self.engine.restore({k: v for k, v in state.items() if k not in ("segment", "dt_reductions")})
-        self._positions = self.engine.positions
+        self.restore_look(state)
 
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "jacobian_every": JACOBIAN_EVERY,
