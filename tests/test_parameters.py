@@ -71,7 +71,8 @@ def test_a_partial_file_is_the_default_system_with_its_keys(tmp_path):
     system = load_system(path)
     assert (system.protocol.kind, system.noise.seed) == ("quasistatic", 3)
     assert system.model == default_system().model
-    assert system.protocol.delta == default_system().protocol.delta
+    # delta, which the default file leaves to the protocol, is the quasi-static protocol's
+    assert system.protocol.delta == 1e-5 != default_system().protocol.delta
     path.write_text("model = 3\n")
     with pytest.raises(ParameterError, match="model: expected a table"):
         load_system(path)
