@@ -48,15 +48,16 @@ def format_summary(summary: RunSummary) -> str:
 
 
 def describe_step(run) -> str:
-    """The header's step: ``delta``, or for a finite rate the rate and the dt that runs,
-    with the dt asked for when the run had to change it (never silently)."""
+    """The header's step: ``delta``, or for a finite rate the rate and the dt that runs
+    ("automatic" when ``protocol.dt = 0``; a dt asked for runs as asked: it is apart
+    from ``delta``), and how often the run looks."""
     p = run.system.protocol
     if p.kind != "finite_rate":
         return f"delta = {p.delta:g}"
     used = run.stepper.describe()["dt"]
-    asked = "automatic" if p.dt == 0 else f"asked {p.dt:.4g}, shortened so that whole steps span delta"
+    asked = "automatic" if p.dt == 0 else f"asked {p.dt:.4g}"
     text = f"rate = {p.rate:g}, dt = {used:.4g}"
-    return text if p.dt == used else f"{text} ({asked})"
+    return (text if p.dt == used else f"{text} ({asked})") + f", a look every delta = {p.delta:g}"
 
 
 def draw_plots(out: Path, gif: bool) -> None:

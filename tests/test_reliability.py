@@ -102,16 +102,18 @@ def test_just_over_the_limit_is_refused_and_just_under_runs(tmp_path):
     assert summary["status"] == "completed"
 
 
-def test_a_dt_the_run_changes_is_stated(tmp_path, capsys):
-    """Scenario 'dt silently cut': summary.json and the header say asked and used."""
+def test_the_dt_asked_is_the_dt_used_and_stated(tmp_path, capsys):
+    """Scenario 'dt silently cut': the time step is apart from delta (issue 18), so a dt
+    that puts no whole number of steps in a delta runs as asked; summary.json and the
+    header say so."""
     system = system_from_dict(FINITE)
     limit = 2.0 / make_stepper(system, np.zeros((32, 2))).lambda_max
-    asked = limit * 0.45  # not a whole number of steps per delta: shortened
+    asked = limit * 0.45  # not a whole number of steps per delta
     path = system_file(tmp_path, system.replace(protocol={"dt": asked}).to_dict())
     status, out, _ = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
     stepper = RunSummary.read(tmp_path / "run").stepper
-    assert status == 0 and stepper["dt_requested"] == asked and stepper["dt"] < asked
-    assert f"dt = {stepper['dt']:.4g} (asked {asked:.4g}" in out
+    assert status == 0 and stepper["dt_requested"] == asked == stepper["dt"]
+    assert f"dt = {asked:.4g}, a look every delta" in out and "(asked" not in out
 
 
 def test_a_diverging_run_fails_and_is_never_an_event(tmp_path, capsys):
