@@ -21,7 +21,7 @@ import dataclasses
 import json
 import math
 import re
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping
 
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.parameters import SECTIONS, SystemParameters
@@ -108,11 +108,6 @@ def apply_overrides(system: SystemParameters,
             raise ParameterError(f"{key}: given twice; accepted: each key once")
         changes.setdefault(section, {})[name] = value
     return system.replace(**changes) if changes else system
-
-
-def parse_overrides(texts: Sequence[str] | None) -> list[tuple[str, Any]]:
-    """Every ``KEY=VALUE`` of a list (``--set`` given several times), in order."""
-    return [parse_override(text) for text in texts or ()]
 
 
 def format_value(value: Any) -> str:

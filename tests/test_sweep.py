@@ -83,7 +83,7 @@ def test_sweep_table_and_restart(base, tmp_path):
     # point folders need no quoting (no "="), and no lock file is left behind
     assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["model.J_0.01",
                                                                         "model.J_0.1"]
-    assert not list(tmp_path.rglob(sweep.LOCK_FILE))
+    assert not list(tmp_path.rglob("*.lock"))  # neither the points' nor their runs'
 
     # restart: the finished points are reused, their files untouched; a new point runs
     summaries = [tmp_path / sweep.point_name(p) / "summary.json" for p in points]

@@ -20,8 +20,8 @@ __all__ = ["SET_HELP", "add_set_option", "add_system_arguments", "folder_name", 
            "system_from_args"]
 
 #: Help text of ``--set`` (one value per key).
-SET_HELP = ("set one key, e.g. --set model.J=0.05 (repeatable); keys the system file leaves "
-            "out take the packaged default system's values")
+SET_HELP = ("set one key, e.g. --set model.J=0.05 (repeatable); it wins over the system file "
+            "and the command's other options")
 
 T = TypeVar("T")
 

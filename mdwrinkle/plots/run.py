@@ -440,7 +440,7 @@ def plot_run(folder: str | Path, gif: bool = True) -> list[Path]:
         return []
     if not read_observables(folder / "observables.csv")["step"].size:
         raise ParameterError(f"{folder / 'observables.csv'}: holds no rows, only its header: "
-                             "nothing to plot (rerun the run, with --overwrite to start afresh)")
+                             "nothing to plot (rerun the run, starting afresh (overwrite=True))")
     plots = folder / "plots"
     plots.mkdir(exist_ok=True)
     made = []

@@ -109,6 +109,7 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], key: str, path: str | Path | N
     if not drawn_any:
         ax.text(0.5, 0.5, "no onset in any point", ha="center", va="center",
                 transform=ax.transAxes)
+    ax.margins(x=0.1)  # room for the mode labels beside the outer points
     ax.set_xlabel(key)
     ax.set_ylabel("strain s = 1 - a2/a2_0")
     ax.set_title(f"sweep of {key}: onsets and breakdown ({len(rows)} points)", fontsize=10)
