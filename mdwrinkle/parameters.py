@@ -300,6 +300,7 @@ class ProtocolParameters(_CheckedOnBuild):
     )
 
     def __post_init__(self):
+        super().__post_init__()
         if self.delta == 0:  # the protocol's default (frozen: set once, here)
             object.__setattr__(self, "delta", DEFAULT_DELTA.get(self.kind, DEFAULT_DELTA["quasistatic"]))
 

@@ -322,7 +322,7 @@ def test_a_non_ascii_folder_works_dcd_included(tmp_path, capsys):
     ("noise", "seed", 2**31 - 1, "<= 2147483646"),
     ("protocol", "max_iterations", 10**11, "<= 2147483647"),
     ("model", "R0", 1e308, "<= 1e+08"),
-    ("protocol", "delta", -1e-3, "0 < value < 1"),
+    ("protocol", "delta", -1e-3, "0 <= value < 1"),
 ])
 def test_values_beyond_what_openmm_or_a_step_count_takes_are_refused(tmp_path, capsys, table, key,
                                                                     value, words):
