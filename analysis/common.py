@@ -59,6 +59,67 @@ VARIANTS = {
     "bond_stiff_soft": {"bending": "bond", "V1": 50.0, "V2": 50.0, "V3": 1.0},
 }
 
+#: The readings as a figure names them (for a reader of the paper, not of this code).
+READING_NAMES = {
+    "literal": "Eq. (sim) as written",
+    "literal_text": "Eq. (sim), the text's V pairing",
+    "bond": "bond-angle bending",
+    "bond_stiff": "bond-angle bending, both chains stiff",
+    "bond_stiff_soft": "bond-angle bending, both chains stiff, soft rungs",
+}
+
+#: What the paper's text gives that a figure can show (section "Second Generation
+#: Wrinkling" and the caption of Fig. 5; its figure's data points are not in the text).
+#: The first-generation peak of the inset (N = 600, J = 0.5): n "approximately 27".
+PAPER_INSET_MODE = 27
+#: The simulated wavelength "scales with bending constant as lambda ~ J^(1/2)".
+PAPER_WAVELENGTH_EXPONENT = 0.5
+
+
+def reading_title(variant: str, model) -> str:
+    """A figure title naming a reading and its constants."""
+    normal = "normal to the neighbours' chord" if model.bending == "neighbor" else "bond normals"
+    return (f"{READING_NAMES.get(variant, variant)} ({normal}): "
+            f"V1, V2, V3 = {model.V1:g}, {model.V2:g}, {model.V3:g}, N = {model.N}")
+
+
+def paper_slope(ax, x, anchor: tuple[float, float], exponent: float, label: str) -> None:
+    """A dotted guide ``y ~ x^exponent`` through ``anchor`` over the range of ``x`` (log axes):
+    a law the paper states without data points."""
+    x = np.array([np.min(x), np.max(x)], dtype=float)
+    ax.plot(x, anchor[1] * (x / anchor[0]) ** exponent, ":", color="black", lw=1.4, label=label)
+
+
+def key_legend(ax, colours: dict[str, str], markers: dict[str, dict], extra=(), **kwargs):
+    """A legend with one entry per colour (e.g. a rate) and one per marker (e.g. an event
+    kind), instead of one per combination; ``extra``: further handles, first."""
+    from matplotlib.lines import Line2D
+
+    handles = list(extra) + [Line2D([], [], color=c, lw=1.5, label=label) for label, c in colours.items()]
+    handles += [Line2D([], [], color="black", label=label, **style) for label, style in markers.items()]
+    return ax.legend(handles=handles, **kwargs)
+
+
+def plain_ticks(ax, axes: str = "xy") -> None:
+    """Plain numbers (0.05, 20) instead of powers of ten on log axes; of the minor ticks
+    only 2, 3 and 5 times a power of ten are labelled."""
+    from matplotlib.ticker import FuncFormatter
+
+    def label(value, _):
+        if value <= 0:
+            return ""
+        mantissa = value / 10.0 ** math.floor(math.log10(value) + 1e-9)
+        return f"{value:g}" if min(abs(mantissa - m) for m in (1, 2, 3, 5)) < 1e-6 else ""
+
+    if "x" in axes:
+        ax.xaxis.set_major_formatter(FuncFormatter(label))
+        ax.xaxis.set_minor_formatter(FuncFormatter(label))
+    if "y" in axes:
+        ax.yaxis.set_major_formatter(FuncFormatter(label))
+        ax.yaxis.set_minor_formatter(FuncFormatter(label))
+    ax.tick_params(which="both", labelsize=8)
+
+
 #: Protocol of the quick modes: coarse delta (documented in REPORT.md).
 QUICK_PROTOCOL = {"delta": 5e-4, "platform": "Reference", "report_every": 10,
                   "trajectory_every": 200, "checkpoint_every": 500}

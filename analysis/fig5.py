@@ -63,9 +63,10 @@ def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
     clock = common.Clock("fig5.py", args)
     plt = common.pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    cases = setups(args)
+    fig, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4.8), squeeze=False)
     table, estimate = [], 0.0
-    for ax, (variant, J_values, protocol, model) in zip(np.atleast_1d(axes), setups(args)):
+    for ax, (variant, J_values, protocol, model) in zip(axes[0], cases):
         base = common.base_system(variant, protocol=protocol, model=model)
         rows = common.run(sweep_name(variant, protocol, common.mode_name(args)), base,
                           [{"model.J": J} for J in J_values], args)
@@ -85,22 +86,28 @@ def main(argv=None) -> int:
         lin = [linear_onset(base.model.__class__(**{**base.to_dict()["model"], "J": j}),
                             max_strain=0.99).onset_strain for j in dense]
         lin = np.array([np.nan if s is None else s for s in lin])
-        ax.plot(dense, lin, "-", color="0.5", label="linear stability $s_c$")
-        ax.plot(J, first, "o", color="C0", label="first generation (sim.)")
-        ax.plot(J, second, "o", mfc="none", color="C1", ms=9, label="second generation (sim.)")
-        ax.plot(J, broke, "x", color="C3", label="breakdown (sim.)")
+        ax.plot(dense, lin, "-", color="0.5", label="linear stability of the circle, $s_c$")
+        ax.plot(J, first, "o", color="C0", ms=7, label="first generation (simulated)")
+        if np.isfinite(second).any():
+            ax.plot(J, second, "o", mfc="none", color="C1", ms=9, label="second generation (simulated)")
+        if np.isfinite(broke).any():
+            ax.plot(J, broke, "x", color="C3", ms=8, label="breakdown: chains cross (simulated)")
         for j, s, r in zip(J, first, rows):
             if np.isfinite(s):
                 ax.annotate(f"n={r['first_mode']}/{r['first_growing_mode']}", (j, s), fontsize=7,
                             xytext=(3, -10), textcoords="offset points")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("J")
-        ax.set_ylabel(r"strain $\Delta a_2 / a_2^0$")
+        common.plain_ticks(ax)
+        ax.set_xlabel("bending constant J")
+        ax.set_ylabel(r"strain $\Delta a_2 / a_2^0$ at the event")
         m = base.model
-        ax.set_title(f"{variant}: {m.bending}, V={m.V1:g},{m.V2:g},{m.V3:g}, N={m.N}, "
-                     f"$\\delta$={base.protocol.delta:g}", fontsize=9)
-        ax.legend(fontsize=7)
+        ax.set_title(common.reading_title(variant, m) + f"\nquasi-static, $\\delta$ = {base.protocol.delta:g}",
+                     fontsize=8)
+        ax.text(0.98, 0.02, "labels: n = mode of the relaxed state / mode that grew\n"
+                "paper's Fig. 5: its values are not in the text (none drawn)",
+                transform=ax.transAxes, ha="right", va="bottom", fontsize=6.5, color="0.35")
+        ax.legend(fontsize=7, loc="upper left")
         n_second = int(np.isfinite(second).sum())
         print(f"{variant}: {len(rows)} J values, first generation in {int(np.isfinite(first).sum())},"
               f" second generation in {n_second}, breakdown in {int(np.isfinite(broke).sum())}")

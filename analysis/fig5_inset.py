@@ -89,13 +89,19 @@ def main(argv=None) -> int:
             peak = 2 + int(np.argmax(outer[i, 2:]))
             print(f"{name}: {label} at s = {strains[i]:.5f}: peak n = {peak}, power {outer[i, peak]:.3g}")
         if r["linear_mode"] is not None:
-            ax.axvline(r["linear_mode"], color="0.5", ls=":", label=f"linear n_c = {r['linear_mode']}")
+            ax.axvline(r["linear_mode"], color="0.5", ls=":", label=f"linear stability $n_c$ = {r['linear_mode']}")
         m = system.model
-        ax.set_title(f"{name}: {m.bending}, V={m.V1:g},{m.V2:g},{m.V3:g}, N={m.N}, J={m.J:g}, "
-                     f"$\\delta$={delta:g}\nfirst gen. s={r['first_strain']}, n={r['first_mode']} "
-                     f"(growing {r['first_growing_mode']}), 2nd: {r['second_strain']}", fontsize=8)
-        ax.set_xlabel("mode n")
-        ax.set_ylabel("outer-chain radial power")
+        if m.N == 600 and m.J == 0.5:  # the paper's inset: N = 600, J = 0.5
+            ax.axvline(common.PAPER_INSET_MODE, color="black", ls="--", lw=1,
+                       label=f"paper's inset: first-generation peak n $\\approx$ {common.PAPER_INSET_MODE}")
+        reading = "literal" if m.bending == "neighbor" else "bond_stiff_soft"
+        second = "none" if r["second_strain"] is None else f"s = {r['second_strain']}"
+        ax.set_title(common.reading_title(reading, m).replace("both chains stiff, soft rungs", "both chains stiff")
+                     + f", J = {m.J:g}\nquasi-static, $\\delta$ = {delta:g}; first generation s = {r['first_strain']}, "
+                     f"n = {r['first_mode']} (mode that grew {r['first_growing_mode']}); second: {second}",
+                     fontsize=7.5)
+        ax.set_xlabel("shape mode n")
+        ax.set_ylabel("power of the outer chain's radial displacement")
         ax.legend(fontsize=7)
     fig.tight_layout()
     common.save(fig, "fig5_inset.png", args)

@@ -71,6 +71,10 @@ def base_system(model: dict | None = None, protocol: dict | None = None) -> Syst
 #: generations (trains of folds, not an extended wrinkle; see that file).
 FOLD_FAMILY = {"V1": 10.0, "V2": 10.0, "V3": 0.1, "a3": 2.0}
 
+#: Figure titles of the readings.
+READING_TITLES = {"default": "default system (bond normals)",
+                  "fold_family": "thick bilayer (bond normals)"}
+
 
 def setups(args) -> list[dict]:
     """The readings of a mode (tiny / quick / full): name, model changes, J values,
@@ -247,15 +251,15 @@ def draw_reading(ax, bx, base, reading, table, lines) -> None:
     J_all = np.array(reading["J"])
     dense = np.geomspace(J_all.min(), J_all.max(), 30)
     dense_lin = [linear_onset(with_J(base.model, J), max_strain=0.99) for J in dense]
-    ax.plot(dense, [nan(p.onset_strain) for p in dense_lin], "-", color="0.4",
-            label="quasi-static $s_c$ (linear)")
-    bx.plot(dense, [nan(p.mode) for p in dense_lin], "-", color="0.4", label="quasi-static $n_c$")
-    bx.axhline(N / 2, color="0.7", ls=":", label="lattice limit N/2")
+    ax.plot(dense, [nan(p.onset_strain) for p in dense_lin], "-", color="0.4")
+    bx.plot(dense, [nan(p.mode) for p in dense_lin], "-", color="0.4")
+    bx.axhline(N / 2, color="0.7", ls=":")
     tag = reading["name"]
     lines.append(f"[{tag}] N = {N}, R0 = {m.R0:g}, a3 = {m.a3:g}, V = {m.V1:g}, {m.V2:g}, "
                  f"{m.V3:g}, bending {m.bending}, scheme {base.protocol.scheme}")
     s_c = np.array([nan(t["s_c"]) for t in table if t["rate"] == reading["rates"][0]])
     lines.append(fit_line(f"[{tag}] quasi-static s_c", J_all, s_c))
+    kinds = set()
     for k, rate in enumerate(reading["rates"]):
         mine = [t for t in table if t["rate"] == rate]
         J = np.array([t["J"] for t in mine])
@@ -265,13 +269,15 @@ def draw_reading(ax, bx, base, reading, table, lines) -> None:
         mode = np.array([nan(t["first_mode"]) for t in mine])
         mode2 = np.array([nan(t["second_mode"]) for t in mine])
         color = f"C{k}"
-        ax.plot(J, first, "o-", color=color, label=f"first gen., rate {rate:g}")
+        ax.plot(J, first, "o-", color=color)
         if np.isfinite(second).any():
-            ax.plot(J, second, "s--", mfc="none", color=color, label=f"second gen., rate {rate:g}")
-            bx.plot(J, mode2, "s--", mfc="none", color=color, label=f"second-gen. mode, rate {rate:g}")
+            kinds.add("second")
+            ax.plot(J, second, "s--", mfc="none", color=color)
+            bx.plot(J, mode2, "s--", mfc="none", color=color)
         if np.isfinite(broke).any():
-            ax.plot(J, broke, "x:", color=color, ms=7, label=f"breakdown, rate {rate:g}")
-        bx.plot(J, mode, "o-", color=color, label=f"first-gen. mode, rate {rate:g}")
+            kinds.add("breakdown")
+            ax.plot(J, broke, "x:", color=color, ms=7)
+        bx.plot(J, mode, "o-", color=color)
         off = np.isfinite(mode) & (mode < LATTICE_FRACTION * N)
         head = f"[{tag}] rate {rate:g}"
         lines.append(fit_line(f"{head} first generation, all J", J, first))
@@ -284,17 +290,36 @@ def draw_reading(ax, bx, base, reading, table, lines) -> None:
                      f"{len(J)} J values; " + (
                          "the largest J has one: no threshold in the range" if above is None else
                          f"none before breakdown or max_strain for J >= {above:g}"))
+    first_rate = [t for t in table if t["rate"] == reading["rates"][0] and t["first_mode"] is not None]
+    if first_rate:
+        anchor = max(first_rate, key=lambda t: t["J"])
+        common.paper_slope(bx, J_all, (anchor["J"], anchor["first_mode"]), -common.PAPER_WAVELENGTH_EXPONENT,
+                           "paper: $\\lambda \\propto J^{1/2}$, i.e. $n \\propto J^{-1/2}$ (law only)")
     for axis in (ax, bx):
         axis.set_xscale("log")
         axis.set_yscale("log")
-        axis.set_xlabel("J")
-    ax.set_ylabel(r"strain $s = 1 - a_2/a_2^0$")
+        axis.set_xlabel("bending constant J")
+        common.plain_ticks(axis)
+    ax.set_ylabel(r"strain $s = 1 - a_2/a_2^0$ at the event")
     bx.set_ylabel("mode n at the event")
-    ax.set_title(f"{tag}: N={N}, a3={m.a3:g}, V={m.V1:g},{m.V2:g},{m.V3:g}, {m.bending} normals",
-                 fontsize=9)
-    bx.set_title(f"{tag}: selected modes", fontsize=9)
-    ax.legend(fontsize=5.5, ncol=2)
-    bx.legend(fontsize=5.5, ncol=2)
+    title = READING_TITLES[tag] + f": N = {N}, a3 = {m.a3:g}, V1, V2, V3 = {m.V1:g}, {m.V2:g}, {m.V3:g}"
+    ax.set_title(f"{title}\nonset strains at a finite rate", fontsize=8)
+    bx.set_title(f"{title}\nmodes of the events", fontsize=8)
+    rates = {f"rate {rate:g}": f"C{k}" for k, rate in enumerate(reading["rates"])}
+    events = {"first generation": {"marker": "o", "ls": "-"}}
+    if "second" in kinds:
+        events["second generation (detector)"] = {"marker": "s", "ls": "--", "mfc": "none"}
+    if "breakdown" in kinds:
+        events["breakdown: chains cross"] = {"marker": "x", "ls": ":"}
+    from matplotlib.lines import Line2D
+
+    s_c = Line2D([], [], color="0.4", label="quasi-static limit: linear $s_c$")
+    common.key_legend(ax, rates, events, extra=[s_c], fontsize=7, loc="upper left")
+    n_c = Line2D([], [], color="0.4", label="quasi-static limit: linear $n_c$")
+    lattice = Line2D([], [], color="0.7", ls=":", label="lattice limit N/2")
+    common.key_legend(bx, rates, {k: v for k, v in events.items() if not k.startswith("breakdown")},
+                      extra=[n_c, lattice] + [line for line in bx.get_lines() if line.get_label().startswith("paper")],
+                      fontsize=7, loc="lower left")
 
 
 def main(argv=None) -> int:
@@ -302,7 +327,7 @@ def main(argv=None) -> int:
     clock = common.Clock("fig5_rate.py", args)
     readings = setups(args)
     plt = common.pyplot()
-    fig, axes = plt.subplots(len(readings), 2, figsize=(10.5, 4.3 * len(readings)), squeeze=False)
+    fig, axes = plt.subplots(len(readings), 2, figsize=(11.5, 4.8 * len(readings)), squeeze=False)
     table, lines = [], [f"fig5_rate ({common.mode_name(args)}): fits s = A J^beta (+- stderr)"]
     for (ax, bx), reading in zip(axes, readings):
         base, _, rows = run_reading(reading, args)

@@ -45,7 +45,7 @@ def main(argv=None) -> int:
     base = common.base_system(variant, protocol=protocol, model=model)
     rows = common.run(fig5.sweep_name(variant, protocol, common.mode_name(args)), base,
                       [{"model.J": J} for J in J_values], args)
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, ax = plt.subplots(figsize=(7, 5.2))
     lines = [f"lambda = 2 pi R1(s) / n at the first onset; fits lambda ~ J^beta (+- stderr); "
              f"mode {common.mode_name(args)}, delta = {base.protocol.delta:g}"]
     half = base.model.N // 2
@@ -75,6 +75,8 @@ def main(argv=None) -> int:
                 pts.append((J, p.wavelength, p.mode))
         dense[f"linear n_c, {name} (dense J)"] = pts
     markers = iter("osD^v<>")
+    names = {"sim. growing mode": "simulated: mode that grew", "sim. relaxed mode": "simulated: relaxed state's mode",
+             "linear n_c (at s_c)": "linear stability $n_c$ at these J"}
     for label, pts in {**series, **dense}.items():
         if len(pts) == 0:
             lines.append(f"{label}: no finite mode")
@@ -84,20 +86,30 @@ def main(argv=None) -> int:
         lines.append(f"{label}: beta = {beta:.3f} +- {err:.3f} over J = {J.min():.3g} .. {J.max():.3g}"
                      f" ({len(J)} points, n = {int(n.max())} .. {int(n.min())})")
         if "dense" in label:
-            ax.plot(J, lam, "-", label=f"{label}: $\\beta$={beta:.2f}")
+            reading = label.split(", ")[1].split(" (")[0]
+            ax.plot(J, lam, "-", lw=1, label=f"linear stability $n_c$, {common.READING_NAMES[reading]}: "
+                    f"$\\beta$={beta:.2f}")
         else:
-            ax.plot(J, lam, next(markers), ms=7, mfc="none", label=f"{label}: $\\beta$={beta:.2f}$\\pm${err:.2f}")
-    Jref = np.geomspace(1e-3, 10, 2)
-    for power, style in ((0.5, ":"), (1 / 3, "--"), (0.25, "-.")):
-        ax.plot(Jref, 1.5 * (Jref / 1e-3) ** power, style, color="0.6", lw=0.8,
-                label=f"J^{power:.2g}")
+            ax.plot(J, lam, next(markers), ms=7, mfc="none",
+                    label=f"{names[label]}: $\\beta$={beta:.2f}$\\pm${err:.2f}")
+    finite = [pt for pts in series.values() for pt in pts]
+    if finite:
+        J_ref, lam_ref, _ = max(finite, key=lambda pt: pt[0])
+        common.paper_slope(ax, [1e-3, 10], (J_ref, lam_ref), common.PAPER_WAVELENGTH_EXPONENT,
+                           "paper: $\\lambda \\propto J^{1/2}$ (its text gives the law, no points)")
+        for power, style, name in ((1 / 3, "--", "Eq. (lambda), inextensible strip"),
+                                   (0.25, "-.", "Winkler foundation")):
+            ax.plot([1e-3, 10], lam_ref * (np.array([1e-3, 10]) / J_ref) ** power, style, color="0.6",
+                    lw=0.8, label=f"$J^{{{power:.2g}}}$: {name}")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("J")
-    ax.set_ylabel(r"$\lambda = 2\pi R_1/n$")
+    common.plain_ticks(ax)
+    ax.set_xlabel("bending constant J")
+    ax.set_ylabel(r"wavelength $\lambda = 2\pi R_1/n$")
     m = base.model
-    ax.set_title(f"simulated: {variant} ({m.bending}, V={m.V1:g},{m.V2:g},{m.V3:g}, N={m.N})", fontsize=9)
-    ax.legend(fontsize=6)
+    ax.set_title("simulated: " + common.reading_title(variant, m)
+                 + f"\nquasi-static, $\\delta$ = {base.protocol.delta:g}", fontsize=8)
+    ax.legend(fontsize=6.5, loc="upper left")
     fig.tight_layout()
     common.save(fig, "wavelength_vs_J.png", args)
     text = "\n".join(lines)
