@@ -77,9 +77,9 @@ PAPER_WAVELENGTH_EXPONENT = 0.5
 
 
 def reading_title(variant: str, model) -> str:
-    """A figure title naming a reading and its constants."""
-    normal = "normal to the neighbours' chord" if model.bending == "neighbor" else "bond normals"
-    return (f"{READING_NAMES.get(variant, variant)} ({normal}): "
+    """A two-line figure title naming a reading and its constants."""
+    normal = "neighbour normals" if model.bending == "neighbor" else "bond normals"
+    return (f"{READING_NAMES.get(variant, variant)} ({normal})\n"
             f"V1, V2, V3 = {model.V1:g}, {model.V2:g}, {model.V3:g}, N = {model.N}")
 
 
@@ -101,22 +101,29 @@ def key_legend(ax, colours: dict[str, str], markers: dict[str, dict], extra=(), 
 
 
 def plain_ticks(ax, axes: str = "xy") -> None:
-    """Plain numbers (0.05, 20) instead of powers of ten on log axes; of the minor ticks
-    only 2, 3 and 5 times a power of ten are labelled."""
+    """Plain numbers (0.05, 20) instead of powers of ten on log axes.  Minor ticks are
+    labelled where the axis spans under a decade (all), or under three (2, 3 and 5 times a
+    power of ten); call it after the data are drawn."""
     from matplotlib.ticker import FuncFormatter
 
-    def label(value, _):
-        if value <= 0:
-            return ""
-        mantissa = value / 10.0 ** math.floor(math.log10(value) + 1e-9)
-        return f"{value:g}" if min(abs(mantissa - m) for m in (1, 2, 3, 5)) < 1e-6 else ""
+    def formatter(axis_range):
+        low, high = sorted(axis_range)
+        decades = math.log10(high / low) if low > 0 else 10.0
+        mantissas = None if decades < 1 else (1, 2, 3, 5) if decades < 3 else (1,)
 
-    if "x" in axes:
-        ax.xaxis.set_major_formatter(FuncFormatter(label))
-        ax.xaxis.set_minor_formatter(FuncFormatter(label))
-    if "y" in axes:
-        ax.yaxis.set_major_formatter(FuncFormatter(label))
-        ax.yaxis.set_minor_formatter(FuncFormatter(label))
+        def label(value, _):
+            if value <= 0:
+                return ""
+            mantissa = value / 10.0 ** math.floor(math.log10(value) + 1e-9)
+            if mantissas is None or min(abs(mantissa - m) for m in mantissas) < 1e-6:
+                return f"{value:.3g}"
+            return ""
+        return FuncFormatter(label)
+
+    for name, axis, limits in (("x", ax.xaxis, ax.get_xlim()), ("y", ax.yaxis, ax.get_ylim())):
+        if name in axes and axis.get_scale() == "log":
+            axis.set_major_formatter(formatter(limits))
+            axis.set_minor_formatter(formatter(limits))
     ax.tick_params(which="both", labelsize=8)
 
 

@@ -102,15 +102,14 @@ def main(argv=None) -> int:
         ax.set_xlabel("bending constant J")
         ax.set_ylabel(r"strain $\Delta a_2 / a_2^0$ at the event")
         m = base.model
-        ax.set_title(common.reading_title(variant, m) + f"\nquasi-static, $\\delta$ = {base.protocol.delta:g}",
+        ax.set_title(common.reading_title(variant, m) + f"; quasi-static, $\\delta$ = {base.protocol.delta:g}",
                      fontsize=8)
-        ax.text(0.98, 0.02, "labels: n = mode of the relaxed state / mode that grew\n"
-                "paper's Fig. 5: its values are not in the text (none drawn)",
-                transform=ax.transAxes, ha="right", va="bottom", fontsize=6.5, color="0.35")
         ax.legend(fontsize=7, loc="upper left")
         n_second = int(np.isfinite(second).sum())
         print(f"{variant}: {len(rows)} J values, first generation in {int(np.isfinite(first).sum())},"
               f" second generation in {n_second}, breakdown in {int(np.isfinite(broke).sum())}")
+    fig.suptitle("Onsets against J, cf. Fig. 5 (its values are not in the paper's text: none drawn). "
+                 "Labels: n = mode of the relaxed state / mode that grew", fontsize=8, color="0.3")
     fig.tight_layout()
     common.save(fig, "fig5.png", args)
     out = common.OUTPUT / "fig5_table.csv"

@@ -158,24 +158,27 @@ def main(argv=None) -> int:
                              f"{powers[label] / before:.3g} (paper's second-generation ratio: "
                              f"{PAPER_RATIO:.0e})")
         if prediction.mode is not None:
-            ax.axvline(prediction.mode, color="0.5", ls=":", label=f"linear n_c = {prediction.mode}")
-        ax.axvline(27, color="k", ls="--", lw=0.6, label="paper n ~ 27")
+            ax.axvline(prediction.mode, color="0.5", ls=":", label=f"linear stability $n_c$ = {prediction.mode}")
+        if m.N == 600 and m.J == 0.5:  # the paper's inset system
+            ax.axvline(common.PAPER_INSET_MODE, color="k", ls="--", lw=0.8,
+                       label=f"paper's inset: first-generation peak n $\\approx$ {common.PAPER_INSET_MODE}")
         ax.set_title(f"rate {rate:g}{' (chosen)' if rate == chosen_rate else ''}: first gen. "
                      f"s = {short(row['first_strain'])}, n = {row['first_mode']}\nsecond gen.: "
                      f"{short(row['second_strain'])}, breakdown: {short(row['breakdown_strain'])}",
                      fontsize=8)
-        ax.set_xlabel("mode n")
-        ax.set_ylabel("outer-chain radial power")
+        ax.set_xlabel("shape mode n")
+        ax.set_ylabel("power of the outer chain's radial displacement")
         ax.set_xlim(0, min(n[-1], 4 * (prediction.mode or 30)))
         ax.legend(fontsize=6)
         # growth of the peak's power against strain
         axes[-1].semilogy(strains, outer[:, FIRST_SHAPE_MODE:].max(axis=1), "-", lw=1,
                           label=f"rate {rate:g}")
     if prediction.onset_strain is not None:
-        axes[-1].axvline(prediction.onset_strain, color="0.5", ls=":", label="linear $s_c$")
+        axes[-1].axvline(prediction.onset_strain, color="0.5", ls=":", label="linear stability $s_c$")
     axes[-1].set_xlabel("strain s")
     axes[-1].set_ylabel("largest mode power (n >= 2)")
-    axes[-1].set_title(f"N={m.N}, J={m.J:g}, V={m.V1:g},{m.V2:g},{m.V3:g}, {m.bending}", fontsize=8)
+    axes[-1].set_title(f"Fig. 5 inset, finite-mode reading (bond normals): N = {m.N}, J = {m.J:g},\n"
+                       f"V1, V2, V3 = {m.V1:g}, {m.V2:g}, {m.V3:g}; finite rate", fontsize=8)
     axes[-1].legend(fontsize=7)
     fig.tight_layout()
     text = "\n".join(lines)

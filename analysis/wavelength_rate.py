@@ -114,6 +114,13 @@ def fit_text(label, J, lam) -> tuple[str, float, float]:
             f"({int(ok.sum())} points, J {J[ok].min():g} .. {J[ok].max():g})", beta, err)
 
 
+#: The modes drawn for each rate: (table key, marker, legend entry).
+MODE_KINDS = (("lambda_first", "o-", "simulated first generation $n_1$"),
+              ("lambda_fastest", "^", "fastest-growing mode at $s_1$"),
+              ("lambda_fastest_lagged", "<", "fastest-growing, lagged state"),
+              ("lambda_accumulated", "v", "most grown up to $s_1$"))
+
+
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
     clock = common.Clock("wavelength_rate.py", args)
@@ -181,7 +188,7 @@ def main(argv=None) -> int:
     plt = common.pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 4.3))
     lam_c = np.array([t["lambda_c"] for t in table if t["rate"] == setup["rates"][0]])
-    ax.plot(J_all, lam_c, "-", color="0.4", label="quasi-static $n_c$ at $s_c$")
+    ax.plot(J_all, lam_c, "-", color="0.4")
     simulated = {}
     for k, rate in enumerate(setup["rates"]):
         mine = [t for t in table if t["rate"] == rate]
@@ -189,13 +196,9 @@ def main(argv=None) -> int:
         off = np.array([t["first_mode"] is not None and t["first_mode"] < OFF_LATTICE * N
                         for t in mine])
         color = f"C{k}"
-        for key, marker, label in (("lambda_first", "o-", "simulated $n_1$"),
-                                   ("lambda_fastest", "^", "fastest at $s_1$"),
-                                   ("lambda_fastest_lagged", "<", "fastest, lagged state"),
-                                   ("lambda_accumulated", "v", "most grown at $s_1$")):
+        for key, marker, label in MODE_KINDS:
             lam = np.array([t[key] for t in mine])
-            ax.plot(J, lam, marker, color=color, mfc="none" if marker != "o-" else color,
-                    label=f"{label}, rate {rate:g}")
+            ax.plot(J, lam, marker, color=color, mfc="none" if marker != "o-" else color)
             text, beta, err = fit_text(f"rate {rate:g} {key}, all J", J, lam)
             lines.append(text)
             text, beta, err = fit_text(f"rate {rate:g} {key}, n1 < {OFF_LATTICE:g} N",
@@ -230,33 +233,43 @@ def main(argv=None) -> int:
     print(f"wrote {fits}")
 
     ref = np.array([J_all.min(), J_all.max()])
-    for slope, style in ((0.5, "--"), (0.25, ":")):
-        ax.plot(ref, lam_c[0] * 0.8 * (ref / ref[0]) ** slope, style, color="k", lw=0.8,
-                label=f"$J^{{{slope:g}}}$")
+    for slope, style, name in ((common.PAPER_WAVELENGTH_EXPONENT, "--", "paper: $\\lambda \\propto J^{1/2}$ (law only)"),
+                               (0.25, ":", "Winkler foundation: $J^{1/4}$")):
+        ax.plot(ref, lam_c[0] * 0.8 * (ref / ref[0]) ** slope, style, color="k", lw=0.8, label=name)
     ax.axhline(2 * math.pi * circular_equilibrium(base.model, 0.0)[0] / (N / 2), color="0.7",
                ls="-.", lw=0.8, label="lattice limit (n = N/2, s = 0)")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("J")
-    ax.set_ylabel(r"$\lambda = 2\pi R_1 / n$")
-    ax.set_title(f"first generation, N={N}, R0={m.R0:g}, V={m.V1:g},{m.V2:g},{m.V3:g}", fontsize=9)
-    ax.legend(fontsize=6, ncol=2)
+    common.plain_ticks(ax)
+    ax.set_xlabel("bending constant J")
+    ax.set_ylabel(r"wavelength $\lambda = 2\pi R_1 / n$")
+    ax.set_title(f"first generation at a finite rate: default system's springs (bond normals),\n"
+                 f"N = {N}, R0 = {m.R0:g}, V1, V2, V3 = {m.V1:g}, {m.V2:g}, {m.V3:g}", fontsize=8)
+    from matplotlib.lines import Line2D
+
+    extra = [Line2D([], [], color="0.4", label="quasi-static limit: linear $n_c$ at $s_c$")]
+    extra += [line for line in ax.get_lines() if line.get_label() and not line.get_label().startswith("_")]
+    kinds = {label: {"marker": marker[0], "ls": "-" if marker.endswith("-") else "none",
+                     "mfc": "black" if marker.endswith("-") else "none"} for _, marker, label in MODE_KINDS}
+    common.key_legend(ax, {f"rate {rate:g}": f"C{k}" for k, rate in enumerate(setup["rates"])}, kinds,
+                      extra=extra, fontsize=6.5, ncol=2)
     r, b, e = (np.array(v, float) for v in zip(*theory))
     ok = np.isfinite(b)
-    bx.errorbar(r[ok], b[ok], yerr=np.nan_to_num(e[ok]), fmt="s-", color="0.4", ms=4,
-                label="linear-growth prediction (with lag)")
+    if ok.any():
+        bx.errorbar(r[ok], b[ok], yerr=np.nan_to_num(e[ok]), fmt="s-", color="0.4", ms=4,
+                    label="linear-growth prediction (with lag)")
     for k, (rate, (beta, err)) in enumerate(simulated.items()):
         if np.isfinite(beta):
             bx.errorbar([rate], [beta], yerr=[err], fmt="o", color=f"C{k}",
                         label=f"simulated, rate {rate:g}")
     bx.set_xlim(min(setup["theory_rates"]) / 2, max(setup["theory_rates"]) * 2)
-    for slope, style in ((0.5, "--"), (0.25, ":")):
-        bx.axhline(slope, ls=style, color="k", lw=0.8, label=f"{slope:g}")
+    for slope, style, name in ((common.PAPER_WAVELENGTH_EXPONENT, "--", "paper: 1/2"), (0.25, ":", "Winkler: 1/4")):
+        bx.axhline(slope, ls=style, color="k", lw=0.8, label=name)
     bx.set_xscale("log")
     bx.set_xlabel("rate (strain per unit time)")
     bx.set_ylabel(r"fitted $\beta$ of $\lambda \propto J^\beta$")
     bx.set_title(f"exponent against rate (n < {OFF_LATTICE:g} N)", fontsize=9)
-    bx.legend(fontsize=6)
+    bx.legend(fontsize=7)
     fig.tight_layout()
     common.save(fig, "wavelength_rate.png", args)
     clock.done(None)

@@ -109,7 +109,7 @@ def main(argv=None) -> int:
     m = base.model
     ax.set_title("simulated: " + common.reading_title(variant, m)
                  + f"\nquasi-static, $\\delta$ = {base.protocol.delta:g}", fontsize=8)
-    ax.legend(fontsize=6.5, loc="upper left")
+    ax.legend(fontsize=6.5, loc="lower right")
     fig.tight_layout()
     common.save(fig, "wavelength_vs_J.png", args)
     text = "\n".join(lines)
