@@ -1057,7 +1057,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--issue12", action="store_true",
                         help="both issue-12 parts in one run: the finite-rate engines and the "
                              "quasi-static whole runs (not the issue-6 step tables)")
+    parser.add_argument("--paper-cg", action="store_true",
+                        help="only issue 16's paper_cg benchmark (analysis/paper_cg_benchmark.py): "
+                             "whole runs and per-step against LAMMPS minimize cg with an energy rule")
     args = parser.parse_args(argv)
+    command = "python analysis/benchmark.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    if args.paper_cg:
+        import paper_cg_benchmark
+
+        paper_cg_benchmark.run(args.quick, args.out, command.strip())
+        return 0
     settings = QUICK if args.quick else FULL
     if args.repeats:
         settings = dataclasses.replace(settings, repeats=args.repeats)
@@ -1069,7 +1078,6 @@ def main(argv: list[str] | None = None) -> int:
         settings, finite_settings = None, None
     if args.issue12:
         settings = None
-    command = "python analysis/benchmark.py " + " ".join(sys.argv[1:] if argv is None else argv)
     run(settings, args.out, command.strip(), finite_settings, whole_settings)
     return 0
 

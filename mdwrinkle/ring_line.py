@@ -73,28 +73,31 @@ class RingLine:
         return springs, springs[:n] if self.chords_are_bonds else outer[end] - outer[start]
 
     def along(self, p: np.ndarray, xi: np.ndarray):
-        """``f1dim(alpha) = F(p + alpha xi)`` for fixed ``p`` and ``xi`` ((2N, 2) arrays)."""
+        """``f1dim(alpha) = F(p + alpha xi)`` for fixed ``p`` and ``xi`` ((2N, 2) arrays).
+
+        One stacked quadratic holds the squared spring lengths (3N), the dot
+        products of consecutive chords (N) and, for the "neighbor" chords,
+        their squared lengths (N); the spring energy is ``|sqrt(V) L - sqrt(V) a|^2``.
+        """
         d, c = self._vectors(p)
         w, v = self._vectors(xi)
-        a, b, q = _quadratic(d, w, d, w)
         nxt, n = self.next, self.n
-        p0, p1, p2 = _quadratic(c, v, c[nxt], v[nxt])
-        rest, stiffness, J = self.rest, self.stiffness, self.J
-        if self.chords_are_bonds:
-            chord_coefficients = None
-        else:
-            chord_coefficients = _quadratic(c, v, c, v)
+        parts = [_quadratic(d, w, d, w), _quadratic(c, v, c[nxt], v[nxt])]
+        if not self.chords_are_bonds:
+            parts.append(_quadratic(c, v, c, v))
+        c0, c1, c2 = (np.concatenate(coefficient) for coefficient in zip(*parts))
+        springs, chords = slice(0, 3 * n), (slice(0, n) if self.chords_are_bonds else slice(4 * n, 5 * n))
+        dots = slice(3 * n, 4 * n)
+        root_stiffness = np.sqrt(self.stiffness)
+        scaled_rest = root_stiffness * self.rest
+        J = self.J
 
         def f1dim(alpha: float) -> float:
-            length_sq = a + alpha * (b + alpha * q)
-            stretch = np.sqrt(length_sq) - rest
-            if chord_coefficients is None:
-                chord_sq = length_sq[:n]
-            else:
-                c0, c1, c2 = chord_coefficients
-                chord_sq = c0 + alpha * (c1 + alpha * c2)
-            cosines = (p0 + alpha * (p1 + alpha * p2)) / np.sqrt(chord_sq * chord_sq[nxt])
-            return float(np.dot(stiffness * stretch, stretch)) - J * float(np.add.reduce(cosines))
+            values = c0 + alpha * (c1 + alpha * c2)
+            stretch = root_stiffness * np.sqrt(values[springs]) - scaled_rest
+            chord_sq = values[chords]
+            inverse = 1.0 / np.sqrt(chord_sq * chord_sq[nxt])
+            return float(np.dot(stretch, stretch)) - J * float(np.dot(values[dots], inverse))
 
         return f1dim
 
