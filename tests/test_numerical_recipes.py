@@ -370,4 +370,5 @@ def test_a_step_at_itmax_stops_the_run_or_goes_on(tmp_path):
     on = ShrinkRun(small_system(at_itmax="continue", **tight), tmp_path / "on").run()
     assert on["status"] == "completed"
     assert on["stepper"]["steps_at_itmax"] == 4 + 1  # the 4 steps and the settling at s = 0
+    assert on["stepper"]["total_iterations"] == 3 * (4 + 1)
     assert set(observed_work(tmp_path / "on").values()) - {0} == {3}

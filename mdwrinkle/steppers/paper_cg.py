@@ -26,8 +26,9 @@ The choices, all keys of ``[protocol]``:
     step where the CG stopped (a collapse is then spread over several
     steps), ``"stop"`` fails the run at that step.  Either way the step's
     iterations are its ``work`` in observables.csv (a stopped step gets its
-    row), and the summary's ``stepper`` counts the steps that reached
-    ``itmax``.
+    row; ``report_every = 1`` records every step), and the summary's
+    ``stepper`` counts the steps that reached ``itmax``, the most iterations
+    of a step and the total.
 no symmetry-breaking kicks (``noise.symmetry_breaking = "auto"`` means ``"initial"`` here)
     The paper perturbs nothing beyond its start and round-off; ``"kick"``
     remains available and is then stated in the summary's ``conventions``.
@@ -75,6 +76,7 @@ class PaperCGStepper(Stepper):
         self.steps_at_itmax = 0
         self.first_strain_at_itmax: float | None = None
         self.most_iterations = 0
+        self.total_iterations = 0
 
     @property
     def positions(self) -> np.ndarray:
@@ -116,6 +118,7 @@ class PaperCGStepper(Stepper):
         report = StepReport(strain=float(strain), rms_force=rms, max_force=fmax,
                             work=result.iterations)
         self.most_iterations = max(self.most_iterations, result.iterations)
+        self.total_iterations += result.iterations
         if not result.converged:
             self.steps_at_itmax += 1
             if self.first_strain_at_itmax is None:
@@ -146,7 +149,8 @@ class PaperCGStepper(Stepper):
 
     def state(self) -> dict[str, np.ndarray]:
         return {"positions": self._positions.copy(), "strain": np.array(self._strain),
-                "itmax_counts": np.array([self.steps_at_itmax, self.most_iterations]),
+                "itmax_counts": np.array([self.steps_at_itmax, self.most_iterations,
+                                          self.total_iterations]),
                 "first_strain_at_itmax": np.array(np.nan if self.first_strain_at_itmax is None
                                                   else self.first_strain_at_itmax)}
 
@@ -154,7 +158,8 @@ class PaperCGStepper(Stepper):
         self._positions = np.array(state["positions"], dtype=float)
         self._strain = float(state["strain"])
         if "itmax_counts" in state:
-            self.steps_at_itmax, self.most_iterations = (int(v) for v in state["itmax_counts"])
+            self.steps_at_itmax, self.most_iterations, self.total_iterations = (
+                int(v) for v in state["itmax_counts"])
             first = float(state["first_strain_at_itmax"])
             self.first_strain_at_itmax = None if np.isnan(first) else first
 
@@ -165,5 +170,6 @@ class PaperCGStepper(Stepper):
                 "steps_at_itmax": self.steps_at_itmax,
                 "first_strain_at_itmax": self.first_strain_at_itmax,
                 "most_iterations_in_a_step": self.most_iterations,
+                "total_iterations": self.total_iterations,
                 "minimizer": f"Numerical Recipes frprmn (Polak-Ribiere) with {self.line_search} "
                              "(mdwrinkle.numerical_recipes)"}
