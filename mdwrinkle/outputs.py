@@ -63,6 +63,25 @@ OBSERVABLE_COLUMNS = {
     "defect": "spread (std/mean) of the local wavelength of the outer chain",
 }
 
+#: Unit of each column of observables.csv, in the paper's dimensionless units
+#: (docs/outputs.md): L length (R0, a3), E energy (J), E/L force, L^2/E time
+#: (mobility 1); "-" for numbers without a unit.  In the CSV's ``#`` line after
+#: each meaning, in ``mdwrinkle.load_run(folder).observables.attrs["units"]``.
+OBSERVABLE_UNITS = {
+    "step": "-", "strain": "-", "a2": "L", "time": "L^2/E", "energy": "E", "bending": "E",
+    "outer_springs": "E", "inner_springs": "E", "rungs": "E", "rms_force": "E/L",
+    "max_force": "E/L", "work": "-", "outer_mode": "-", "outer_amplitude": "L",
+    "outer_wavelength": "L", "inner_mode": "-", "inner_amplitude": "L", "outer_radius": "L",
+    "inner_radius": "L", "defect": "-",
+}
+
+
+def meaning_line() -> str:
+    """The CSV's second header line: ``# name: meaning [unit] | ...``."""
+    return "# " + " | ".join(
+        f"{k}: {v}" + (f" [{OBSERVABLE_UNITS[k]}]" if k in OBSERVABLE_UNITS else "")
+        for k, v in OBSERVABLE_COLUMNS.items())
+
 
 def save_npz(path: Path, **arrays) -> None:
     """``np.savez`` atomically."""
@@ -137,7 +156,7 @@ class ObservablesFile:
         if keep_rows is None:
             with atomic_path(self.path) as tmp, tmp.open("w", newline="") as handle:
                 handle.write(",".join(OBSERVABLE_COLUMNS) + "\n")
-                handle.write("# " + " | ".join(f"{k}: {v}" for k, v in OBSERVABLE_COLUMNS.items()) + "\n")
+                handle.write(meaning_line() + "\n")
             self.rows, self.last_step = 0, None
         self.handle = self.path.open("a", newline="")
         self.writer = csv.DictWriter(self.handle, fieldnames=list(OBSERVABLE_COLUMNS),

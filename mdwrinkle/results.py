@@ -42,7 +42,7 @@ class RunResult:
         The parameters the run used.
     observables : pandas.DataFrame
         ``observables.csv``, one row per recorded state; the meaning and unit
-        of each column in ``observables.attrs["meanings"]``.
+        of each column in ``observables.attrs["meanings"]`` and ``["units"]``.
     spectra : dict of ndarray
         ``spectra.npz``: ``mode`` (modes), ``strain`` and ``step`` (rows),
         ``outer`` and ``inner`` (power, rows x modes).
@@ -97,10 +97,11 @@ class RunResult:
     def observables(self) -> "pandas.DataFrame":
         import pandas
 
-        from mdwrinkle.outputs import OBSERVABLE_COLUMNS
+        from mdwrinkle.outputs import OBSERVABLE_COLUMNS, OBSERVABLE_UNITS
 
         frame = pandas.read_csv(self._path("observables.csv"), comment="#")
         frame.attrs["meanings"] = dict(OBSERVABLE_COLUMNS)
+        frame.attrs["units"] = dict(OBSERVABLE_UNITS)
         return frame
 
     @functools.cached_property

@@ -140,6 +140,7 @@ def test_load_run_reads_every_file(small_run):
     obs = result.observables
     assert list(obs.columns) == list(OBSERVABLE_COLUMNS)
     assert obs.attrs["meanings"]["strain"] == OBSERVABLE_COLUMNS["strain"]
+    assert obs.attrs["units"]["energy"] == "E"
     with np.load(folder / "spectra.npz") as data:
         assert np.array_equal(result.spectra["outer"], data["outer"])
         assert len(obs) == len(data["strain"])  # one spectra row per observables row

@@ -12,7 +12,7 @@ import pytest
 
 import mdwrinkle
 from mdwrinkle.cli import main
-from mdwrinkle.outputs import OBSERVABLE_COLUMNS
+from mdwrinkle.outputs import OBSERVABLE_COLUMNS, OBSERVABLE_UNITS
 from mdwrinkle.summary import RunSummary, schema
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -61,8 +61,12 @@ def test_summary_satisfies_its_schema_and_the_schema_can_fail(tiny_run):
 
 
 def test_outputs_doc_lists_every_column_key_and_array(tiny_run):
-    for column in OBSERVABLE_COLUMNS:
-        assert f"| `{column}` |" in OUTPUTS_DOC, column
+    for column in OBSERVABLE_COLUMNS:  # the doc's row states the unit the code states
+        row = re.search(rf"^\| `{column}` \| .* \| (\S+) \|$", OUTPUTS_DOC, re.M)
+        assert row and row.group(1) == OBSERVABLE_UNITS[column], column
+    assert set(OBSERVABLE_UNITS) == set(OBSERVABLE_COLUMNS)
+    second = (tiny_run / "observables.csv").read_text().splitlines()[1]
+    assert second.startswith("# step: ") and "a2: rest length of the inner springs [L]" in second
     for key in schema()["properties"]:
         assert f"| `{key}` |" in OUTPUTS_DOC, key
     for name in ("spectra.npz", "final_state.npz"):
