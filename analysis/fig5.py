@@ -10,7 +10,7 @@ first onset the linear-stability onset s_c(J) is drawn as a line.
     .venv/bin/python analysis/fig5.py --quick   # delta = 5e-4, 4 + 7 J values
     .venv/bin/python analysis/fig5.py           # delta = 1e-5 (paper), 13 J values each
 
-Writes OUTPUT/fig5.png and fig5_table.csv (``--out``, default analysis/output/; the
+Writes OUTPUT/fig5.png, fig5_table.csv and fig5_fits.txt (power laws in J; ``--out``, default analysis/output/; the
 committed analysis/figures/fig5.png only with ``--update-figures``); the table's
 last column is the Hessian eigenvalue of the growing mode (negative: unstable there).
 """
@@ -65,7 +65,7 @@ def main(argv=None) -> int:
     plt = common.pyplot()
     cases = setups(args)
     fig, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4.8), squeeze=False)
-    table, estimate = [], 0.0
+    table, estimate, fits = [], 0.0, []
     for ax, (variant, J_values, protocol, model) in zip(axes[0], cases):
         base = common.base_system(variant, protocol=protocol, model=model)
         rows = common.run(sweep_name(variant, protocol, common.mode_name(args)), base,
@@ -108,6 +108,13 @@ def main(argv=None) -> int:
         n_second = int(np.isfinite(second).sum())
         print(f"{variant}: {len(rows)} J values, first generation in {int(np.isfinite(first).sum())},"
               f" second generation in {n_second}, breakdown in {int(np.isfinite(broke).sum())}")
+        s_c = np.array([np.nan if r["linear_onset_strain"] is None else r["linear_onset_strain"] for r in rows])
+        for label, values in (("first onset s1", first), ("linear s_c", s_c)):
+            ok = np.isfinite(values)
+            beta, err, _ = common.fit_power(J[ok], values[ok])
+            fits.append(f"{variant}: {label} ~ J^beta: beta = {beta:.3f} +- {err:.3f} over "
+                        f"{int(ok.sum())} J values" if ok.sum() >= 2 else f"{variant}: {label}: fewer than 2 values")
+            print(fits[-1])
     fig.suptitle("Onsets against J, cf. Fig. 5 (its values are not in the paper's text: none drawn). "
                  "Labels: n = mode of the relaxed state / mode that grew", fontsize=8, color="0.3")
     fig.tight_layout()
@@ -118,6 +125,8 @@ def main(argv=None) -> int:
         writer.writeheader()
         writer.writerows(table)
     print(f"wrote {out}")
+    (common.OUTPUT / "fig5_fits.txt").write_text("\n".join(fits) + "\n")
+    print(f"wrote {common.OUTPUT / 'fig5_fits.txt'}")
     clock.done(estimate, " (delta = 1e-5, upper bound)")
     return 0
 

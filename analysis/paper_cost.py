@@ -62,6 +62,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 import common  # noqa: E402
+from mdwrinkle import sweep  # noqa: E402
 from mdwrinkle.geometry import initial_positions, ring, seeded_noise, split_chains  # noqa: E402
 from mdwrinkle.parameters import SystemParameters  # noqa: E402
 from mdwrinkle.run import ShrinkRun, kick_every  # noqa: E402
@@ -81,8 +82,22 @@ FULL_READINGS = {"literal": 0.2, "bond_stiff_soft": 0.3}  # reading -> max_strai
 #: quick table is available (values of the quick sweep at delta = 5e-4).
 DEFAULT_MARGINS = {"literal": (0.004, 0.004), "bond_stiff_soft": (0.002, 0.0)}
 
-#: The run whose first-generation state starts measurement (3).
-POST_ONSET_SOURCE = Path("sweeps") / "delta_literal_J0.5_quick" / "protocol.delta=0.0005"
+#: The sweep (of defects_vs_delta.py --quick) and the point whose first-generation
+#: state starts measurement (3).
+POST_ONSET_SWEEP = Path("sweeps") / "delta_literal_J0.5_quick"
+POST_ONSET_DELTA = 5e-4
+
+
+def post_onset_source(output: Path) -> Path | None:
+    """``final_state.npz`` of the POST_ONSET_SWEEP point at POST_ONSET_DELTA, or None if not run."""
+    table = output / POST_ONSET_SWEEP / "sweep.csv"
+    if not table.is_file():
+        return None
+    for row in sweep.read_table(table):
+        if row.get("protocol.delta") == POST_ONSET_DELTA and row.get("folder"):
+            state = Path(row["folder"]) / "final_state.npz"
+            return state if state.is_file() else None
+    return None
 
 
 def paper_system(variant: str = "literal", J: float = 0.5) -> SystemParameters:
@@ -320,12 +335,12 @@ def main(argv=None) -> int:
         out(f"{'run (relaxer, L-BFGS)':<22} {label:<26} {r['steps']:>6} {r['seconds']:>8.2f} "
             f"{r['steps_per_s']:>8.1f}  ends at s = {r['strain']:.4f}, first generation "
             f"{r['first_generation']}; {r['minimizer_calls']:.2f} minimizer calls per recorded step")
-    source = common.OUTPUT / POST_ONSET_SOURCE / "final_state.npz"
+    source = post_onset_source(common.OUTPUT)
     post = None
-    if source.exists():
+    if source is not None:
         post = time_run(system, post_steps, lambda run: place_after_onset(run, source))
         out(f"{'run (relaxer, L-BFGS)':<22} {'zigzag after onset':<26} {post['steps']:>6} "
-            f"{post['seconds']:>8.2f} {post['steps_per_s']:>8.1f}  from {POST_ONSET_SOURCE}'s first "
+            f"{post['seconds']:>8.2f} {post['steps_per_s']:>8.1f}  from {POST_ONSET_SWEEP}'s first "
             f"generation to s = {post['strain']:.4f} (breakdown {post['breakdown']}); "
             f"{post['minimizer_calls']:.2f} minimizer calls per recorded step")
     else:
