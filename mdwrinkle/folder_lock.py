@@ -16,7 +16,6 @@ import os
 import socket
 import time
 from pathlib import Path
-from typing import Iterator
 
 try:
     import fcntl
@@ -38,42 +37,82 @@ def lock_holder(folder: str | Path, name: str) -> dict:
         return {}
 
 
-@contextlib.contextmanager
-def folder_lock(folder: str | Path, name: str = RUN_LOCK,
-                advice: str = "wait until it has ended") -> Iterator[Path]:
-    """Hold the exclusive lock ``folder/name`` while the block runs.
+#: Locks this process holds: absolute lock-file path -> [descriptor, holders].
+_HELD: dict[str, list[int]] = {}
+
+
+class FolderLock:
+    """The exclusive lock ``folder/name``: :meth:`acquire`, :meth:`release`, or ``with``.
 
     The file is locked with ``fcntl.flock`` and holds ``{"pid", "host",
-    "since"}`` of the holder; it is removed when the block ends, so a finished
-    command leaves no lock file (one left by a killed holder is stale, and
-    taken over).  A lock taken on a file that its holder removed in the
-    meantime is dropped and taken again on the new file, so two processes
-    never both hold a folder.  Without ``fcntl`` (not POSIX) nothing is locked.
+    "since"}`` of the holder; it is removed when the last holder releases
+    it, so a finished command leaves no lock file (one left by a killed
+    holder is stale, and taken over).  A lock taken on a file that its holder
+    removed in the meantime is dropped and taken again on the new file, so
+    two processes never both hold a folder.  Within one process the lock is
+    re-entrant (the command line holds it around a run that holds it too).
+    Without ``fcntl`` (not POSIX) nothing is locked.
 
     Raises
     ------
     FolderLocked
-        If another process (or another open of the file in this one) holds
-        the lock; the one-line message names the holder's PID and ``advice``.
+        From :meth:`acquire` if another process holds the lock; the one-line
+        message names the holder's PID and ``advice``.
     """
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / name
-    if fcntl is None:  # pragma: no cover
-        yield path
-        return
-    fd = _locked_file(path, folder, name, advice)
-    try:
-        os.ftruncate(fd, 0)
-        os.write(fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
-                                 "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}).encode())
-        try:
-            yield path
-        finally:
+
+    def __init__(self, folder: str | Path, name: str = RUN_LOCK,
+                 advice: str = "wait until it has ended"):
+        self.folder, self.name, self.advice = Path(folder), name, advice
+        self.path = self.folder / name
+        self.held = False
+
+    def acquire(self) -> "FolderLock":
+        if self.held:
+            return self
+        self.folder.mkdir(parents=True, exist_ok=True)
+        key = os.path.abspath(self.path)
+        if key in _HELD:
+            _HELD[key][1] += 1
+        elif fcntl is not None:
+            fd = _locked_file(self.path, self.folder, self.name, self.advice)
+            try:
+                os.ftruncate(fd, 0)
+                os.write(fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                                         "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}).encode())
+            except BaseException:
+                os.close(fd)
+                raise
+            _HELD[key] = [fd, 1]
+        self.held = True
+        return self
+
+    def release(self) -> None:
+        if not self.held:
+            return
+        self.held = False
+        key = os.path.abspath(self.path)
+        entry = _HELD.get(key)
+        if entry is None:  # pragma: no cover - not POSIX
+            return
+        entry[1] -= 1
+        if entry[1] == 0:
+            del _HELD[key]
             with contextlib.suppress(FileNotFoundError):
-                path.unlink()  # while still locked: nobody else can be using it
-    finally:
-        os.close(fd)  # releases the lock
+                self.path.unlink()  # while still locked: nobody else can be using it
+            os.close(entry[0])  # releases the lock
+
+    def __enter__(self) -> Path:
+        self.acquire()
+        return self.path
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def folder_lock(folder: str | Path, name: str = RUN_LOCK,
+                advice: str = "wait until it has ended") -> FolderLock:
+    """The lock ``folder/name`` (:class:`FolderLock`), to hold with ``with``."""
+    return FolderLock(folder, name, advice)
 
 
 def _locked_file(path: Path, folder: Path, name: str, advice: str) -> int:

@@ -54,7 +54,7 @@ from mdwrinkle.reporters import (
 )
 from mdwrinkle.run_checks import after_run_warnings, before_run_warnings
 from mdwrinkle.run_folder import RunFolder
-from mdwrinkle.sanity import check_state, system_warnings
+from mdwrinkle.sanity import check_state, insanity, system_warnings
 from mdwrinkle.spectra import StateSpectra, dominant_mode
 from mdwrinkle.steppers import make_stepper
 from mdwrinkle.steppers.base import StepReport
@@ -173,6 +173,24 @@ class ShrinkRun:
     def __init__(self, system: SystemParameters, folder: str | Path, overwrite: bool = False,
                  progress: bool = False):
         get_platform(system.protocol.platform)  # fail before any work
+        # one run per folder: held from here to the end of run() (FolderLocked names a holder)
+        self._folder_lock = RunFolder(folder).lock().acquire()
+        try:
+            self._open(system, folder, overwrite, progress)
+        except BaseException:
+            self._folder_lock.release()
+            raise
+
+    def __del__(self):
+        lock = getattr(self, "_folder_lock", None)
+        if lock is not None:
+            try:
+                lock.release()
+            except Exception:  # pragma: no cover - at interpreter shutdown
+                pass
+
+    def _open(self, system: SystemParameters, folder: str | Path, overwrite: bool,
+              progress: bool) -> None:
         self.system = system
         self.folder = RunFolder(folder)
         self.progress = progress
@@ -308,8 +326,8 @@ class ShrinkRun:
         Returns the events that fired, or None if the chains do not cross.
         """
         failed = self.stepper.failed_positions()
-        if not np.all(np.isfinite(failed)) or broken(failed) is None:
-            return None
+        if insanity(failed, self.system) is not None or broken(failed) is None:
+            return None  # a meaningless state is never an event
         strain, a2 = self.strain_of(self.step), self.system.model.a2_at(self.strain_of(self.step))
         fired = []
         if "first_generation" not in self.detector.events:
@@ -333,7 +351,16 @@ class ShrinkRun:
 
         ``max_steps`` stops this call after that many steps with a checkpoint
         (as an interruption would), for tests and for splitting long runs.
+        The folder's lock is held until this call returns (taken again if an
+        earlier call released it).
         """
+        self._folder_lock.acquire()
+        try:
+            return self._run(max_steps, on_step)
+        finally:
+            self._folder_lock.release()
+
+    def _run(self, max_steps: int | None, on_step: Callable[[int], None] | None) -> dict[str, Any]:
         started = time.perf_counter()
         reporters = list(self.reporters)
         if self.progress:

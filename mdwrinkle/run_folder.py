@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.folder_lock import RUN_LOCK, folder_lock
+from mdwrinkle.folder_lock import RUN_LOCK, FolderLock, folder_lock
 from mdwrinkle.outputs import save_npz, write_json
 from mdwrinkle.parameters import SystemParameters
 
@@ -68,10 +68,10 @@ class RunFolder:
     def __truediv__(self, name: str) -> Path:
         return self.path / name
 
-    def lock(self):
-        """Hold the folder's lock while the block runs (a context manager;
-        :func:`mdwrinkle.folder_lock.folder_lock`).  Raises FolderLocked, naming
-        the holder, if another process holds it."""
+    def lock(self) -> FolderLock:
+        """The folder's lock (:class:`mdwrinkle.folder_lock.FolderLock`: ``with``, or
+        ``acquire``/``release``); FolderLocked, naming the holder, if another
+        process holds it."""
         return folder_lock(self.path, RUN_LOCK,
                            advice="one run per folder: wait until it has ended, or use another run folder")
 

@@ -27,11 +27,26 @@ from mdwrinkle.parameters import SystemParameters
 #: the start's centre (the rings only shrink; a fold or a coil stays inside).
 SANE_SIZE = 4.0
 
-#: ``protocol.ftol`` above which ``paper_cg`` is warned about: measured (N = 24,
-#: delta = 1e-3) CG stops after 1 iteration per step for every ftol >= 1e-4,
-#: with 300 times the residual force of the default 1e-10 (3 iterations and 100
-#: times at 1e-6).
+#: ``protocol.ftol`` above which ``paper_cg`` is warned about.  Measured (N = 24,
+#: R0 = 4, delta = 1e-3, to strain 0.02; tests/test_reliability.py checks the
+#: first point): CG stops after 1 iteration per step for every ftol >= 1e-4,
+#: leaving an RMS residual force of 1.4e-2 against 1.4e-5 at the default 1e-10
+#: (7 iterations per step); 1.75 iterations and 3.6e-3 at 1e-6.
 FTOL_LOOSE = 1e-5
+
+
+def insanity(positions: np.ndarray, system: SystemParameters) -> str | None:
+    """What makes ``positions`` meaningless (non-finite, or a particle farther than
+    ``SANE_SIZE (R0 + a3)`` from the origin, the start's centre), or None if sane."""
+    model = system.model
+    bound = SANE_SIZE * (model.R0 + model.a3)
+    if not np.all(np.isfinite(positions)):
+        return "the positions are no longer finite"
+    largest = float(np.sqrt(np.max(np.einsum("ij,ij->i", positions, positions))))
+    if largest > bound:
+        return (f"a particle is at {largest:.3g} from the centre, beyond {SANE_SIZE:g} (R0 + a3) = "
+                f"{bound:.3g}")
+    return None
 
 
 def check_state(positions: np.ndarray, system: SystemParameters, strain: float) -> None:
@@ -40,18 +55,11 @@ def check_state(positions: np.ndarray, system: SystemParameters, strain: float) 
     Raises
     ------
     Diverged
-        If a coordinate is not finite, or a particle is farther than
-        ``SANE_SIZE (R0 + a3)`` from the origin (the start's centre).
+        If :func:`insanity` finds something.
     """
-    model = system.model
-    bound = SANE_SIZE * (model.R0 + model.a3)
-    finite = bool(np.all(np.isfinite(positions)))
-    largest = float(np.sqrt(np.max(np.einsum("ij,ij->i", positions, positions)))) if finite else math.inf
-    if finite and largest <= bound:
+    what = insanity(positions, system)
+    if what is None:
         return
-    what = ("the positions are no longer finite" if not finite else
-            f"a particle is at {largest:.3g} from the centre, beyond {SANE_SIZE:g} (R0 + a3) = "
-            f"{bound:.3g}")
     advice = ("a smaller protocol.dt or noise.temperature" if system.protocol.kind == "finite_rate"
               else "a smaller protocol.delta or noise amplitude")
     raise Diverged(f"strain {strain:.6g}: the integration diverged ({what}); not an event: "

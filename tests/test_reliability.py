@@ -20,7 +20,7 @@ import pytest
 
 from mdwrinkle import cli
 from mdwrinkle.errors import Diverged, FolderLocked, ParameterError
-from mdwrinkle.folder_lock import RUN_LOCK, folder_lock
+from mdwrinkle.folder_lock import RUN_LOCK
 from mdwrinkle.outputs import atomic_path, dcd_file
 from mdwrinkle.parameters import (
     EventParameters, ModelParameters, NoiseParameters, ProtocolParameters, SystemParameters,
@@ -148,34 +148,76 @@ def test_a_temperature_that_swamps_the_model_is_warned_about():
     assert any("swamps" in w for w in system_warnings(hot))
 
 
-def test_a_loose_ftol_is_warned_about():
-    """Scenario 'paper_cg with ftol = 1: one iteration per step, completed'."""
+def test_a_loose_ftol_is_warned_about_and_does_not_relax(tmp_path):
+    """Scenario 'paper_cg with ftol = 1: one iteration per step, a residual of 0.02,
+    completed': warned; and the warning's reason holds (sanity.FTOL_LOOSE)."""
+    from mdwrinkle.outputs import read_observables
+    from mdwrinkle.sanity import FTOL_LOOSE
+
     data = merged(TINY, protocol={"kind": "paper_cg", "ftol": 1.0})
     assert any("ftol = 1 is too loose" in w for w in system_warnings(system_from_dict(data)))
     assert system_warnings(system_from_dict(merged(TINY, protocol={"kind": "paper_cg"}))) == []
+    rows = {}
+    for ftol in (1e-10, 10 * FTOL_LOOSE):
+        folder = tmp_path / f"ftol{ftol:g}"
+        run_shrink(system_from_dict(merged(data, protocol={"ftol": ftol})), folder)
+        rows[ftol] = read_observables(folder / "observables.csv")
+    loose, tight = rows[10 * FTOL_LOOSE], rows[1e-10]
+    assert np.all(loose["work"][1:] == 1)  # one CG iteration per step
+    assert loose["rms_force"][-1] > 100 * tight["rms_force"][-1]
 
 
 # ---------------------------------------------------------------- one folder, one run
-def test_a_second_run_into_a_held_folder_is_refused_naming_the_holder(tmp_path, capsys):
-    """Scenario 'two runs into the same --out both exit 0, interleaved rows'."""
+HOLD_LOCK = """
+import sys, time
+from mdwrinkle.folder_lock import folder_lock
+with folder_lock(sys.argv[1]):
+    print("held", flush=True)
+    time.sleep(600)
+"""
+
+
+@pytest.fixture
+def held_folder(tmp_path):
+    """A run folder whose lock another live process holds; yields (folder, its PID)."""
     folder = tmp_path / "run"
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(folder)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        yield folder, holder.pid
+    finally:
+        holder.kill()
+        holder.wait(timeout=30)
+
+
+def test_a_second_run_or_a_plot_of_a_held_folder_is_refused_naming_the_holder(held_folder, tmp_path,
+                                                                             capsys):
+    """Scenarios 'two runs into the same --out both exit 0, interleaved rows' and
+    '`plot` of a running run says "not a run folder?"'."""
+    folder, pid = held_folder
     path = system_file(tmp_path, TINY)
-    with RunFolder(folder).lock():
-        status, _, err = run_cli(["run", path, "--out", folder, "--quiet", "--no-plots"], capsys)
-        assert status == 2 and f"PID {os.getpid()}" in one_line(err)
-        assert [p.name for p in folder.iterdir()] == [RUN_LOCK]  # nothing written
-        with pytest.raises(FolderLocked):
-            run_shrink(system_from_dict(TINY), folder)
-    status, _, _ = run_cli(["run", path, "--out", folder, "--quiet", "--no-plots"], capsys)
-    assert status == 0 and not (folder / RUN_LOCK).exists()
+    status, _, err = run_cli(["run", path, "--out", folder, "--quiet", "--no-plots"], capsys)
+    assert status == 2 and f"being run by PID {pid}" in one_line(err)
+    assert [p.name for p in folder.iterdir()] == [RUN_LOCK]  # nothing written
+    with pytest.raises(FolderLocked, match=f"PID {pid}"):
+        run_shrink(system_from_dict(TINY), folder)
+    with pytest.raises(FolderLocked, match=f"PID {pid}"):
+        ShrinkRun(system_from_dict(TINY), folder)  # the Python API too
+    status, _, err = run_cli(["plot", folder], capsys)
+    assert status == 2 and f"being run by PID {pid}" in one_line(err)
+    assert [p.name for p in folder.iterdir()] == [RUN_LOCK]
 
 
-def test_plot_of_a_running_run_names_the_run(tmp_path, capsys):
-    """Scenario '`plot` of a running run says "not a run folder?"'."""
+def test_a_run_frees_its_folder_when_it_ends(tmp_path, capsys):
     folder = tmp_path / "run"
-    with RunFolder(folder).lock():
-        status, _, err = run_cli(["plot", folder], capsys)
-    assert status == 2 and f"being run by PID {os.getpid()}" in one_line(err)
+    run = ShrinkRun(system_from_dict(TINY), folder)
+    assert (folder / RUN_LOCK).exists()  # held from the start
+    run.run(max_steps=3)
+    assert not (folder / RUN_LOCK).exists()  # and released when run() returns
+    status, _, _ = run_cli(["run", system_file(tmp_path, system_from_dict(TINY).to_dict()), "--out",
+                            folder, "--quiet", "--no-plots"], capsys)
+    assert status == 0 and not (folder / RUN_LOCK).exists()
 
 
 def test_overwrite_clears_the_old_outputs_before_anything_new(tmp_path, capsys):
@@ -189,7 +231,7 @@ def test_overwrite_clears_the_old_outputs_before_anything_new(tmp_path, capsys):
     (folder / ".trajectory.dcd.123.tmp.dcd").write_bytes(b"left by a killed writer")
     (folder / "notes.txt").write_text("the user's own file")
     ShrinkRun(system.replace(model={"J": 0.25}), folder, overwrite=True)  # killed before a step
-    left = set(outputs_of(folder))
+    left = set(outputs_of(folder)) - {RUN_LOCK}  # a killed holder leaves its (free) lock file
     assert left == {"parameters.json", "observables.csv", "topology.pdb", "notes.txt"}, left
     status, _, err = run_cli(["run", system_file(tmp_path, system.to_dict()), "--out", folder,
                               "--quiet", "--no-plots", "--overwrite"], capsys)
