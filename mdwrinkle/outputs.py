@@ -96,23 +96,38 @@ def save_npy(path: Path, array: np.ndarray) -> None:
 
 
 @contextlib.contextmanager
-def dcd_file(path: Path, mode: str) -> Iterator[DCDTrajectoryFile]:
-    """mdtraj's ``DCDTrajectoryFile`` of ``path`` (``mode`` "r" or "w"), for any path.
+def ascii_name(path: Path, mode: str = "r") -> Iterator[str]:
+    """A name of ``path`` that mdtraj's DCD code accepts (it encodes paths as ASCII).
 
-    mdtraj's DCD code encodes its path as ASCII; a path that is not ASCII
-    (``résumé/``) is opened here and handed over as ``/proc/self/fd/N`` (Linux),
-    which names the same file in ASCII.  A write that fails (mdtraj then
-    raises a TypeError and prints its plugin's message) becomes an OSError
-    naming ``path`` with the system's reason (disk full, file-size limit).
+    An ASCII path is its own name; any other (``résumé/``) is opened here
+    (``mode`` "r", or "w" to create or truncate it) and named
+    ``/proc/self/fd/N`` (Linux), which is the same file in ASCII.
     """
     path = Path(path)
+    if str(path).isascii():
+        yield str(path)
+        return
     flags = os.O_RDONLY if mode == "r" else os.O_RDWR | os.O_CREAT | os.O_TRUNC
-    fd = None if str(path).isascii() else os.open(path, flags, 0o644)
+    fd = os.open(path, flags, 0o644)
     try:
-        name = str(path) if fd is None else f"/proc/self/fd/{fd}"
-        if fd is not None and not os.path.exists(name):
+        name = f"/proc/self/fd/{fd}"
+        if not os.path.exists(name):
             raise OSError(errno.EINVAL, "mdtraj's DCD code takes ASCII paths only (and this "
                                         "system has no /proc/self/fd)", str(path))
+        yield name
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def dcd_file(path: Path, mode: str) -> Iterator[DCDTrajectoryFile]:
+    """mdtraj's ``DCDTrajectoryFile`` of ``path`` (``mode`` "r" or "w"), for any path
+    (:func:`ascii_name`).  A write that fails (mdtraj then raises a TypeError and
+    prints its plugin's message) becomes an OSError naming ``path`` with the
+    system's reason (disk full, file-size limit).
+    """
+    path = Path(path)
+    with ascii_name(path, mode) as name:
         try:
             with DCDTrajectoryFile(name, mode) as handle:
                 yield handle
@@ -124,9 +139,6 @@ def dcd_file(path: Path, mode: str) -> Iterator[DCDTrajectoryFile]:
             code = _write_errno(path)
             raise OSError(code, f"{os.strerror(code)} (mdtraj's DCD writer failed: {exc})",
                           str(path)) from None
-    finally:
-        if fd is not None:
-            os.close(fd)
 
 
 def _write_errno(path: Path) -> int:

@@ -122,8 +122,10 @@ class RunResult:
     def trajectory(self) -> "mdtraj.Trajectory":
         import mdtraj
 
-        trajectory = mdtraj.load(str(self._path("trajectory.dcd")),
-                                 top=str(self._path("topology.pdb")))
+        from mdwrinkle.outputs import ascii_name
+
+        with ascii_name(self._path("trajectory.dcd")) as dcd:  # any path, non-ASCII too
+            trajectory = mdtraj.load_dcd(dcd, top=str(self._path("topology.pdb")))
         strain = self.frame_strain
         if len(strain) != trajectory.n_frames:
             raise ParameterError(f"{self.folder}: trajectory.dcd has {trajectory.n_frames} frames, "

@@ -357,6 +357,9 @@ def test_a_non_ascii_folder_works_dcd_included(tmp_path, capsys):
     with dcd_file(folder / "trajectory.dcd", "r") as handle:
         frames = handle.read()[0]
     assert len(frames) == len(np.load(folder / "trajectory_strain.npy")) >= 4
+    from mdwrinkle import load_run
+
+    assert load_run(folder).trajectory.n_frames == len(frames)  # the Python API reads it too
 
 
 # ---------------------------------------------------------------- tracebacks on accepted inputs
