@@ -26,7 +26,6 @@ import contextlib
 import csv
 import errno
 import io
-import json
 import os
 from pathlib import Path
 from typing import Any, Iterator, Sequence

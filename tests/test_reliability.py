@@ -27,7 +27,6 @@ from mdwrinkle.parameters import (
     load_system, system_from_dict,
 )
 from mdwrinkle.run import ShrinkRun, run_shrink
-from mdwrinkle.run_folder import RunFolder
 from mdwrinkle.sanity import check_state, system_warnings
 from mdwrinkle.steppers import make_stepper
 from mdwrinkle.summary import RunSummary
