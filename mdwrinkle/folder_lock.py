@@ -49,9 +49,11 @@ class FolderLock:
     it, so a finished command leaves no lock file (one left by a killed
     holder is stale, and taken over).  A lock taken on a file that its holder
     removed in the meantime is dropped and taken again on the new file, so
-    two processes never both hold a folder.  Within one process the lock is
-    re-entrant (the command line holds it around a run that holds it too).
-    Without ``fcntl`` (not POSIX) nothing is locked.
+    two processes never both hold a folder.  A ``reentrant`` lock may be
+    taken again by the process that holds it (the command line holds a run
+    folder's lock around a run that takes it too); otherwise a second taking,
+    in this process or another, is refused.  Without ``fcntl`` (not POSIX)
+    nothing is locked.
 
     Raises
     ------
@@ -61,8 +63,9 @@ class FolderLock:
     """
 
     def __init__(self, folder: str | Path, name: str = RUN_LOCK,
-                 advice: str = "wait until it has ended"):
+                 advice: str = "wait until it has ended", reentrant: bool = False):
         self.folder, self.name, self.advice = Path(folder), name, advice
+        self.reentrant = reentrant
         self.path = self.folder / name
         self.held = False
 
@@ -71,7 +74,7 @@ class FolderLock:
             return self
         self.folder.mkdir(parents=True, exist_ok=True)
         key = os.path.abspath(self.path)
-        if key in _HELD:
+        if key in _HELD and self.reentrant:
             _HELD[key][1] += 1
         elif fcntl is not None:
             fd = _locked_file(self.path, self.folder, self.name, self.advice)
@@ -110,9 +113,9 @@ class FolderLock:
 
 
 def folder_lock(folder: str | Path, name: str = RUN_LOCK,
-                advice: str = "wait until it has ended") -> FolderLock:
+                advice: str = "wait until it has ended", reentrant: bool = False) -> FolderLock:
     """The lock ``folder/name`` (:class:`FolderLock`), to hold with ``with``."""
-    return FolderLock(folder, name, advice)
+    return FolderLock(folder, name, advice, reentrant)
 
 
 def _locked_file(path: Path, folder: Path, name: str, advice: str) -> int:

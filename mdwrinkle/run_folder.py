@@ -73,7 +73,8 @@ class RunFolder:
         ``acquire``/``release``); FolderLocked, naming the holder, if another
         process holds it."""
         return folder_lock(self.path, RUN_LOCK,
-                           advice="one run per folder: wait until it has ended, or use another run folder")
+                           advice="one run per folder: wait until it has ended, or use another run folder",
+                           reentrant=True)
 
     def clear_outputs(self) -> None:
         """Remove every output of an earlier run (:data:`RUN_OUTPUTS`, ``plots/`` and

@@ -57,7 +57,7 @@ def plot_main(args: argparse.Namespace) -> int:
 
     if not folder.is_dir():
         read_summary(folder)  # ParameterError naming the folder: it holds no run
-    with folder_lock(folder, RUN_LOCK, advice="plot it when that run has ended"):
+    with folder_lock(folder, RUN_LOCK, advice="plot it when that run has ended", reentrant=True):
         read_summary(folder)  # ParameterError naming the folder if it holds no run
         started = time.perf_counter()
         try:
