@@ -75,6 +75,7 @@ Usage::
     .venv/bin/python analysis/benchmark.py --whole-run-only   # quasi-static whole runs vs LAMMPS CG (~3 min)
     .venv/bin/python analysis/benchmark.py              # N = 200, 600, 2000, 10^4 (~15 min)
     .venv/bin/python analysis/benchmark.py --finite-only   # the finite-rate part only (~4 min)
+    .venv/bin/python analysis/benchmark.py --goals   # issue 18's goals, whole processes (analysis/goals.py, ~3 min)
 
 Writes ``<out>/benchmark.md`` (the tables) and ``<out>/benchmark.json`` (the
 raw numbers); ``--out`` defaults to analysis/output.  Timings are wall clock
@@ -1060,6 +1061,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--paper-cg", action="store_true",
                         help="only issue 16's paper_cg benchmark (analysis/paper_cg_benchmark.py): "
                              "whole runs and per-step against LAMMPS minimize cg with an energy rule")
+    parser.add_argument("--goals", action="store_true",
+                        help="issue 18's goals, whole processes against LAMMPS (analysis/goals.py; "
+                             "writes <out>/goals/goals.md)")
     args = parser.parse_args(argv)
     command = "python analysis/benchmark.py " + " ".join(sys.argv[1:] if argv is None else argv)
     if args.paper_cg:
@@ -1067,6 +1071,10 @@ def main(argv: list[str] | None = None) -> int:
 
         paper_cg_benchmark.run(args.quick, args.out, command.strip())
         return 0
+    if args.goals:
+        import goals  # analysis/
+
+        return goals.main(["--out", str(args.out / "goals")] + (["--tiny"] if args.quick else []))
     settings = QUICK if args.quick else FULL
     if args.repeats:
         settings = dataclasses.replace(settings, repeats=args.repeats)

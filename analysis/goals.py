@@ -26,7 +26,8 @@ Usage (LAMMPS: ``pip install lammps mpich``; without it the LAMMPS columns say w
     python analysis/goals.py [--out DIR] [--fine-looks]     # ~3 min on 2 idle cores
     python analysis/goals.py --tiny                          # seconds: the tests' check of the script
 
-Writes ``<out>/goals.md`` and ``goals.json`` (default analysis/output/goals).
+Writes ``<out>/goals.md`` and ``goals.json`` (default ``$MDWRINKLE_ANALYSIS_OUT/goals`` or
+analysis/output/goals).
 The machine's load average at the start and the end is recorded: on a shared
 machine the numbers are upper bounds.
 """
@@ -44,7 +45,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 ANALYSIS = ROOT / "analysis"
-OUTPUT = ANALYSIS / "output" / "goals"
+OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ANALYSIS / "output")) / "goals"
 for _path in (ROOT, ANALYSIS):
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
@@ -152,12 +153,12 @@ def lammps_process(script: str) -> dict:
     return result if "skipped" in result else {**result, "wall_s": wall}
 
 
-def finite_goal(work: Path, max_strain: float, fine_looks: bool) -> dict:
+def finite_goal(work: Path, max_strain: float, fine_looks: bool, finer=FINER_DELTAS) -> dict:
     """Goal 1: the finite-rate case, mdwrinkle at several deltas, LAMMPS fix brownian."""
     from mdwrinkle.parameters import DEFAULT_DELTA
 
     rows = []
-    for delta in (None, *FINER_DELTAS, *((1e-5,) if fine_looks else ())):
+    for delta in (None, *finer, *((1e-5,) if fine_looks else ())):
         protocol = {"kind": "finite_rate", "rate": FINITE_RATE, "dt": 0.0,
                     "max_strain": max_strain, "report_every": 100, "trajectory_every": 1000,
                     "checkpoint_every": 2000, **({} if delta is None else {"delta": delta})}
@@ -267,8 +268,10 @@ def main(argv: list[str] | None = None) -> int:
                "load_start": round(os.getloadavg()[0], 2)}
     with tempfile.TemporaryDirectory() as folder:
         work = Path(folder)
-        results["finite"] = finite_goal(work, TINY["finite_max_strain"] if args.tiny else FINITE_MAX_STRAIN,
-                                        args.fine_looks)
+        if args.tiny:
+            results["finite"] = finite_goal(work, TINY["finite_max_strain"], False, FINER_DELTAS[:1])
+        else:
+            results["finite"] = finite_goal(work, FINITE_MAX_STRAIN, args.fine_looks)
         results["quasistatic"] = quasistatic_goal(work, TINY["qs_steps"] if args.tiny else QS_STEPS)
         results["default_run"] = default_run_goal(work, 0.01 if args.tiny else None)
     results["load_end"] = round(os.getloadavg()[0], 2)

@@ -15,7 +15,7 @@ import pytest
 from mdwrinkle.cli import SUBCOMMANDS, main, requested_subcommands
 from mdwrinkle.parameters import system_from_dict
 from mdwrinkle.spectra import analytic_signal
-from runs import write_system
+from runs import run_script, write_system
 
 #: Libraries that take 0.2-3 s each to import on a 2-core machine.
 HEAVY = ("numpy", "scipy", "scipy.signal", "scipy.optimize", "matplotlib", "openmm", "mdtraj")
@@ -167,3 +167,13 @@ def test_events_do_not_move_with_how_often_the_run_looks(tmp_path):
         events[delta] = {name: summary[name]["strain"] for name in ("first_generation", "breakdown")}
     for name in ("first_generation", "breakdown"):
         assert abs(events[5e-4][name] - events[2e-4][name]) <= 5e-4 + 1e-12, events
+
+
+def test_goals_script_measures_every_goal(tmp_path):
+    """analysis/goals.py --tiny: every goal's whole process runs and is tabulated."""
+    text = run_script("goals.py", tmp_path, timeout=600)
+    results = json.loads((tmp_path / "goals.json").read_text())
+    assert {"finite", "quasistatic", "default_run"} <= set(results)
+    assert [r["delta"] for r in results["finite"]["mdwrinkle"]][0] == 5e-4
+    assert "rings.gif" in results["default_run"]["plots"]
+    assert "| finite rate, default delta" in text and "fresh clone" in text
