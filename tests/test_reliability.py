@@ -482,3 +482,46 @@ def test_sigterm_checkpoints_and_exits_143_and_the_rerun_resumes(tmp_path):
     done = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert RunSummary.read(folder).finished
+
+
+def test_ctrl_c_checkpoints_at_the_end_of_the_step_and_the_resume_is_identical(tmp_path):
+    """Ctrl-C (as SIGTERM) ends the step under way, writes a checkpoint and stops; the
+    rerun ends with the bytes of an uninterrupted run."""
+    from mdwrinkle.errors import Interrupted
+
+    system = system_from_dict(TINY)
+    folder = tmp_path / "interrupted"
+    run = ShrinkRun(system, folder)
+
+    def press_ctrl_c(step):
+        if step == 3:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(Interrupted) as info:
+        run.run(on_step=press_ctrl_c)
+    assert info.value.signum == signal.SIGINT and "at step 3" in str(info.value)
+    with np.load(folder / "checkpoint.npz") as data:
+        assert json.loads(str(data["meta"]))["step"] == 3  # not a periodic one (every 4)
+    assert RunSummary.read(folder).status == "running"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
+    run_shrink(system, folder)
+    run_shrink(system, tmp_path / "whole")
+    for name in ("observables.csv", "trajectory.dcd", "spectra.npz", "final_state.npz"):
+        assert (folder / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
+
+
+def test_a_second_signal_stops_at_once(tmp_path):
+    from mdwrinkle.errors import Interrupted
+
+    run = ShrinkRun(system_from_dict(TINY), tmp_path / "run")
+
+    def terminate_twice(step):
+        if step == 5:
+            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    with pytest.raises(Interrupted, match="again: stopped at once") as info:
+        run.run(on_step=terminate_twice)
+    assert info.value.signum == signal.SIGTERM
+    with np.load(tmp_path / "run" / "checkpoint.npz") as data:
+        assert json.loads(str(data["meta"]))["step"] == 4  # the last periodic checkpoint stands
