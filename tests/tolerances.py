@@ -56,3 +56,8 @@ LINE_ENERGY_RTOL = 1e-12
 #: by this many ftol relative (seen: 8 and 15 for linmin and dlinmin).  A wrong
 #: term in the closed form is an O(1) relative error.
 CLOSED_FORM_ENERGY_FTOLS = 500
+
+#: Events of one run on OpenMM CPU (single-precision forces) vs Reference
+#: (double): issue 17 asks for the same events within 1e-4 of strain.  The
+#: tiny run's grid (delta = 1e-3) is coarser, so this means the same step.
+PLATFORM_EVENT_STRAIN = 1e-4

@@ -1,0 +1,57 @@
+"""analysis/platforms.py --tiny (issue 17 item 4): its tables against the runs it made, and
+the GPU benchmark skipping cleanly where OpenMM has no GPU platform with a device."""
+
+import json
+import subprocess
+import sys
+
+import openmm
+
+from runs import ANALYSIS, run_script
+from tolerances import PLATFORM_EVENT_STRAIN
+
+PROTOCOLS = {"quasistatic newton", "quasistatic lbfgs", "finite_rate implicit", "finite_rate explicit",
+             "paper_cg"}
+
+
+def test_platforms_tiny(tmp_path):
+    text = run_script("platforms.py", tmp_path)
+    results = json.loads((tmp_path / "platforms.json").read_text())
+    assert "| N | OpenMM Reference | OpenMM CPU | NumPy reference |" in text
+    labels = {"OpenMM Reference", "OpenMM CPU", "NumPy reference"}
+    (forces,) = results["forces"].values()
+    assert set(forces) >= labels and all(row["ms"] > 0 for row in forces.values())
+    assert set(results["steps"]) == PROTOCOLS
+    for protocol, by_n in results["steps"].items():
+        (row,) = by_n.values()
+        assert "error" not in row["OpenMM Reference"], (protocol, row)
+        assert row["OpenMM Reference"]["ms"] > 0 and row["OpenMM Reference"]["steps"] == 2
+    # the events table is the runs' summary.json, and Reference and CPU agree on them
+    (protocol, row), = results["agreement"].items()
+    events = {}
+    for platform in ("Reference", "CPU"):
+        folder = tmp_path / "platforms_runs" / "agreement" / f"{protocol.replace(' ', '_')}_{platform}"
+        summary = json.loads((folder / "summary.json").read_text())
+        first = summary["events"]["first_generation"]
+        assert first is not None, f"{platform}: no first generation in the tiny run"
+        assert row["runs"][platform]["first_generation"]["strain"] == first["strain"]
+        events[platform] = first
+    assert abs(events["Reference"]["strain"] - events["CPU"]["strain"]) <= PLATFORM_EVENT_STRAIN
+    assert events["Reference"]["growing_mode"] == events["CPU"]["growing_mode"]
+    assert row["verdict"].startswith("agree")
+
+
+def has_gpu_platform() -> bool:
+    names = {openmm.Platform.getPlatform(i).getName() for i in range(openmm.Platform.getNumPlatforms())}
+    return bool(names & {"CUDA", "OpenCL"})
+
+
+def test_gpu_benchmark_skips_without_a_gpu(tmp_path):
+    if has_gpu_platform():
+        import pytest
+        pytest.skip("a GPU platform is installed here: the GPU benchmark would run, not skip")
+    done = subprocess.run([sys.executable, str(ANALYSIS / "platforms.py"), "--gpu", "--tiny", "--out",
+                           str(tmp_path)], capture_output=True, text=True, timeout=60, cwd=ANALYSIS)
+    assert done.returncode == 0, done.stderr
+    assert "GPU benchmark skipped" in done.stdout
+    assert not (tmp_path / "platforms_gpu.md").exists()
