@@ -20,6 +20,10 @@ imports included (what a user waits for), run one after the other:
 3. **The default run with its plots**: ``mdwrinkle run`` of the packaged
    default system in a fresh ``git clone`` of this checkout's HEAD (no
    compiled bytecode of the package yet).  Goal: at most 10 s.
+4. **Start-up**: ``mdwrinkle --version`` as a whole process (goal: at most
+   0.5 s), and from the start of a process to the end of the default run's
+   first step (``ShrinkRun.run(on_step=...)``; target: at most 1 s); the
+   median of :data:`STARTUP_REPEATS` processes each.
 
 Usage (LAMMPS: ``pip install lammps mpich``; without it the LAMMPS columns say why)::
 
@@ -61,6 +65,9 @@ FINER_DELTAS = (2.5e-4, 1e-4)
 
 #: The quasi-static goal: steps of delta from the circle.
 QS_STEPS, QS_DELTA = 1000, 1e-5
+
+#: Processes timed for each start-up figure (the median is reported).
+STARTUP_REPEATS = 5
 
 #: --tiny: a few seconds each (the script's own test).
 TINY = {"finite_max_strain": 0.004, "qs_steps": 20}
@@ -206,12 +213,40 @@ def default_run_goal(work: Path, max_strain: float | None) -> dict:
             **event_strains(result["summary"])}
 
 
+FIRST_STEP = """
+import sys, time
+from mdwrinkle.parameters import default_system
+from mdwrinkle.run import ShrinkRun
+run = ShrinkRun(default_system(), sys.argv[1], overwrite=True)
+run.run(max_steps=1, on_step=lambda step: print(time.time()))
+"""
+
+
+def startup_goal(work: Path, repeats: int) -> dict:
+    """Goal 4: ``mdwrinkle --version``, and process start to the end of the first step."""
+    env = {"PYTHONPATH": str(ROOT)}
+    version = sorted(timed([sys.executable, "-m", "mdwrinkle.cli", "--version"], ROOT, env)[0]
+                     for _ in range(repeats))
+    first = []
+    for k in range(repeats):
+        began = time.time()
+        _, out = timed([sys.executable, "-c", FIRST_STEP, str(work / f"first_{k}")], ROOT, env)
+        first.append(float(out.strip().splitlines()[-1]) - began)
+    return {"version_s": version[len(version) // 2], "first_step_s": sorted(first)[len(first) // 2],
+            "repeats": repeats}
+
+
+def strain(value) -> str:
+    return "-" if value is None else f"{value:.4g}"
+
+
 def ratio(mine: float, theirs: dict) -> str:
     return f"{mine / theirs['wall_s']:.2f}x" if "wall_s" in theirs else "n/a"
 
 
 def markdown(results: dict) -> str:
     fin, qs, run = results["finite"], results["quasistatic"], results["default_run"]
+    start = results["startup"]
     default = next(r for r in fin["mdwrinkle"] if r["default"])
     lam = fin["lammps"]
     lam_s = f"{lam['wall_s']:.1f} s" if "wall_s" in lam else f"skipped: {lam['skipped']}"
@@ -233,6 +268,9 @@ def markdown(results: dict) -> str:
         f"{qs['mdwrinkle_s']:.1f} s | CG: {qlam_s} | {ratio(qs['mdwrinkle_s'], qlam)} | <= 0.5x |",
         f"| default `mdwrinkle run` with plots, fresh clone ({run['commit']}) | {run['wall_s']:.1f} s "
         f"| | | <= 10 s |",
+        f"| `mdwrinkle --version` (median of {start['repeats']}) | {start['version_s']:.2f} s | | | <= 0.5 s |",
+        f"| process start to the default run's first step (median of {start['repeats']}) | "
+        f"{start['first_step_s']:.2f} s | | | <= 1 s |",
         "",
         "Finite rate, events by delta (the time step is apart from delta: the same trajectory, "
         "looked at more often):",
@@ -243,15 +281,18 @@ def markdown(results: dict) -> str:
     for r in fin["mdwrinkle"]:
         lines.append(f"| {r['delta']:g}{' (default)' if r['default'] else ''} | {r['dt']:.4g} | "
                      f"{r['wall_s']:.1f} | {r['wall_s'] / default['wall_s']:.2f} | "
-                     f"{r['first_strain']} (n = {r['first_mode']}) | {r['breakdown_strain']} |")
+                     f"{strain(r['first_strain'])} (n = {r['first_mode']}) | "
+                     f"{strain(r['breakdown_strain'])} |")
     if "wall_s" in lam:
         lines.append(f"| LAMMPS, checks every 2e-4 | {LAMMPS_DT} | {lam['wall_s']:.1f} | | "
-                     f"{lam['first_strain']} (n = {lam['first_mode']}) | {lam['breakdown_strain']} |")
+                     f"{strain(lam['first_strain'])} (n = {lam['first_mode']}) | "
+                     f"{strain(lam['breakdown_strain'])} |")
     if "wall_s" in qlam:
         lines += ["", f"Quasi-static LAMMPS loop: worst RMS {qlam['worst_rms']:.3g} against the "
                       f"tolerance {qlam['tolerance']:.3g}, {qlam['minimize_calls']} minimize calls."]
     lines += ["", f"Default run: plots {', '.join(run['plots'])}; first generation "
-                  f"{run['first_strain']} (n = {run['first_mode']}), breakdown {run['breakdown_strain']}."]
+                  f"{strain(run['first_strain'])} (n = {run['first_mode']}), breakdown "
+                  f"{strain(run['breakdown_strain'])}."]
     return "\n".join(lines) + "\n"
 
 
@@ -274,6 +315,7 @@ def main(argv: list[str] | None = None) -> int:
             results["finite"] = finite_goal(work, FINITE_MAX_STRAIN, args.fine_looks)
         results["quasistatic"] = quasistatic_goal(work, TINY["qs_steps"] if args.tiny else QS_STEPS)
         results["default_run"] = default_run_goal(work, 0.01 if args.tiny else None)
+        results["startup"] = startup_goal(work, 1 if args.tiny else STARTUP_REPEATS)
     results["load_end"] = round(os.getloadavg()[0], 2)
     results["total_s"] = time.perf_counter() - started
     (args.out / "goals.json").write_text(json.dumps(results, indent=1))
