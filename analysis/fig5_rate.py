@@ -319,7 +319,7 @@ def draw_reading(ax, bx, base, reading, table, lines) -> None:
     lattice = Line2D([], [], color="0.7", ls=":", label="lattice limit N/2")
     common.key_legend(bx, rates, {k: v for k, v in events.items() if not k.startswith("breakdown")},
                       extra=[n_c, lattice] + [line for line in bx.get_lines() if line.get_label().startswith("paper")],
-                      fontsize=7, loc="lower left")
+                      fontsize=7, loc="upper right")
 
 
 def main(argv=None) -> int:

@@ -350,8 +350,10 @@ ENERGY_STYLE = {
 #: observables.png: energies below this fraction of the largest are drawn on a linear scale.
 ENERGY_LINEAR_RANGE = 1e-5
 
-#: Colour of an event's line in observables.png, and of the linear-stability onset.
-EVENT_LINE = {"first_generation": "tab:cyan", "second_generation": "tab:olive", "breakdown": "tab:pink"}
+#: Colour and line style of an event's line in observables.png (dashed where events
+#: often fall on the same strain: both stay visible), and the linear-stability onset's colour.
+EVENT_LINE = {"first_generation": ("tab:cyan", "-"), "second_generation": ("tab:olive", "-."),
+              "breakdown": ("tab:pink", (0, (4, 3)))}
 ONSET_LINE = "0.45"
 
 
@@ -401,7 +403,8 @@ def plot_observables(folder: str | Path, out: str | Path | None = None) -> Figur
         marks.append(line)
     for name, event in read_events(folder).items():
         for ax in (top, bottom):
-            line = ax.axvline(event["strain"], color=EVENT_LINE.get(name, "grey"), lw=1.2,
+            color, style = EVENT_LINE.get(name, ("grey", ":"))
+            line = ax.axvline(event["strain"], color=color, ls=style, lw=1.4,
                               label=f"{name.replace('_', ' ')}: s = {event['strain']:.4f}"
                               + (f", n = {event['mode']}" if "mode" in event else ""))
         marks.append(line)
