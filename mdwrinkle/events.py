@@ -29,7 +29,11 @@ constructed configurations where the answer is known (tests/test_events.py).
   of ``rise_interval`` strain (:func:`rose_suddenly`), looked at once per
   interval (at the steps that are multiples of it, as the paper looked at its
   reports: a rule tried at every step would find, among the many phases, a
-  chance run of rises of a fluctuating residue).  Suddenness is what
+  chance run of rises of a fluctuating residue), and from ``prominence_from``
+  strain on: paper_cg's relaxation of the initial noise sweeps a growing,
+  prominent peak down through the spectrum in the first 0.005 .. 0.01 of
+  strain (N = 600, delta = 1e-4: n = 63 -> 26, power 1e-15 -> 1e-9), which
+  every rule on one spectrum's history reads as an onset.  Suddenness is what
   tells a wrinkle from the residue that an incomplete relaxation (paper_cg's
   ftol rule) leaves: that residue can be more prominent than the band
   (10^6 .. 10^8 against 10^5 .. 10^7) and jumps by x10 .. x40 within one
@@ -79,6 +83,7 @@ class OnsetCriteria:
     rise_factor: float = 3.0
     rise_reports: int = 3
     interval_steps: int = 100
+    start_strain: float = 0.01
 
     @classmethod
     def of(cls, system) -> "OnsetCriteria":
@@ -87,7 +92,8 @@ class OnsetCriteria:
         return cls(threshold=e.onset_fraction * system.model.a3, mode_gap=e.mode_gap,
                    band_floor=e.band_floor, detector=e.detector, prominence=e.prominence,
                    rise_factor=e.rise_factor, rise_reports=e.rise_reports,
-                   interval_steps=max(1, int(round(e.rise_interval / system.protocol.delta))))
+                   interval_steps=max(1, int(round(e.rise_interval / system.protocol.delta))),
+                   start_strain=e.prominence_from)
 
 
 def first_generation(peak: Peak, criteria: OnsetCriteria) -> bool:
@@ -152,11 +158,12 @@ class SpectrumHistory:
                 self.push(int(step), np.array(power))
 
 
-def sudden_peak(history: SpectrumHistory, step: int, power: np.ndarray, mode: int,
+def sudden_peak(history: SpectrumHistory, step: int, strain: float, power: np.ndarray, mode: int,
                 criteria: OnsetCriteria) -> bool:
-    """The prominence rule: ``mode`` stands ``criteria.prominence`` above the median shape
-    mode and rose by ``rise_factor`` in each of the last ``rise_reports`` intervals."""
-    if prominence_of(power, mode) <= criteria.prominence:
+    """The prominence rule: from ``criteria.start_strain`` on, ``mode`` stands
+    ``criteria.prominence`` above the median shape mode and rose by ``rise_factor`` in
+    each of the last ``rise_reports`` intervals."""
+    if strain < criteria.start_strain or prominence_of(power, mode) <= criteria.prominence:
         return False
     series = history.series(step, power, mode, criteria.rise_reports)
     return series is not None and rose_suddenly(series, criteria.rise_factor)
@@ -333,7 +340,7 @@ class EventDetector:
         self._now = (int(step), power)
 
         def sudden(power_of: np.ndarray, mode: int) -> bool:
-            return sudden_peak(self.history, step, power_of, mode, c)
+            return sudden_peak(self.history, step, strain, power_of, mode, c)
 
         why = None if "breakdown" in events else broken(positions, window=self.crossing_window)
         crossed = why is not None

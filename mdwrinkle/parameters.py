@@ -383,6 +383,12 @@ class EventParameters(_CheckedOnBuild):
         3, _check(int, "an integer >= 1", lambda v: v >= 1),
         "detector 'prominence': how many consecutive intervals of rise_interval the rise must last",
     )
+    prominence_from: float = _param(
+        0.01, NON_NEGATIVE,
+        "detector 'prominence': looks for onsets from this strain on (paper_cg's relaxation of "
+        "the initial noise sweeps growing, prominent peaks through the spectrum in the first "
+        "0.005 .. 0.01 of strain)",
+    )
     rise_interval: float = _param(
         1e-3, POSITIVE,
         "detector 'prominence': the strain of one interval (one report of a paper-sized run: "

@@ -30,10 +30,11 @@ def rings(modes: dict[int, float]):
 
 
 def detector(kind="prominence", **events):
-    """A detector whose interval is one step (rise_interval = delta)."""
+    """A detector whose interval is one step (rise_interval = delta), looking from the start."""
     system = default_system().replace(model={"N": N, "R0": 15.0, "a3": 0.3},
                                       protocol={"delta": 1e-4},
-                                      events={"detector": kind, "rise_interval": 1e-4, **events})
+                                      events={"detector": kind, "rise_interval": 1e-4,
+                                              "prominence_from": 0.0, **events})
     return EventDetector(system)
 
 
@@ -78,6 +79,9 @@ def test_a_band_growing_in_every_interval_fires_at_its_third_rise():
     assert event["power_ratio"] == pytest.approx(4.0, rel=1e-3)
     # the amplitude detector sees nothing of it: 1.6e-6 is far below 0.01 a3
     assert feed(detector("amplitude"), states) == {}
+    # nor does the prominence rule before prominence_from (the start's relaxation)
+    assert feed(detector(prominence_from=1e-4 * len(states) + 1e-9), states) == {}
+    assert feed(detector(prominence_from=1e-4 * 5), states) == {"first_generation": 5}
 
 
 def test_a_long_wave_that_takes_over_suddenly_is_the_second_generation():
@@ -98,7 +102,7 @@ def small_residue_run(tmp_path, max_strain=0.015, **events):
         model={"N": 64, "R0": 5.0, "J": 0.02, "V1": 50.0, "V2": 2.0, "V3": 1.0, "bending": "bond"},
         protocol={"kind": "paper_cg", "delta": 1e-5, "max_strain": max_strain, "report_every": 100,
                   "checkpoint_every": 100_000, "trajectory_every": 100_000},
-        events={"detector": "prominence", **events})
+        events={"detector": "prominence", "prominence_from": 0.0, **events})
     summary = ShrinkRun(system, tmp_path).run()
     with np.load(tmp_path / "spectra.npz") as data:
         outer = data["outer"]
@@ -106,6 +110,7 @@ def small_residue_run(tmp_path, max_strain=0.015, **events):
 
 
 def test_paper_cg_residue_on_a_stable_circle_is_no_wrinkle(tmp_path):
+    """The suddenness rule alone (looking from s = 0, no prominence_from guard)."""
     summary, outer = small_residue_run(tmp_path)
     assert summary["linear_stability"]["onset_strain"] is None  # stable up to max_strain
     shape = outer[:, 2:]
