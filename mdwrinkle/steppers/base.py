@@ -32,7 +32,8 @@ class StepReport:
     rms_force, max_force : float
         Residual force of that state (RMS per particle, largest); for
         dynamics, the force at the end of the interval (not a residual:
-        the rings are not meant to be relaxed).
+        the rings are not meant to be relaxed), interpolated like the
+        positions where the interval ends between two time steps.
     work : int
         Cost of the step in the protocol's own unit (:attr:`Stepper.work_unit`):
         minimizer calls, time steps, CG iterations.
