@@ -220,7 +220,11 @@ class OverdampedStepper(Stepper):
         """Step the engine to the first step at or past ``strain``, keeping the one before;
         returns the steps taken."""
         steps = self.steps_to(strain)
-        if steps > 0:
+        lands = abs(self.engine_strain() + steps * self.rate_dt - strain) <= LANDING_SLACK * self.rate_dt
+        if steps > 0 and lands:  # no step before it needed (nor its forces: OpenMM's are not reused)
+            self.take_steps(steps)
+            self._behind, self._ahead = None, self.engine_state()
+        elif steps > 0:
             self.take_steps(steps - 1)
             self._behind = self.engine_state()
             self.take_steps(1)
