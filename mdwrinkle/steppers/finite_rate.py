@@ -52,6 +52,7 @@ points one after the other).
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 from typing import Any
 
 import numpy as np
@@ -184,18 +185,18 @@ class OverdampedStepper(Stepper):
         self._positions = np.array(start, dtype=float)
 
     # ------------------------------------------------------------ the engine
+    @abstractmethod
     def engine_strain(self) -> float:
         """Strain of the engine's current step."""
-        raise NotImplementedError
 
+    @abstractmethod
     def take_steps(self, n: int) -> None:
         """Take ``n`` time steps (RunFailure on a failure)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def engine_state(self) -> tuple[float, np.ndarray, np.ndarray]:
         """``(strain, positions, forces)`` of the engine's current step, its forces from the
         evaluation the next step uses (RunFailure if not finite)."""
-        raise NotImplementedError
 
     # ------------------------------------------------------------ the looks
     @property
