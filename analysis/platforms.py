@@ -35,14 +35,17 @@ within :data:`EVENT_STRAIN_TOLERANCE` of strain with the same mode.  A
 protocol that fails on CPU (e.g. cannot converge to its tolerance) is
 reported as such.
 
-**Before/after** (``--trees NAME=DIR ...``): whole runs (``run_shrink``, as a
-user starts them) of each protocol on one system, in a subprocess per tree
-with ``PYTHONPATH=DIR``, trees alternating, so the same load falls on every
-tree.  A protocol a tree does not know is n/a.
+**Before/after** (``--trees NAME=DIR[@KIND,...] ...``): whole runs
+(``run_shrink``, as a user starts them) of each protocol on one system, in a
+subprocess per tree with ``PYTHONPATH=DIR``, trees alternating, so the same
+load falls on every tree; ``@KIND,...`` limits a tree to those protocol
+kinds (e.g. a tree older than paper_cg to the others).
 
-**GPU** (``--gpu``): the same tables on CUDA (precision ``double``; ``mixed``
-too for the finite-rate dynamics) and OpenCL; without such a platform it
-prints why and exits 0.
+**GPU** (``--gpu``): the same tables on CUDA and OpenCL beside Reference
+(precision ``double`` where a minimizer converges to a force tolerance,
+``mixed`` for the finite-rate dynamics, :data:`GPU_PRECISION`; set as the
+platform's default ``Precision`` before any context is made); without such a
+platform with a device it prints why and exits 0.
 
 Usage::
 
@@ -82,6 +85,7 @@ if str(ROOT) not in sys.path:
 
 import openmm  # noqa: E402
 
+from mdwrinkle import reference  # noqa: E402
 from mdwrinkle.engine import make_engine  # noqa: E402
 from mdwrinkle.errors import MdwrinkleError  # noqa: E402
 from mdwrinkle.geometry import ring, seeded_noise  # noqa: E402
@@ -126,8 +130,10 @@ class Settings:
 
     sizes: tuple[int, ...]
     steps: dict[int, int]
-    #: Sizes at which a protocol is timed (None: all), e.g. explicit dynamics at 2e4 is long.
-    max_n: dict[str, int]
+    #: ``(protocol, engine label)`` -> the largest N timed (SciPy's L-BFGS-B on the NumPy
+    #: engine, the validator: 6-14 s a kicked step at N = 200 on a loaded 2-core machine);
+    #: absent: every N.
+    max_n: dict[tuple[str, str], int]
     agreement_n: int
     #: Protocols whose events are compared (None: all).
     agreement_protocols: tuple[str, ...] | None
@@ -142,12 +148,14 @@ TINY = Settings(sizes=(24,), steps={24: 2}, max_n={}, agreement_n=24,
                 agreement_max_strain={"quasistatic": 0.13, "paper_cg": 0.13, "finite_rate": 0.2},
                 agreement_delta={"quasistatic": 1e-3, "paper_cg": 1e-3, "finite_rate": 1e-3},
                 whole_run_n=24)
-QUICK = Settings(sizes=(200, 2000), steps={200: 3, 2000: 2}, max_n={}, agreement_n=100,
+QUICK = Settings(sizes=(200, 2000), steps={200: 3, 2000: 2},
+                 max_n={("quasistatic lbfgs", "NumPy reference"): 200}, agreement_n=100,
                  agreement_protocols=None,
                  agreement_max_strain={"quasistatic": 0.1, "paper_cg": 0.1, "finite_rate": 0.2},
                  agreement_delta={"quasistatic": 1e-4, "paper_cg": 1e-4, "finite_rate": 5e-4},
                  whole_run_n=200)
-FULL = Settings(sizes=(200, 2000, 20_000), steps={200: 5, 2000: 3, 20_000: 2}, max_n={},
+FULL = Settings(sizes=(200, 2000, 20_000), steps={200: 3, 2000: 2, 20_000: 1},
+                max_n={("quasistatic lbfgs", "NumPy reference"): 200},
                 agreement_n=100, agreement_protocols=None,
                 agreement_max_strain={"quasistatic": 0.1, "paper_cg": 0.1, "finite_rate": 0.2},
                 agreement_delta={"quasistatic": 5e-5, "paper_cg": 5e-5, "finite_rate": 5e-4},
@@ -160,8 +168,10 @@ def system_for(n: int, protocol: str, engine: str = "openmm", platform: str = "R
     """The default model at ``n`` particles per chain (R0 = 15 n / 200) under ``protocol``."""
     base = default_system()
     model = {"N": n, "R0": base.model.R0 * n / 200}
+    # a run's records are not kept here: no reports, frames or checkpoints to budget memory for
     keys = {"delta": 0.0, **PROTOCOLS[protocol], "engine": engine, "platform": platform,
-            **protocol_keys}
+            "max_strain": 0.1, "report_every": 10**6, "trajectory_every": 10**6,
+            "checkpoint_every": 10**6, **protocol_keys}
     return base.replace(model=model, protocol=keys)
 
 
@@ -176,9 +186,10 @@ def work_state(system: SystemParameters) -> np.ndarray:
 def engines(gpu: bool) -> list[tuple[str, str]]:
     """``(engine, platform)`` pairs measured; GPU platforms only where OpenMM has them."""
     names = [openmm.Platform.getPlatform(i).getName() for i in range(openmm.Platform.getNumPlatforms())]
-    chosen = GPU_PLATFORMS if gpu else CPU_PLATFORMS + GPU_PLATFORMS
-    pairs = [("openmm", p) for p in chosen if p in names and usable(p)]
-    return pairs if gpu else pairs + [("reference", "NumPy")]
+    gpus = [("openmm", p) for p in GPU_PLATFORMS if p in names and usable(p)]
+    if gpu:  # the GPU platforms beside Reference, the baseline; none if no GPU platform works
+        return [("openmm", "Reference"), *gpus] if gpus else []
+    return [("openmm", p) for p in CPU_PLATFORMS] + gpus + [("reference", "NumPy")]
 
 
 def usable(platform: str) -> bool:
@@ -205,20 +216,24 @@ def gpu_precision(protocol: str) -> str:
 
 # ------------------------------------------------------------------ measurements
 def time_force_evaluation(n: int, engine: str, platform: str, budget: float = 0.3) -> dict:
-    """Median wall time of one ``energy_and_forces`` (ms)."""
+    """Median wall time of one ``energy_and_forces`` (ms), and the largest difference of its
+    forces from the NumPy reference's, relative to the largest force (the platform's precision:
+    ~1e-16 in double, ~1e-7 in single or mixed)."""
     set_gpu_precision(platform, "double")
     system = system_for(n, "quasistatic newton", engine, "Reference" if engine == "reference" else platform)
     positions = work_state(system)
     a2 = system.model.a2_at(WORK_STRAIN)
     calculator = make_engine(system, positions=positions)
-    calculator.energy_and_forces(positions, a2)  # warm-up (kernels, caches)
+    _, forces = calculator.energy_and_forces(positions, a2)  # also the warm-up (kernels, caches)
+    exact = reference.forces(positions, system.model, a2)
+    error = float(np.abs(forces - exact).max() / np.abs(exact).max())
     times: list[float] = []
     started = time.perf_counter()
     while len(times) < 3 or (time.perf_counter() - started < budget and len(times) < 200):
         t0 = time.perf_counter()
         calculator.energy_and_forces(positions + 1e-9 * len(times), a2)  # a new state each time
         times.append(time.perf_counter() - t0)
-    return {"ms": 1e3 * statistics.median(times), "calls": len(times)}
+    return {"ms": 1e3 * statistics.median(times), "calls": len(times), "force_error": error}
 
 
 def time_run_steps(n: int, protocol: str, engine: str, platform: str, steps: int) -> dict:
@@ -257,7 +272,8 @@ def events_of(summary: dict) -> dict:
 
 
 def agreement(settings: Settings, out: Path) -> dict:
-    """Events of each protocol on Reference and CPU (and on the NumPy engine) for one small system."""
+    """Events of each protocol on OpenMM Reference and CPU for one small system (the NumPy
+    engine's are tests/test_engine.py's)."""
     from mdwrinkle.run import run_shrink
 
     results = {}
@@ -265,9 +281,8 @@ def agreement(settings: Settings, out: Path) -> dict:
         kind = PROTOCOLS[protocol]["kind"]
         delta = settings.agreement_delta[kind]
         runs = {}
-        for engine, platform in (("openmm", "Reference"), ("openmm", "CPU"), ("reference", "Reference")):
-            label = platform if engine == "openmm" else "NumPy"
-            system = system_for(settings.agreement_n, protocol, engine, platform, delta=delta,
+        for label in ("Reference", "CPU"):
+            system = system_for(settings.agreement_n, protocol, "openmm", label, delta=delta,
                                 max_strain=settings.agreement_max_strain[kind], report_every=50,
                                 trajectory_every=10_000, checkpoint_every=100_000)
             folder = out / "agreement" / f"{protocol.replace(' ', '_')}_{label}"
@@ -324,7 +339,7 @@ def whole_run_toml(protocol: str, n: int) -> str:
     first generation (explicit keys only, no key newer than the oldest tree)."""
     keys = dict(PROTOCOLS[protocol])
     finite = keys["kind"] == "finite_rate"
-    keys.update(delta=5e-4 if finite else 1e-4, max_strain=0.14 if finite else 0.095, platform="Reference",
+    keys.update(delta=5e-4 if finite else 2e-4, max_strain=0.14 if finite else 0.095, platform="Reference",
                 report_every=10, trajectory_every=1000, checkpoint_every=100_000)
     model = {"N": n, "R0": 15.0 * n / 200, "a3": 0.3, "J": 0.01, "V1": 50.0, "V2": 2.0, "V3": 1.0,
              "bending": "bond"}
@@ -333,7 +348,7 @@ def whole_run_toml(protocol: str, n: int) -> str:
                    for name, section in (("model", model), ("protocol", keys), ("noise", noise)))
 
 
-def compare_trees(trees: dict[str, Path], n: int, out: Path, timeout: int) -> dict:
+def compare_trees(trees: dict[str, tuple[Path, tuple[str, ...]]], n: int, timeout: int) -> dict:
     """Whole-run wall time of each protocol in each tree (module docstring)."""
     results: dict[str, dict] = {}
     with tempfile.TemporaryDirectory() as scratch:
@@ -341,7 +356,10 @@ def compare_trees(trees: dict[str, Path], n: int, out: Path, timeout: int) -> di
             path = Path(scratch) / f"{protocol.replace(' ', '_')}.toml"
             path.write_text(whole_run_toml(protocol, n))
             results[protocol] = {}
-            for name, tree in trees.items():
+            for name, (tree, kinds) in trees.items():
+                if kinds and PROTOCOLS[protocol]["kind"] not in kinds:
+                    results[protocol][name] = {"error": "not run in this tree"}
+                    continue
                 env = {**os.environ, "PYTHONPATH": str(tree)}
                 folder = Path(scratch) / f"{name}_{path.stem}"
                 try:
@@ -355,6 +373,7 @@ def compare_trees(trees: dict[str, Path], n: int, out: Path, timeout: int) -> di
                     results[protocol][name] = {"error": last[:160]}
                 else:
                     results[protocol][name] = json.loads(done.stdout.strip().splitlines()[-1])
+                print(f"whole run, {protocol}, {name}: {results[protocol][name]}", flush=True)
     return results
 
 
@@ -377,11 +396,13 @@ def markdown(results: dict) -> str:
     pairs = [tuple(p) for p in results["engines"]]
     lines = [f"# Engines and platforms per protocol ({results['mode']})", "",
              f"Load: `{results['uptime']}`; {results['cpus']} CPUs; OpenMM {results['openmm']}.", "",
-             "## One force evaluation (`energy_and_forces`, median)", "",
+             "## One force evaluation (`energy_and_forces`, median; in brackets the largest force "
+             "difference from the NumPy reference's, relative to the largest force)", "",
              "| N | " + " | ".join(label(*p) for p in pairs) + " |",
              "|---|" + "---|" * len(pairs)]
     for n, row in results["forces"].items():
-        lines.append(f"| {int(n):,} | " + " | ".join(f"{row[label(*p)]['ms']:.3g} ms" for p in pairs) + " |")
+        lines.append(f"| {int(n):,} | " + " | ".join(
+            f"{row[label(*p)]['ms']:.3g} ms ({row[label(*p)]['force_error']:.1g})" for p in pairs) + " |")
     lines += ["", "## One run step (`Stepper.advance` by the protocol's default delta, from the circle at "
               f"s = {WORK_STRAIN}, each step kicked where the protocol takes kicks; mean of the timed steps; work per step in brackets)", "",
               "| protocol | N | " + " | ".join(label(*p) for p in pairs) + " | fastest |",
@@ -395,11 +416,11 @@ def markdown(results: dict) -> str:
     if results.get("agreement"):
         lines += ["", f"## Events on OpenMM Reference vs CPU (N = {results['agreement_n']}; "
                   f"strain within {EVENT_STRAIN_TOLERANCE:g}, same mode)", "",
-                  "| protocol | delta | Reference | CPU | NumPy reference | verdict |", "|---|---|---|---|---|---|"]
+                  "| protocol | delta | Reference | CPU | verdict |", "|---|---|---|---|---|"]
         for protocol, row in results["agreement"].items():
             runs = row["runs"]
             lines.append(f"| {protocol} | {row['delta']:g} | " + " | ".join(
-                event_cell(runs.get(k, {})) for k in ("Reference", "CPU", "NumPy")) + f" | {row['verdict']} |")
+                event_cell(runs.get(k, {})) for k in ("Reference", "CPU")) + f" | {row['verdict']} |")
     if results.get("trees"):
         names = list(next(iter(results["trees"].values())))
         lines += ["", f"## Whole runs per tree (run_shrink, N = {results['whole_run_n']}, Reference)", "",
@@ -434,6 +455,8 @@ def parse(argv=None) -> argparse.Namespace:
     parser.add_argument("--sizes", type=int, nargs="+", help="N per chain (default: the mode's)")
     parser.add_argument("--protocols", nargs="+", choices=list(PROTOCOLS), help="default: all")
     parser.add_argument("--no-agreement", action="store_true", help="skip the Reference/CPU event runs")
+    parser.add_argument("--no-tables", action="store_true",
+                        help="skip the force and step tables (e.g. with --trees alone)")
     parser.add_argument("--trees", nargs="+", default=[], metavar="NAME=DIR",
                         help="also time whole runs of each protocol with PYTHONPATH=DIR per tree")
     parser.add_argument("--tree-timeout", type=int, default=900, help="seconds per whole run")
@@ -450,7 +473,7 @@ def main(argv=None) -> int:
     if args.gpu and not pairs:
         print("no CUDA or OpenCL platform with a device here: GPU benchmark skipped")
         return 0
-    sizes = tuple(args.sizes or settings.sizes)
+    sizes = () if args.no_tables else tuple(args.sizes or settings.sizes)
     protocols = args.protocols or list(PROTOCOLS)
     results = {"mode": mode + (" gpu" if args.gpu else ""), "uptime": uptime(), "cpus": os.cpu_count(),
                "openmm": openmm.__version__, "engines": pairs, "forces": {}, "steps": {}}
@@ -458,10 +481,13 @@ def main(argv=None) -> int:
         results["forces"][n] = {label(*p): time_force_evaluation(n, *p) for p in pairs}
         print(f"N = {n}: force evaluation " + ", ".join(
             f"{k} {v['ms']:.3g} ms" for k, v in results["forces"][n].items()), flush=True)
-    for protocol in protocols:
+    for protocol in protocols if sizes else ():
         results["steps"][protocol] = {}
         for n in sizes:
-            row = {label(*p): time_run_steps(n, protocol, *p, settings.steps.get(n, 2)) for p in pairs}
+            row = {label(*p): (time_run_steps(n, protocol, *p, settings.steps.get(n, 2))
+                               if n <= settings.max_n.get((protocol, label(*p)), n) else
+                               {"error": f"not timed above N = {settings.max_n[(protocol, label(*p))]}"})
+                   for p in pairs}
             results["steps"][protocol][n] = row
             print(f"{protocol}, N = {n}: " + "; ".join(f"{k} {cell(v)}" for k, v in row.items()), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -469,10 +495,9 @@ def main(argv=None) -> int:
         results["agreement_n"] = settings.agreement_n
         results["agreement"] = agreement(settings, args.out / "platforms_runs")
     if args.trees:
-        trees = dict(item.split("=", 1) for item in args.trees)
         results["whole_run_n"] = settings.whole_run_n
-        results["trees"] = compare_trees({k: Path(v).resolve() for k, v in trees.items()},
-                                         settings.whole_run_n, args.out, args.tree_timeout)
+        results["trees"] = compare_trees(dict(parse_tree(item) for item in args.trees),
+                                         settings.whole_run_n, args.tree_timeout)
     results["uptime_after"] = uptime()
     name = "platforms_gpu" if args.gpu else "platforms"
     text = markdown(results) + f"\nLoad after: `{results['uptime_after']}`\n"
@@ -480,6 +505,15 @@ def main(argv=None) -> int:
     (args.out / f"{name}.json").write_text(json.dumps(results, indent=1, default=str))
     print(text)
     return 0
+
+
+def parse_tree(item: str) -> tuple[str, tuple[Path, tuple[str, ...]]]:
+    """``NAME=DIR[@KIND,...]`` -> ``(NAME, (DIR, KINDS))``."""
+    name, _, rest = item.partition("=")
+    folder, _, kinds = rest.partition("@")
+    if not name or not folder or not (Path(folder) / "mdwrinkle").is_dir():
+        raise SystemExit(f"--trees: {item!r} is not NAME=DIR[@KIND,...] with DIR holding mdwrinkle/")
+    return name, (Path(folder).resolve(), tuple(k for k in kinds.split(",") if k))
 
 
 def uptime() -> str:
