@@ -3,7 +3,7 @@
 Issue 16.  Every run is ``protocol.kind = "paper_cg"`` (mdwrinkle.numerical_recipes:
 frprmn with linmin, ITMAX = 200 and "continue" at the cap, no kicks) read with
 ``events.detector = "prominence"`` (a peak that stands out of the spectrum and
-grew in each of the last three intervals of 1e-3 strain).  Beside it, the
+grew in each of the last four intervals of 1e-3 strain, from s = 0.01 on).  Beside it, the
 amplitude reading of the same run (the first report whose dominant outer mode
 exceeds onset_fraction a3 = 0.003, from observables.csv).
 

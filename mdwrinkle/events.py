@@ -38,7 +38,12 @@ constructed configurations where the answer is known (tests/test_events.py).
   ftol rule) leaves: that residue can be more prominent than the band
   (10^6 .. 10^8 against 10^5 .. 10^7) and jumps by x10 .. x40 within one
   interval, but falls again in the next, while the band grows in every
-  interval (tests/test_events.py, and a paper_cg run there).  The second
+  interval (tests/test_prominence.py, and a paper_cg run there).  Four
+  intervals, not three: with three, a residue's chance run of rises fired in
+  2 of 3 paper_cg runs at delta = 1e-5 (N = 200, J = 0.005 at s = 0.062, n = 2;
+  J = 0.02 at 0.087, n = 74, long before the band at 0.144); with four, none
+  did, and the bands still fire before the collapse (J = 0.005: 0.072, n = 56;
+  J = 0.02: 0.144, n = 40).  The second
   generation is likewise a prominent, suddenly risen peak at
   ``n <= (1 - mode_gap) n_lo`` that dominates the whole spectrum.  The
   default stays ``"amplitude"``: it needs no history, reads every protocol's
@@ -81,7 +86,7 @@ class OnsetCriteria:
     detector: str = "amplitude"
     prominence: float = 1e3
     rise_factor: float = 3.0
-    rise_reports: int = 3
+    rise_reports: int = 4
     interval_steps: int = 100
     start_strain: float = 0.01
 

@@ -380,7 +380,7 @@ class EventParameters(_CheckedOnBuild):
         "each of the last rise_reports intervals",
     )
     rise_reports: int = _param(
-        3, _check(int, "an integer >= 1", lambda v: v >= 1),
+        4, _check(int, "an integer >= 1", lambda v: v >= 1),
         "detector 'prominence': how many consecutive intervals of rise_interval the rise must last",
     )
     prominence_from: float = _param(

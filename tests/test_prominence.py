@@ -66,12 +66,12 @@ def test_a_prominent_residue_that_jumps_and_falls_back_fires_nothing():
     assert prominence_of(det.history.last[1], 7) > 1e6 * det.criteria.prominence
 
 
-def test_a_band_growing_in_every_interval_fires_at_its_third_rise():
+def test_a_band_growing_in_every_interval_fires_at_its_fourth_rise():
     growth = [1e-7 * 2.0 ** k for k in range(8)]  # power x4 per interval
     states = [{40: a, 7: 3e-7} for a in growth]  # beside a steady residue
     fired = feed(det := detector(), states)
-    # the band leads the steady residue from state 3 on; state 4 is the first with 3 intervals behind it
-    assert fired == {"first_generation": 4}
+    # the band leads the steady residue from state 3 on; state 5 is the first with 4 intervals behind it
+    assert fired == {"first_generation": 5}
     event = det.events["first_generation"]
     assert event["mode"] == 40 and event["detector"] == "prominence"
     before, after = np.array(event["spectrum_before"]), np.array(event["spectrum_after"])
@@ -81,20 +81,20 @@ def test_a_band_growing_in_every_interval_fires_at_its_third_rise():
     assert feed(detector("amplitude"), states) == {}
     # nor does the prominence rule before prominence_from (the start's relaxation)
     assert feed(detector(prominence_from=1e-4 * len(states) + 1e-9), states) == {}
-    assert feed(detector(prominence_from=1e-4 * 5), states) == {"first_generation": 5}
+    assert feed(detector(prominence_from=1e-4 * 6), states) == {"first_generation": 6}
 
 
 def test_a_long_wave_that_takes_over_suddenly_is_the_second_generation():
-    states = [{40: 1e-7 * 2.0 ** k} for k in range(6)]  # first generation at state 4
-    states += [{40: 3.2e-6, 12: a} for a in (1e-7, 1e-6, 1e-5, 1e-4, 1e-3)]
+    states = [{40: 1e-7 * 2.0 ** k} for k in range(6)]  # first generation at state 5
+    # a long wave grows under the band (x9 per interval in power), then takes over in one interval
+    states += [{40: 3.2e-6, 12: a} for a in (1e-8, 3e-8, 1e-7, 3e-7, 1e-6, 1e-3)]
     det = detector()
     fired = feed(det, states)
-    # n = 12 rises from the floor at state 6 and overtakes the band at state 9 (1e-5 > 3.2e-6)
-    assert fired == {"first_generation": 4, "second_generation": 9}
+    assert fired == {"first_generation": 5, "second_generation": 12}
     event = det.events["second_generation"]
     assert event["mode"] == 12 and event["peak_mode_before"] == 40
     # the inset's ratio: the long wave's power after over the first generation's peak before
-    assert event["power_ratio"] == pytest.approx((1e-5 / 3.2e-6) ** 2, rel=1e-3)
+    assert event["power_ratio"] == pytest.approx((1e-3 / 3.2e-6) ** 2, rel=1e-3)
 
 
 def small_residue_run(tmp_path, max_strain=0.015, **events):
