@@ -389,12 +389,19 @@ def test_a_rate_that_needs_too_many_steps_is_refused(tmp_path, capsys):
     assert status == 2 and "protocol.rate: got 1e-300" in one_line(err)
 
 
-def test_a_vanishing_rate_with_the_implicit_scheme_is_warned_and_fails_in_one_line(tmp_path, capsys):
-    """Scenario 'rate = 1e-300' (implicit Euler: a step of 1e297 time units, whose noise
-    drift is warned about before and whose first step fails in one line)."""
+def test_a_vanishing_rate_with_the_implicit_scheme_is_refused(tmp_path, capsys):
+    """Scenario 'rate = 1e-300' (implicit Euler: an automatic step of 1e297 time units,
+    where round-off makes I + dt H indefinite)."""
     path = system_file(tmp_path, merged(FINITE, protocol={"rate": 1e-300, "scheme": "implicit"}))
     status, _, err = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
-    assert status == 1 and "step 1" in one_line(err) and "drifts" in err
+    assert status == 2 and "protocol.rate: got 1e-300" in one_line(err) and "round-off" in err
+    system = system_from_dict(merged(FINITE, protocol={"rate": 1e-3, "scheme": "implicit"}))
+    assert run_shrink(system, tmp_path / "slow")["status"] == "completed"  # slow, not vanishing
+
+
+def test_the_rigid_drift_of_a_long_hot_run_is_warned_about():
+    slow = system_from_dict(merged(FINITE, protocol={"rate": 1e-12}, noise={"temperature": 1e-3}))
+    assert any("drifts by about" in w for w in system_warnings(slow))
 
 
 @pytest.mark.parametrize("build, key", [

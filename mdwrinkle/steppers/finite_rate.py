@@ -82,6 +82,12 @@ def automatic_time_step(model: ModelParameters, lambda_max: float | None = None)
     return STABILITY_MARGIN * 2.0 / lambda_max
 
 
+#: The longest linearly implicit step accepted, in units of ``1 / (eps lambda_max)``:
+#: the Hessian's zero modes (rigid motions) come out of round-off as eigenvalues
+#: of order ``-eps lambda_max``, and ``I + dt H`` must stay positive definite.
+IMPLICIT_ROUNDOFF_MARGIN = 0.1
+
+
 def requested_time_step(system: SystemParameters, lambda_max: float | None = None) -> float:
     """The time step of a finite-rate run: ``protocol.dt``, or the scheme's automatic
     step; set by stability and accuracy alone, never by ``protocol.delta`` (module
@@ -93,7 +99,9 @@ def requested_time_step(system: SystemParameters, lambda_max: float | None = Non
         Explicit Euler with ``protocol.dt >= 2 / lambda_max`` (its stability
         limit: the run would blow up, and the blow-up read as wrinkles); or a
         rate so small that the run needs more than ``2^31 - 1`` time steps per
-        ``delta`` (OpenMM's ``step`` takes a C int) or ``2^63 - 1`` in all.
+        ``delta`` (OpenMM's ``step`` takes a C int) or ``2^63 - 1`` in all; or
+        an implicit step longer than :data:`IMPLICIT_ROUNDOFF_MARGIN` ``/ (eps
+        lambda_max)`` (a vanishing rate's automatic step).
     """
     p = system.protocol
     if p.scheme == "explicit":
@@ -109,6 +117,16 @@ def requested_time_step(system: SystemParameters, lambda_max: float | None = Non
         from mdwrinkle import implicit
 
         wanted = p.dt if p.dt > 0 else implicit.automatic_time_step(system.model, p.rate, p.max_strain)
+        lambda_max = largest_eigenvalue(system.model, 0.0) if lambda_max is None else lambda_max
+        longest = IMPLICIT_ROUNDOFF_MARGIN / (np.finfo(float).eps * lambda_max)
+        if wanted > longest:
+            key = "protocol.dt" if p.dt > 0 else "protocol.rate"
+            got = p.dt if p.dt > 0 else p.rate
+            raise ParameterError(
+                f"{key}: got {got!r}, for which the implicit step is dt = {wanted:.3g}: beyond "
+                f"{longest:.3g} = {IMPLICIT_ROUNDOFF_MARGIN:g} / (eps lambda_max), the round-off "
+                "of the Hessian's zero modes makes I + dt H indefinite; accepted: a dt or a rate "
+                f"giving dt <= {longest:.3g}")
     per_delta = p.delta / (p.rate * wanted)
     total = per_delta * math.ceil(p.max_strain / p.delta)
     if not (per_delta <= INT32_MAX and total <= MAX_STEPS):
