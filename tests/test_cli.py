@@ -86,8 +86,12 @@ def test_traceback_on_request(tmp_path, monkeypatch):
         cli.main(["stability", str(tmp_path / "missing.toml")])
 
 
-def test_ctrl_c_exits_130_with_one_line(tmp_path):
-    """SIGINT while the command waits on its input: one line, status 130.
+@pytest.mark.parametrize("signum, status, words", [
+    (signal.SIGINT, 130, "interrupted (Ctrl-C)"),
+    (signal.SIGTERM, 143, "terminated (SIGTERM)"),  # as Ctrl-C (issue 20)
+])
+def test_ctrl_c_exits_130_with_one_line(tmp_path, signum, status, words):
+    """SIGINT (or SIGTERM) while the command waits on its input: one line, status 130 (143).
 
     The input is a FIFO: once the command has opened it (our non-blocking
     open for writing succeeds only then), it is blocked reading inside the
@@ -109,15 +113,15 @@ def test_ctrl_c_exits_130_with_one_line(tmp_path):
                 assert time.monotonic() < deadline, "the command never opened its input"
                 time.sleep(0.05)
         time.sleep(0.2)  # the reader now blocks in read()
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         out, err = proc.communicate(timeout=30)
     finally:
         if writer is not None:
             os.close(writer)
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, err
-    assert one_line(err, "metrology") == "mdwrinkle metrology: interrupted (Ctrl-C)"
+    assert proc.returncode == status, err
+    assert one_line(err, "metrology") == f"mdwrinkle metrology: {words}"
     assert out == ""
 
 
