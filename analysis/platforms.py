@@ -28,12 +28,15 @@ when OpenMM has them with a device; skipped otherwise) and on engine
 bond normals, J = 0.01, V = 50, 2, 1) with R0 = 15 N / 200 (same spacing at
 every N).
 
-**Agreement** (``--agreement``, on in every mode): the OpenMM CPU platform
-computes forces in single precision.  For each protocol a small system is
-run to its first generation on Reference and on CPU; the events must agree
-within :data:`EVENT_STRAIN_TOLERANCE` of strain with the same mode.  A
+**Agreement** (on unless ``--no-agreement``): for each protocol a small
+system (N = 100) is run past its first generation on Reference and on CPU
+(paper_cg with the run's kicks, ``noise.symmetry_breaking = "kick"``: with
+its default, no kicks, the circle outlives the strain range); the events must
+agree within :data:`EVENT_STRAIN_TOLERANCE` of strain with the same mode.  A
 protocol that fails on CPU (e.g. cannot converge to its tolerance) is
-reported as such.
+reported as such.  (The force table shows each platform's precision for this
+System: OpenMM's CPU platform computes these bonded forces in double
+precision, as Reference does.)
 
 **Before/after** (``--trees NAME=DIR[@KIND,...] ...``): whole runs
 (``run_shrink``, as a user starts them) of each protocol on one system, in a
@@ -271,13 +274,13 @@ def events_of(summary: dict) -> dict:
     return out
 
 
-def agreement(settings: Settings, out: Path) -> dict:
+def agreement(settings: Settings, out: Path, protocols: list[str]) -> dict:
     """Events of each protocol on OpenMM Reference and CPU for one small system (the NumPy
     engine's are tests/test_engine.py's)."""
     from mdwrinkle.run import run_shrink
 
     results = {}
-    for protocol in settings.agreement_protocols or PROTOCOLS:
+    for protocol in [p for p in settings.agreement_protocols or PROTOCOLS if p in protocols]:
         kind = PROTOCOLS[protocol]["kind"]
         delta = settings.agreement_delta[kind]
         runs = {}
@@ -285,6 +288,8 @@ def agreement(settings: Settings, out: Path) -> dict:
             system = system_for(settings.agreement_n, protocol, "openmm", label, delta=delta,
                                 max_strain=settings.agreement_max_strain[kind], report_every=50,
                                 trajectory_every=10_000, checkpoint_every=100_000)
+            if kind == "paper_cg":  # its default breaks no symmetry after the start: no onset by 0.1
+                system = system.replace(noise={"symmetry_breaking": "kick"})
             folder = out / "agreement" / f"{protocol.replace(' ', '_')}_{label}"
             t0 = time.perf_counter()
             try:
@@ -348,11 +353,12 @@ def whole_run_toml(protocol: str, n: int) -> str:
                    for name, section in (("model", model), ("protocol", keys), ("noise", noise)))
 
 
-def compare_trees(trees: dict[str, tuple[Path, tuple[str, ...]]], n: int, timeout: int) -> dict:
+def compare_trees(trees: dict[str, tuple[Path, tuple[str, ...]]], n: int, timeout: int,
+                  protocols: list[str]) -> dict:
     """Whole-run wall time of each protocol in each tree (module docstring)."""
     results: dict[str, dict] = {}
     with tempfile.TemporaryDirectory() as scratch:
-        for protocol in PROTOCOLS:
+        for protocol in protocols:
             path = Path(scratch) / f"{protocol.replace(' ', '_')}.toml"
             path.write_text(whole_run_toml(protocol, n))
             results[protocol] = {}
@@ -426,10 +432,18 @@ def markdown(results: dict) -> str:
         lines += ["", f"## Whole runs per tree (run_shrink, N = {results['whole_run_n']}, Reference)", "",
                   "| protocol | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
         for protocol, row in results["trees"].items():
-            lines.append(f"| {protocol} | " + " | ".join(
-                (f"fails ({r['error'][:60]})" if "error" in r else
-                 f"{r['wall_s']:.3g} s (s1 = {r['first_generation']})") for r in row.values()) + " |")
+            lines.append(f"| {protocol} | " + " | ".join(tree_cell(r) for r in row.values()) + " |")
     return "\n".join(lines) + "\n"
+
+
+def tree_cell(run: dict) -> str:
+    """A whole run's wall time and first generation (``-`` where the tree did not run it)."""
+    if run.get("error") == "not run in this tree":
+        return "-"
+    if "error" in run:
+        return f"fails ({run['error'][:60]})"
+    first = run["first_generation"]
+    return f"{run['wall_s']:.3g} s (s1 = {'none' if first is None else format(first, '.5g')})"
 
 
 def event_cell(run: dict) -> str:
@@ -493,11 +507,11 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     if not args.no_agreement and not args.gpu:
         results["agreement_n"] = settings.agreement_n
-        results["agreement"] = agreement(settings, args.out / "platforms_runs")
+        results["agreement"] = agreement(settings, args.out / "platforms_runs", protocols)
     if args.trees:
         results["whole_run_n"] = settings.whole_run_n
         results["trees"] = compare_trees(dict(parse_tree(item) for item in args.trees),
-                                         settings.whole_run_n, args.tree_timeout)
+                                         settings.whole_run_n, args.tree_timeout, protocols)
     results["uptime_after"] = uptime()
     name = "platforms_gpu" if args.gpu else "platforms"
     text = markdown(results) + f"\nLoad after: `{results['uptime_after']}`\n"

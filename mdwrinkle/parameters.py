@@ -286,8 +286,9 @@ class ProtocolParameters(_CheckedOnBuild):
     )
     platform: str = _param(
         "Reference", _check(str, "the name of an installed OpenMM platform"),
-        "OpenMM platform (Reference by default: measured at least as fast as CPU for both "
-        "protocols at N <= 2e4 on 2 cores, analysis/BENCHMARK.md; CUDA or OpenCL for a GPU)",
+        "OpenMM platform (Reference by default: on 2 shared cores CPU was clearly faster only "
+        "for explicit finite rate at N = 2e4, with the same events; analysis/platforms.py, "
+        "analysis/BENCHMARK.md; CUDA or OpenCL for a GPU)",
     )
     engine: str = _param(
         "openmm",
