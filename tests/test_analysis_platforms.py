@@ -55,3 +55,31 @@ def test_gpu_benchmark_skips_without_a_gpu(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "GPU benchmark skipped" in done.stdout
     assert not (tmp_path / "platforms_gpu.md").exists()
+
+
+def test_whole_runs_per_tree_tiny(tmp_path):
+    """--trees: a tree's whole run (a subprocess with PYTHONPATH=DIR) is the run of the same
+    system file in this process, events included; a kind the tree is limited away from is '-'."""
+    import tomllib
+
+    sys.path.insert(0, str(ANALYSIS))
+    import platforms
+    from mdwrinkle.parameters import system_from_dict
+    from mdwrinkle.run import run_shrink
+
+    root = ANALYSIS.parent
+    done = subprocess.run([sys.executable, str(ANALYSIS / "platforms.py"), "--tiny", "--no-tables",
+                           "--no-agreement", "--protocols", "finite_rate implicit", "paper_cg",
+                           "--trees", f"here={root}@finite_rate", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=120, cwd=ANALYSIS)
+    assert done.returncode == 0, done.stdout + done.stderr
+    trees = json.loads((tmp_path / "platforms.json").read_text())["trees"]
+    assert trees["paper_cg"]["here"] == {"error": "not run in this tree"}
+    timed = trees["finite_rate implicit"]["here"]
+    assert timed["wall_s"] > 0
+    system = system_from_dict(tomllib.loads(platforms.whole_run_toml("finite_rate implicit", 24)))
+    summary = run_shrink(system, tmp_path / "direct")
+    first = summary["first_generation"]
+    assert timed["first_generation"] == (None if first is None else first["strain"])
+    assert timed["steps"] == summary["steps"] > 0
+    assert "| finite_rate implicit | " in (tmp_path / "platforms.md").read_text()
