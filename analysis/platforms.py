@@ -44,7 +44,7 @@ subprocess per tree with ``PYTHONPATH=DIR``, trees alternating, so the same
 load falls on every tree; ``@KIND,...`` limits a tree to those protocol
 kinds (e.g. a tree older than paper_cg to the others).
 
-**GPU** (``--gpu``): the same tables on CUDA and OpenCL beside Reference
+**GPU** (``--gpu``): the same tables and the events on CUDA and OpenCL beside Reference
 (precision ``double`` where a minimizer converges to a force tolerance,
 ``mixed`` for the finite-rate dynamics, :data:`GPU_PRECISION`; set as the
 platform's default ``Precision`` before any context is made); without such a
@@ -274,8 +274,9 @@ def events_of(summary: dict) -> dict:
     return out
 
 
-def agreement(settings: Settings, out: Path, protocols: list[str]) -> dict:
-    """Events of each protocol on OpenMM Reference and CPU for one small system (the NumPy
+def agreement(settings: Settings, out: Path, protocols: list[str], others: tuple[str, ...] = ("CPU",)) -> dict:
+    """Events of each protocol on OpenMM Reference and on each platform of ``others`` (CPU, or
+    the GPU platforms with their :data:`GPU_PRECISION`) for one small system (the NumPy
     engine's are tests/test_engine.py's)."""
     from mdwrinkle.run import run_shrink
 
@@ -284,7 +285,8 @@ def agreement(settings: Settings, out: Path, protocols: list[str]) -> dict:
         kind = PROTOCOLS[protocol]["kind"]
         delta = settings.agreement_delta[kind]
         runs = {}
-        for label in ("Reference", "CPU"):
+        for label in ("Reference", *others):
+            set_gpu_precision(label, gpu_precision(protocol))
             system = system_for(settings.agreement_n, protocol, "openmm", label, delta=delta,
                                 max_strain=settings.agreement_max_strain[kind], report_every=50,
                                 trajectory_every=10_000, checkpoint_every=100_000)
@@ -298,17 +300,18 @@ def agreement(settings: Settings, out: Path, protocols: list[str]) -> dict:
                                "stop": summary.get("stop_reason")}
             except MdwrinkleError as exc:
                 runs[label] = {"error": str(exc).splitlines()[0][:200], "wall_s": time.perf_counter() - t0}
-        results[protocol] = {"delta": delta, "runs": runs, "verdict": verdict(runs)}
+        results[protocol] = {"delta": delta, "runs": runs,
+                             "verdict": "; ".join(verdict(runs, other) for other in others)}
     return results
 
 
-def verdict(runs: dict) -> str:
-    """Whether CPU gives Reference's events (strain within the tolerance, the same mode)."""
-    ref, cpu = runs.get("Reference", {}), runs.get("CPU", {})
+def verdict(runs: dict, other: str = "CPU") -> str:
+    """Whether ``other`` gives Reference's events (strain within the tolerance, the same mode)."""
+    ref, cpu = runs.get("Reference", {}), runs.get(other, {})
     if "error" in ref:
         return "Reference failed"
     if "error" in cpu:
-        return "CPU fails: " + cpu["error"]
+        return f"{other} fails: " + cpu["error"]
     worst = 0.0
     for key in ("first_generation", "breakdown"):
         a, b = ref.get(key), cpu.get(key)
@@ -318,10 +321,11 @@ def verdict(runs: dict) -> str:
             continue
         worst = max(worst, abs(a["strain"] - b["strain"]))
         if key == "first_generation" and a["mode"] != b["mode"]:
-            return f"{key}: mode {a['mode']} (Reference) vs {b['mode']} (CPU)"
+            return f"{key}: mode {a['mode']} (Reference) vs {b['mode']} ({other})"
     if ref.get("first_generation") is None:
         return "no event on either platform (inconclusive)"
-    return ("agree" if worst <= EVENT_STRAIN_TOLERANCE else "DISAGREE") + f" (|d strain| = {worst:.2g})"
+    prefix = "" if other == "CPU" else f"{other}: "
+    return prefix + ("agree" if worst <= EVENT_STRAIN_TOLERANCE else "DISAGREE") + f" (|d strain| = {worst:.2g})"
 
 
 # ------------------------------------------------------------------ before / after
@@ -420,13 +424,15 @@ def markdown(results: dict) -> str:
             lines.append(f"| {protocol} | {int(n):,} | " + " | ".join(cell(row[label(*p)]) for p in pairs)
                          + f" | {best} |")
     if results.get("agreement"):
-        lines += ["", f"## Events on OpenMM Reference vs CPU (N = {results['agreement_n']}; "
+        compared = ["Reference", *results["agreement_platforms"]]
+        lines += ["", f"## Events on OpenMM {' vs '.join(compared)} (N = {results['agreement_n']}; "
                   f"strain within {EVENT_STRAIN_TOLERANCE:g}, same mode)", "",
-                  "| protocol | delta | Reference | CPU | verdict |", "|---|---|---|---|---|"]
+                  "| protocol | delta | " + " | ".join(compared) + " | verdict |",
+                  "|---|---|" + "---|" * (len(compared) + 1)]
         for protocol, row in results["agreement"].items():
             runs = row["runs"]
             lines.append(f"| {protocol} | {row['delta']:g} | " + " | ".join(
-                event_cell(runs.get(k, {})) for k in ("Reference", "CPU")) + f" | {row['verdict']} |")
+                event_cell(runs.get(k, {})) for k in compared) + f" | {row['verdict']} |")
     if results.get("trees"):
         names = list(next(iter(results["trees"].values())))
         lines += ["", f"## Whole runs per tree (run_shrink, N = {results['whole_run_n']}, Reference)", "",
@@ -505,9 +511,10 @@ def main(argv=None) -> int:
             results["steps"][protocol][n] = row
             print(f"{protocol}, N = {n}: " + "; ".join(f"{k} {cell(v)}" for k, v in row.items()), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    if not args.no_agreement and not args.gpu:
-        results["agreement_n"] = settings.agreement_n
-        results["agreement"] = agreement(settings, args.out / "platforms_runs", protocols)
+    if not args.no_agreement:
+        others = tuple(p for _, p in pairs if p in GPU_PLATFORMS) if args.gpu else ("CPU",)
+        results["agreement_n"], results["agreement_platforms"] = settings.agreement_n, others
+        results["agreement"] = agreement(settings, args.out / "platforms_runs", protocols, others)
     if args.trees:
         results["whole_run_n"] = settings.whole_run_n
         results["trees"] = compare_trees(dict(parse_tree(item) for item in args.trees),
