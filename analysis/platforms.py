@@ -53,10 +53,11 @@ platform with a device it prints why and exits 0.
 Usage::
 
     python analysis/platforms.py --tiny            # the test: N = 24, seconds
-    python analysis/platforms.py --quick           # N = 200, 2000 (minutes)
-    python analysis/platforms.py                   # N = 200, 2000, 20000
-    python analysis/platforms.py --gpu             # CUDA/OpenCL only (skips cleanly)
-    python analysis/platforms.py --quick --trees before=/work/wt/before main=.
+    python analysis/platforms.py --quick           # N = 200, 2000 (~10 min loaded, events included)
+    python analysis/platforms.py                   # N = 200, 2000, 20000 (~25 min loaded)
+    python analysis/platforms.py --gpu --quick     # CUDA/OpenCL beside Reference (exits 0 without)
+    python analysis/platforms.py --quick --no-tables --no-agreement --trees
+        before=DIR_8a4a58a@quasistatic,finite_rate before_cg=DIR_b2be6f4@paper_cg engine=.
 
 Writes ``<out>/platforms.md`` and ``<out>/platforms.json`` (``--out``,
 default analysis/output/).  Timings are wall clock on whatever else runs
