@@ -406,18 +406,20 @@ def label(engine: str, platform: str) -> str:
 def markdown(results: dict) -> str:
     pairs = [tuple(p) for p in results["engines"]]
     lines = [f"# Engines and platforms per protocol ({results['mode']})", "",
-             f"Load: `{results['uptime']}`; {results['cpus']} CPUs; OpenMM {results['openmm']}.", "",
-             "## One force evaluation (`energy_and_forces`, median; in brackets the largest force "
-             "difference from the NumPy reference's, relative to the largest force)", "",
-             "| N | " + " | ".join(label(*p) for p in pairs) + " |",
-             "|---|" + "---|" * len(pairs)]
+             f"Load: `{results['uptime']}`; {results['cpus']} CPUs; OpenMM {results['openmm']}."]
+    if results["forces"]:
+        lines += ["", "## One force evaluation (`energy_and_forces`, median; in brackets the largest force "
+                  "difference from the NumPy reference's, relative to the largest force)", "",
+                  "| N | " + " | ".join(label(*p) for p in pairs) + " |", "|---|" + "---|" * len(pairs)]
     for n, row in results["forces"].items():
         lines.append(f"| {int(n):,} | " + " | ".join(
             f"{row[label(*p)]['ms']:.3g} ms ({row[label(*p)]['force_error']:.1g})" for p in pairs) + " |")
-    lines += ["", "## One run step (`Stepper.advance` by the protocol's default delta, from the circle at "
-              f"s = {WORK_STRAIN}, each step kicked where the protocol takes kicks; mean of the timed steps; work per step in brackets)", "",
-              "| protocol | N | " + " | ".join(label(*p) for p in pairs) + " | fastest |",
-              "|---|---|" + "---|" * (len(pairs) + 1)]
+    if results["steps"]:
+        lines += ["", "## One run step (`Stepper.advance` by the protocol's default delta, from the circle "
+                  f"at s = {WORK_STRAIN}, each step kicked where the protocol takes kicks; mean of the timed "
+                  "steps; work per step in brackets)", "",
+                  "| protocol | N | " + " | ".join(label(*p) for p in pairs) + " | fastest |",
+                  "|---|---|" + "---|" * (len(pairs) + 1)]
     for protocol, by_n in results["steps"].items():
         for n, row in by_n.items():
             timed = {k: v["ms"] for k, v in row.items() if "ms" in v}
