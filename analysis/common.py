@@ -102,14 +102,14 @@ def key_legend(ax, colours: dict[str, str], markers: dict[str, dict], extra=(), 
 
 def plain_ticks(ax, axes: str = "xy") -> None:
     """Plain numbers (0.05, 20) instead of powers of ten on log axes.  Minor ticks are
-    labelled where the axis spans under a decade (all), or under three (2, 3 and 5 times a
-    power of ten); call it after the data are drawn."""
+    labelled where the axis spans under a decade (all), or under 1.7 decades (2, 3 and 5
+    times a power of ten); call it after the data are drawn."""
     from matplotlib.ticker import FuncFormatter
 
     def formatter(axis_range):
         low, high = sorted(axis_range)
         decades = math.log10(high / low) if low > 0 else 10.0
-        mantissas = None if decades < 1 else (1, 2, 3, 5) if decades < 3 else (1,)
+        mantissas = None if decades < 1 else (1, 2, 3, 5) if decades < 1.7 else (1,)
 
         def label(value, _):
             if value <= 0:

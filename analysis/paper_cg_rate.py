@@ -280,9 +280,15 @@ def main(argv=None) -> int:
             ax.axhline(res["grow"], color=f"C{k}", ls="--", lw=0.8,
                        label=f"paper_cg ftol {p['protocol.ftol']:g} delta {p['protocol.delta']:g}: "
                              f"n={res['mode']}")
-    ax.set_xlabel("rate")
+    ax.set_xlabel("finite rate (strain per unit time)")
     ax.set_ylabel("growth-onset strain")
     ax.legend(fontsize=6)
+    for axis in (axes[0], ax):
+        common.plain_ticks(axis)
+    axes[0].set_xlabel("shrink step delta")
+    axes[1].set_xlabel("strain s")
+    fig.suptitle("the paper's conjugate-gradient loop (Numerical Recipes' frprmn rule) against finite rates: "
+                 "default system (bond normals, V1, V2, V3 = 50, 2, 1, J = 0.01)", fontsize=8)
     fig.tight_layout()
     common.save(fig, "paper_cg_rate.png", args)
     clock.done(None)
