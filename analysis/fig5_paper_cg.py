@@ -20,7 +20,9 @@ and its mode n1, the amplitude onset, the second onset and its mode, the
 breakdown (crossing or winding), the gap from the first onset to what ends it,
 the steps that reached ITMAX, and the inset's ratio: the power of the peak just
 after an event over the peak just before it (summary.json ``power_ratio``),
-for the second generation if there is one, else for the breakdown.  Power-law
+for the second generation if there is one, else for the breakdown, and
+(``ratio_1st``) the peak power of that event over the first generation's peak
+at its onset, the inset's comparison.  Power-law
 fits s1 ~ J^beta1 and s2 ~ J^beta2 over the default reading at each (ftol, delta).
 The inset picture is drawn from the spectra recorded around the second
 generation (or the breakdown) of the run named in the figure.
@@ -106,8 +108,19 @@ def reading(row: dict) -> dict:
         "gap": None if first is None or ender is None else ender["strain"] - first["strain"],
         "ratio": None if inset_event is None else events[inset_event].get("power_ratio"),
         "ratio_of": inset_event, "at_itmax": summary.stepper.get("steps_at_itmax"),
+        "ratio_first": peak_power_ratio(ender, first),
         "wall": row.get("wall_seconds"), "folder": str(folder),
     }
+
+
+def peak_power_ratio(later: dict | None, earlier: dict | None) -> float | None:
+    """The dominant shape peak's power at ``later`` over that at ``earlier`` (their
+    ``spectrum_after``): for the event that ends a first generation over the first
+    generation at its onset, the inset's comparison of the two generations."""
+    if later is None or earlier is None or "spectrum_after" not in later or "spectrum_after" not in earlier:
+        return None
+    low = float(np.max(earlier["spectrum_after"][2:]))
+    return float(np.max(later["spectrum_after"][2:])) / low if low > 0 else None
 
 
 def fmt(value, spec) -> str:
@@ -115,7 +128,7 @@ def fmt(value, spec) -> str:
 
 
 TABLE_HEADER = ("J       N    ftol    delta   s_c     n_c  s1      n1   s1_amp  n1a  s2      n2   "
-                "breakdown kind      gap      ratio     of   itmax  wall_s")
+                "breakdown kind      gap      ratio     of   itmax  wall_s  ratio_1st")
 
 
 def table_line(r: dict) -> str:
@@ -125,7 +138,7 @@ def table_line(r: dict) -> str:
             f"{fmt(r['s1_amp'], '<7.4f')} {fmt(r['n1_amp'], '<4d')} {fmt(r['s2'], '<7.4f')} "
             f"{fmt(r['n2'], '<4d')} {fmt(r['breakdown'], '<9.5f')} {fmt(r['kind'], '<9s')} "
             f"{fmt(r['gap'], '<8.5f')} {fmt(r['ratio'], '<9.2e')} {of:<4s} "
-            f"{fmt(r['at_itmax'], '<6d')} {fmt(r['wall'], '.1f')}")
+            f"{fmt(r['at_itmax'], '<6d')} {fmt(r['wall'], '<7.1f')} {fmt(r['ratio_first'], '.2e')}")
 
 
 def exponents(rows: list[dict]) -> list[str]:
@@ -200,7 +213,8 @@ def main(argv=None) -> int:
         results[name] = [reading(row) for row in rows]
     lines = ["paper_cg (NR frprmn, linmin, ITMAX 200 and continue, no kicks), detector 'prominence'; "
              "s1_amp/n1a: amplitude reading (0.01 a3) of the same run; ratio: peak power after / before "
-             "the event named in 'of' (2nd: second generation, bd: breakdown); itmax: steps at ITMAX"]
+             "the event named in 'of' (2nd: second generation, bd: breakdown); itmax: steps at ITMAX; "
+             "ratio_1st: peak power of that event over the first generation's peak at its onset"]
     for name, rows in results.items():
         lines += ["", f"{name} reading", TABLE_HEADER, *map(table_line, rows)]
         if name == "default":

@@ -51,6 +51,8 @@ def test_fig5_paper_cg_tiny(tmp_path):
             ratio = after[2:].max() / before[2:].max()
             assert value(row[15]) == pytest.approx(ratio, rel=1e-2)  # printed to 3 digits
             assert value(row[14]) == pytest.approx(end["strain"] - first["strain"], abs=5e-6)
+            onset = np.array(first["spectrum_after"])
+            assert value(row[19]) == pytest.approx(after[2:].max() / onset[2:].max(), rel=1e-2)
     assert fired >= 1  # the tiny sweep must show an onset
     assert (tmp_path / "fig5_paper_cg_inset.png").stat().st_size > 1000
     assert (tmp_path / "fig5_paper_cg.txt").read_text().strip() in text
