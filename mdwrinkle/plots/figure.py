@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 
 from mdwrinkle.errors import ParameterError
 
-__all__ = ["image_path", "new_figure", "save"]
+__all__ = ["axes_or_new", "image_path", "new_figure", "save"]
 
 #: Suffix given to an image path without one (matplotlib's default format).
 DEFAULT_SUFFIX = ".png"
@@ -24,6 +24,12 @@ def new_figure(width: float, height: float, layout: str | None = "constrained") 
     """A ``width`` x ``height`` inch figure (constrained layout keeps titles, labels and
     legends attached to an axes inside it)."""
     return Figure(figsize=(width, height), layout=layout)
+
+
+def axes_or_new(ax, width: float, height: float):
+    """``ax``, or the one axes of a new ``width`` x ``height`` figure if ``ax`` is None
+    (for plot functions that take ``ax=``)."""
+    return new_figure(width, height).subplots() if ax is None else ax
 
 
 def image_path(path: str | Path, supported) -> Path:

@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.ticker import FuncFormatter
 
 from mdwrinkle.parameters import ModelParameters
-from mdwrinkle.plots.figure import new_figure, save
+from mdwrinkle.plots.figure import axes_or_new, new_figure, save
 from mdwrinkle.stability import OnsetPrediction, dispersion
 
 __all__ = ["plot_dispersion", "plot_onset_map"]
@@ -66,9 +66,7 @@ def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str 
     matplotlib.figure.Figure
         The figure drawn on.
     """
-    if ax is None:
-        fig = new_figure(6.0, 4.2)
-        ax = fig.subplots()
+    ax = axes_or_new(ax, 6.0, 4.2)
     modes = np.arange(1, model.N // 2 + 1)
     largest, smallest = 0.0, np.inf
     for strain in strains:

@@ -15,7 +15,7 @@ import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from mdwrinkle.plots.figure import new_figure, save
+from mdwrinkle.plots.figure import axes_or_new, save
 
 __all__ = ["plot_sweep"]
 
@@ -68,9 +68,7 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], key: str, path: str | Path | N
     matplotlib.figure.Figure
         The figure drawn on.
     """
-    if ax is None:
-        fig = new_figure(6.0, 4.0)
-        ax = fig.subplots()
+    ax = axes_or_new(ax, 6.0, 4.0)
     others = [k for k in (keys or ()) if k != key]
     values = [row.get(key) for row in rows]
     numeric = all(_number(v) is not None for v in values) and bool(values)
