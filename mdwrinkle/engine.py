@@ -22,6 +22,7 @@ Eq. sim); positions are ``(2N, 2)`` arrays, outer chain first; forces are
 
 from __future__ import annotations
 
+import contextlib
 from abc import ABC, abstractmethod
 from typing import Any
 
@@ -50,6 +51,15 @@ class Engine(ABC):
     def __init__(self, model: ModelParameters):
         self.model = model
 
+    @property
+    @abstractmethod
+    def a2(self) -> float:
+        """The inner rest length of the last state evaluated (or :meth:`set_a2`)."""
+
+    @abstractmethod
+    def set_a2(self, a2: float) -> None:
+        """Hold ``a2`` (the OpenMM engine: its context's parameter, the one owner)."""
+
     @abstractmethod
     def energy_and_forces(self, positions: np.ndarray, a2: float) -> tuple[float, np.ndarray]:
         """``(F, -dF/dr)`` from one force evaluation."""
@@ -77,16 +87,33 @@ class ReferenceEngine(Engine):
     name = "reference"
     platform = "NumPy"
 
+    def __init__(self, model: ModelParameters, a2: float | None = None):
+        super().__init__(model)
+        self._a2 = model.a2_0 if a2 is None else float(a2)
+
+    @property
+    def a2(self) -> float:
+        return self._a2
+
+    def set_a2(self, a2: float) -> None:
+        if not a2 > 0:
+            raise ParameterError(f"a2: got {a2!r}; accepted: a2 > 0")
+        self._a2 = float(a2)
+
     def energy_and_forces(self, positions, a2):
+        self._a2 = a2
         return reference.energy_and_forces(positions, self.model, a2)
 
     def forces(self, positions, a2):
+        self._a2 = a2
         return reference.forces(positions, self.model, a2)
 
     def energy_terms(self, positions, a2):
+        self._a2 = a2
         return reference.energy_terms(positions, self.model, a2)
 
     def energy(self, positions, a2):
+        self._a2 = a2
         return reference.energy(positions, self.model, a2)
 
 
@@ -111,6 +138,20 @@ class OpenMMEngine(Engine):
     rings : OpenMMRings
         The context, for what only OpenMM does (``LocalEnergyMinimizer``,
         stepping the integrator, checkpoints).
+
+    Notes
+    -----
+    An energy query of a context whose integrator draws random numbers is
+    not free of side effects: ``getState(getEnergy=True)`` evaluates the
+    integrator's kinetic energy, and OpenMM's reference ``CustomIntegrator``
+    draws a uniform and a Gaussian number per degree of freedom for every
+    per-dof evaluation, used or not, shifting the noise stream of the next
+    steps (a run would then depend on how often it reports).  With an
+    integrator given, each energy query is therefore bracketed by
+    ``createCheckpoint``/``loadCheckpoint`` (positions, parameters,
+    integrator globals and random-number state), which puts the stream back:
+    tests/test_finite_rate.py checks that the dynamics do not depend on the
+    reporting interval.  Force-only queries draw nothing and are not bracketed.
     """
 
     name = "openmm"
@@ -124,28 +165,52 @@ class OpenMMEngine(Engine):
         start = initial_positions(model) if positions is None else positions
         self.rings = OpenMMRings(model, start, a2=a2, platform=platform, integrator=integrator)
         self.platform = platform
+        self._steps_an_integrator = integrator is not None
+
+    @contextlib.contextmanager
+    def _random_stream_kept(self):
+        """Leave the integrator's random-number stream as it was (class Notes)."""
+        if not self._steps_an_integrator:
+            yield
+            return
+        context = self.rings.context
+        checkpoint = context.createCheckpoint()
+        try:
+            yield
+        finally:
+            context.loadCheckpoint(checkpoint)
+
+    @property
+    def a2(self) -> float:
+        return self.rings.a2
+
+    def set_a2(self, a2: float) -> None:
+        if a2 != self.rings.a2:
+            self.rings.set_a2(a2)
 
     def load(self, positions: np.ndarray, a2: float) -> None:
         """Put the state into the context (a2 only if it changed: the context owns it)."""
-        if a2 != self.rings.a2:
-            self.rings.set_a2(a2)
+        self.set_a2(a2)
         self.rings.set_positions(positions)
 
     def energy_and_forces(self, positions, a2):
-        self.load(positions, a2)
-        return self.rings.energy_and_forces()
+        with self._random_stream_kept():
+            self.load(positions, a2)
+            return self.rings.energy_and_forces()
 
     def forces(self, positions, a2):
         self.load(positions, a2)
         return self.rings.forces()
 
     def energy_terms(self, positions, a2):
-        self.load(positions, a2)
-        return self.rings.energy_terms()
+        with self._random_stream_kept():
+            self.load(positions, a2)
+            return self.rings.energy_terms()
 
     def energy(self, positions, a2):
-        self.load(positions, a2)
-        return self.rings.energy()
+        with self._random_stream_kept():
+            self.load(positions, a2)
+            return self.rings.energy()
 
 
 #: ``protocol.engine`` -> the class that implements it.
@@ -177,4 +242,4 @@ def make_engine(system: SystemParameters, integrator=None, positions: np.ndarray
     if integrator is not None:
         raise ParameterError("protocol.engine: 'reference' cannot run an OpenMM integrator; "
                              "accepted: 'openmm'")
-    return ReferenceEngine(system.model)
+    return ReferenceEngine(system.model, a2)

@@ -39,6 +39,10 @@ Cholesky (``pbtrf``) in ``O(N)`` per step, with no fill outside the band and
 no wrap-around correction.  See analysis/BENCHMARK.md for the measured
 choice against :func:`scipy.sparse.linalg.splu`.
 
+Forces: from the run's engine (:mod:`mdwrinkle.engine`, one OpenMM context or
+the NumPy reference), one evaluation per step; the Hessian of ``I + dt H`` is
+the analytic NumPy one whatever the engine.
+
 Noise: a :class:`numpy.random.Generator` on ``PCG64(seed)``, one
 ``standard_normal((2N, 2))`` draw per step; the same seed gives
 bit-identical runs, and :meth:`LinearlyImplicitStepper.state` /
@@ -55,7 +59,6 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
-from mdwrinkle import reference
 from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.parameters import ModelParameters
 from mdwrinkle.reference import CHORD_OFFSETS
@@ -331,6 +334,8 @@ class LinearlyImplicitStepper:
         Strain at step 0 (default 0): ``s = strain_offset + (rate dt) step``;
         with ``rate = 0`` it holds the rings at a fixed strain (the growth-rate
         test of issue 9).
+    engine : mdwrinkle.engine.Engine, optional
+        Where the forces come from (the run's engine); by default the NumPy reference.
 
     Raises
     ------
@@ -344,12 +349,17 @@ class LinearlyImplicitStepper:
 
     def __init__(self, model: ModelParameters, positions: np.ndarray, *, rate: float,
                  dt: float, temperature: float, seed: int, step: int = 0,
-                 jacobian_every: int = 1, strain_offset: float = 0.0):
+                 jacobian_every: int = 1, strain_offset: float = 0.0, engine=None):
         x = np.array(positions, dtype=np.float64)
         if x.shape != (2 * model.N, 2) or not np.all(np.isfinite(x)):
             raise ParameterError(f"positions: got shape {x.shape}; accepted: finite (2N, 2) = "
                                  f"({2 * model.N}, 2) array")
         self.model = model
+        if engine is None:
+            from mdwrinkle.engine import ReferenceEngine
+
+            engine = ReferenceEngine(model)
+        self.engine = engine
         self.rate = _positive("protocol.rate", rate, allow_zero=True)
         self.dt = _positive("protocol.dt", dt)
         self.temperature = _positive("noise.temperature", temperature, allow_zero=True)
@@ -388,7 +398,7 @@ class LinearlyImplicitStepper:
         """Forces of Eq. (sim) at the current state (do not modify): evaluated once, and
         that evaluation is the right-hand side of the next step."""
         if self._forces is None:
-            self._forces = reference.forces(self._x, self.model, self.a2)
+            self._forces = self.engine.forces(self._x, self.a2)
         return self._forces
 
     @property

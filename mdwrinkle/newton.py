@@ -29,8 +29,11 @@ keeps its factorization for the next iteration (a lagged, or chord, Newton
 step: one force evaluation and one banded solve, no new Hessian); a relaxing
 kick then costs two Hessians and about four force evaluations.
 
-Convergence is the relaxer's, RMS force per particle at most the tolerance
-(:func:`mdwrinkle.reference.forces`), and a state must also be a minimum:
+Energies and forces come from the run's engine (:mod:`mdwrinkle.engine`:
+one OpenMM context, or the NumPy reference), one evaluation per trial state;
+the Hessian is the analytic NumPy one whatever the engine.
+Convergence is the relaxer's, RMS force per particle at most the tolerance,
+and a state must also be a minimum:
 at a state within the tolerance, ``H + mu_floor I`` is factored once more,
 and if that fails the state is a saddle (the circle just past the onset, where
 the force along the unstable mode, ``|lambda| epsilon``, is still below the
@@ -59,7 +62,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from mdwrinkle import reference
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.implicit import RingHessian
 from mdwrinkle.parameters import ModelParameters
@@ -119,7 +121,7 @@ class NewtonResult:
     positions : (2N, 2) array
         The converged state, or the lowest-energy state reached.
     rms_force, max_force : float
-        Its residual (NumPy reference forces).
+        Its residual (the engine's forces).
     iterations : int
         Accepted and rejected iterations (each one Hessian or one refactorization).
     factorizations : int
@@ -180,6 +182,9 @@ class NewtonMinimizer:
     model : ModelParameters
     max_iterations : int
         Iterations per :meth:`minimize`, ``>= 1``.
+    engine : mdwrinkle.engine.Engine, optional
+        Where energies and forces come from (the run's engine); by default
+        the NumPy reference.
 
     Raises
     ------
@@ -187,9 +192,14 @@ class NewtonMinimizer:
         If ``max_iterations < 1``.
     """
 
-    def __init__(self, model: ModelParameters, max_iterations: int = MAX_ITERATIONS):
+    def __init__(self, model: ModelParameters, max_iterations: int = MAX_ITERATIONS, engine=None):
         if int(max_iterations) != max_iterations or max_iterations < 1:
             raise ParameterError(f"max_iterations: got {max_iterations!r}; accepted: an integer >= 1")
+        if engine is None:
+            from mdwrinkle.engine import ReferenceEngine
+
+            engine = ReferenceEngine(model)
+        self.engine = engine
         self.model = model
         self.max_iterations = int(max_iterations)
         self.hessian = RingHessian(model)
@@ -211,10 +221,12 @@ class NewtonMinimizer:
             factor, mu = closer, 0.5 * mu
         return factor, mu, tried
 
-    def _energy_noise(self, positions: np.ndarray, a2: float) -> float:
-        """Round-off of an energy of Eq. (sim): 64 eps times the sum of the terms' magnitudes."""
-        terms = reference.energy_terms(positions, self.model, a2)
-        return 64.0 * np.finfo(float).eps * (sum(abs(v) for v in terms.values()) + self.model.N * abs(self.model.J))
+    def _energy_noise(self, energy: float) -> float:
+        """Round-off of an energy of Eq. (sim): 64 eps times a bound on the sum of the terms'
+        magnitudes plus ``N J``.  Every term but the bending is ``>= 0`` and the bending
+        lies in ``[-N J, N J]``, so that sum is at most ``|F| + 2 N J``; known from the
+        total energy alone (no second evaluation by term)."""
+        return 64.0 * np.finfo(float).eps * (abs(energy) + 3.0 * self.model.N * abs(self.model.J))
 
     def minimize(self, start: np.ndarray, a2: float, tolerance: float) -> NewtonResult:
         """Minimize from ``start`` at inner rest length ``a2`` to RMS force ``<= tolerance``.
@@ -234,9 +246,10 @@ class NewtonMinimizer:
         order, shape = rings.order, x.shape
         shortest = min(model.a1, a2, model.a3)
         radius, radius_max = TRUST_START * shortest, TRUST_MAX * shortest
-        energy, forces = reference.energy_and_forces(x, model, a2)
+        evaluate = self.engine.energy_and_forces
+        energy, forces = evaluate(x, a2)
         rms, fmax = _residuals(forces)
-        noise = self._energy_noise(x, a2)
+        noise = self._energy_noise(energy)
         iterations = factorizations = hessians = 0
         mu, band, scale, saddle = None, None, 1.0, False
         fresh = False  # band is the Hessian at x
@@ -280,7 +293,7 @@ class NewtonMinimizer:
             if capped and largest > 0:
                 step *= radius / largest  # on a saddle: out to the trust radius
             trial = x + step
-            trial_energy, trial_forces = reference.energy_and_forces(trial, model, a2)
+            trial_energy, trial_forces = evaluate(trial, a2)
             trial_rms, trial_max = _residuals(trial_forces)
             accepted = np.isfinite(trial_rms) and (
                 trial_energy < energy - noise

@@ -36,13 +36,16 @@ apply).  Measured on the finite-mode system (analysis/BENCHMARK.md, "Quasi-stati
 whole runs"): kicks 2.8x / 8.4x / 9.3x faster than L-BFGS at N = 200 / 2000 /
 20000, post-onset steps 20x (N = 200, on L-BFGS's own states).
 
-Where the forces of a guess come from.  A guess is checked with the
-vectorized NumPy forces of Eq. (sim) (:func:`mdwrinkle.reference.forces`,
-parity-tested against the OpenMM system to 1e-10, tests/test_parity.py), so
-an accepted guess costs no round trip through the OpenMM context; the
-context is brought to the accepted positions only when it is read
-(:attr:`QuasiStaticRelaxer.rings`).  a2 has one owner, the context's
-parameter (:data:`mdwrinkle.openmm_system.A2_PARAMETER`), set at every step.
+Where the forces come from.  Every force and energy of a step (the guesses,
+Newton's trial states, the residual) comes from the run's one engine
+(:mod:`mdwrinkle.engine`, ``protocol.engine``): one OpenMM context on
+``protocol.platform``, whose ``LocalEnergyMinimizer`` is the L-BFGS, or the
+NumPy reference, whose L-BFGS is SciPy's ``L-BFGS-B`` on the same energies
+(stopped at a largest force component of ``tolerance / sqrt 2``, which
+bounds the RMS force per particle by ``tolerance``).  a2 has one owner, the
+engine (the context's parameter :data:`mdwrinkle.openmm_system.A2_PARAMETER`),
+set at every step; the context is brought to the accepted positions only
+when it is read (:attr:`QuasiStaticRelaxer.rings`).
 ``analysis/BENCHMARK.md`` has the measurements behind these choices.
 """
 
@@ -52,7 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mdwrinkle import reference
+from mdwrinkle.engine import Engine, OpenMMEngine
 from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.newton import NewtonMinimizer
 from mdwrinkle.openmm_system import OpenMMRings
@@ -76,8 +79,7 @@ class StepReport:
     a2 : float
         Inner rest length of the step.
     rms_force, max_force : float
-        Residual of the accepted state (NumPy forces for an accepted guess,
-        OpenMM forces after the minimizer).
+        Residual of the accepted state (the engine's forces).
     minimizer_calls : int
         Minimizer calls: of ``LocalEnergyMinimizer``, plus one for a Newton
         minimization (0: a starting guess was converged).
@@ -179,11 +181,13 @@ class QuasiStaticRelaxer:
     max_iterations : int
         Iterations per L-BFGS call, 0 = unlimited.
     minimizer : str
-        ``"lbfgs"``: OpenMM's ``LocalEnergyMinimizer``; ``"newton"``: damped
-        Newton with the analytic banded Hessian
-        (:class:`mdwrinkle.newton.NewtonMinimizer`), falling back to L-BFGS
-        from the state it reached when it does not converge.  Same
-        convergence rule (RMS force <= ``tolerance``) either way.
+        ``"lbfgs"``: OpenMM's ``LocalEnergyMinimizer`` (SciPy's L-BFGS-B with
+        the reference engine); ``"newton"``: damped Newton with the analytic
+        banded Hessian (:class:`mdwrinkle.newton.NewtonMinimizer`), falling
+        back to L-BFGS from the state it reached when it does not converge.
+        Same convergence rule (RMS force <= ``tolerance``) either way.
+    engine : mdwrinkle.engine.Engine, optional
+        The run's engine; by default an OpenMM one on ``platform``.
 
     Attributes
     ----------
@@ -199,37 +203,46 @@ class QuasiStaticRelaxer:
 
     def __init__(self, model: ModelParameters, positions: np.ndarray, a2: float, tolerance: float,
                  max_residual: float, platform: str = "CPU", max_iterations: int = 0,
-                 minimizer: str = "lbfgs"):
+                 minimizer: str = "lbfgs", engine: Engine | None = None):
         if minimizer not in MINIMIZERS:
             raise ParameterError(f"minimizer: got {minimizer!r}; accepted: one of "
                                  + ", ".join(repr(m) for m in MINIMIZERS))
         self.model = model
         self.minimizer = minimizer
-        self._newton = NewtonMinimizer(model) if minimizer == "newton" else None
+        self.engine = (OpenMMEngine(model, platform, positions=positions, a2=a2) if engine is None
+                       else engine)
+        self.engine.set_a2(float(a2))
+        self._newton = NewtonMinimizer(model, engine=self.engine) if minimizer == "newton" else None
         self.tolerance = float(tolerance)
         self.max_residual = float(max_residual)
         self.max_iterations = int(max_iterations)
-        self._rings = OpenMMRings(model, positions, a2=a2, platform=platform)
-        self._context_stale = False  # True while the context does not hold current
+        self._context_stale = True  # True while the context may not hold current
         self.current = np.array(positions, dtype=float)
         self.previous = self.current.copy()
+        #: Where the last failed :meth:`relax` stopped.
+        self.failed = self.current
 
     @property
     def a2(self) -> float:
-        """Inner rest length of :attr:`current` (the OpenMM context's parameter)."""
-        return self._rings.a2
+        """Inner rest length of :attr:`current` (held by the engine, its one owner)."""
+        return self.engine.a2
 
     @property
     def rings(self) -> OpenMMRings:
-        """The OpenMM context, holding :attr:`current` at :attr:`a2` (synced on access).
+        """The OpenMM engine's context, holding :attr:`current` at :attr:`a2` (synced on access).
 
-        After a step that raised :class:`~mdwrinkle.errors.RunFailure` it holds
-        where the minimizer stopped, at the step's a2 (``current`` is unchanged).
+        Raises
+        ------
+        ParameterError
+            With the reference engine, which has no context.
         """
+        if not isinstance(self.engine, OpenMMEngine):
+            raise ParameterError("protocol.engine: 'reference' has no OpenMM context; "
+                                 "accepted: 'openmm'")
         if self._context_stale:
-            self._rings.set_positions(self.current)
+            self.engine.rings.set_positions(self.current)
             self._context_stale = False
-        return self._rings
+        return self.engine.rings
 
     def state(self) -> dict[str, np.ndarray | float]:
         """Everything needed to continue bit for bit (for checkpoints)."""
@@ -239,7 +252,7 @@ class QuasiStaticRelaxer:
         """Continue from a :meth:`state`."""
         self.current = np.array(state["current"], dtype=float)
         self.previous = np.array(state["previous"], dtype=float)
-        self._rings.set_a2(float(state["a2"]))
+        self.engine.set_a2(float(state["a2"]))
         self._context_stale = True
 
     def forget_history(self) -> None:
@@ -248,8 +261,9 @@ class QuasiStaticRelaxer:
         self.previous = self.current.copy()
 
     def _guess_residuals(self, guess: np.ndarray) -> tuple[float, float]:
-        """Residual of a guess at the relaxer's a2, from the NumPy forces."""
-        return residuals(reference.forces(guess, self.model, self.a2))
+        """Residual of a guess at the relaxer's a2, from the engine's forces."""
+        self._context_stale = True
+        return residuals(self.engine.forces(guess, self.a2))
 
     def _minimize(self, start: np.ndarray) -> tuple[np.ndarray, float, float, int, int]:
         """Minimize from ``start``; ``(positions, rms, max, calls, newton iterations)``.
@@ -271,18 +285,38 @@ class QuasiStaticRelaxer:
         return relaxed, rms, fmax, calls + lbfgs_calls, iterations
 
     def _minimize_lbfgs(self, start: np.ndarray) -> tuple[np.ndarray, float, float, int]:
-        """Minimize from ``start`` in OpenMM; ``(positions, rms, max, calls)``."""
-        rings = self._rings
-        rings.set_positions(start)
-        calls = 0
+        """Minimize from ``start`` by L-BFGS, restarted while above the tolerance;
+        ``(positions, rms, max, calls)``."""
+        calls, relaxed = 0, start
         while True:
-            rings.minimize(self.tolerance, self.max_iterations)
+            relaxed, forces = self._lbfgs(relaxed)
             calls += 1
-            relaxed, forces = rings.positions_and_forces()
             rms, fmax = residuals(forces)
             if rms <= self.tolerance or calls > MAX_RESTARTS or not np.isfinite(rms):
-                self._context_stale = False
                 return relaxed, rms, fmax, calls
+
+    def _lbfgs(self, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One L-BFGS call from ``start`` on the engine (module docstring); ``(positions, forces)``."""
+        if isinstance(self.engine, OpenMMEngine):
+            rings = self.engine.rings
+            rings.set_positions(start)
+            rings.minimize(self.tolerance, self.max_iterations)
+            self._context_stale = True
+            return rings.positions_and_forces()
+        import scipy.optimize
+
+        a2, shape = self.a2, start.shape
+
+        def energy_and_gradient(flat):
+            energy, forces = self.engine.energy_and_forces(flat.reshape(shape), a2)
+            return energy, -forces.ravel()
+
+        options = {"gtol": self.tolerance / np.sqrt(2.0), "ftol": 0.0, "maxcor": 10,
+                   "maxiter": self.max_iterations or 100_000, "maxfun": 10**7}
+        result = scipy.optimize.minimize(energy_and_gradient, start.ravel(), jac=True,
+                                         method="L-BFGS-B", options=options)
+        relaxed = result.x.reshape(shape)
+        return relaxed, self.engine.forces(relaxed, a2)
 
     def relax(self, a2: float, kick: np.ndarray | None = None) -> StepReport:
         """Set a2, check the guesses, minimize if neither is converged, check.
@@ -304,7 +338,7 @@ class QuasiStaticRelaxer:
         if not a2 > 0:
             raise ParameterError(f"a2: got {a2!r}; accepted: a2 > 0")
         a2_before = self.a2
-        self._rings.set_a2(float(a2))
+        self.engine.set_a2(float(a2))
         guesses = starting_guesses(self.model, self.current, self.previous, a2_before, float(a2))
         extrapolated, result = guesses[-1], None
         if kick is None:
@@ -318,8 +352,10 @@ class QuasiStaticRelaxer:
             extrapolated += kick
         relaxed, rms, fmax, calls, iterations = self._minimize(extrapolated) if result is None else result
         if not np.isfinite(rms):
+            self.failed = relaxed
             raise RunFailure(f"a2 = {a2:.10g}: the energy or forces became NaN")
         if rms > self.max_residual:
+            self.failed = relaxed
             raise RunFailure(
                 f"a2 = {a2:.10g}: the minimizer stopped at RMS force {rms:.3g} "
                 f"(max {fmax:.3g}), above the limit {self.max_residual:.3g}"

@@ -47,6 +47,13 @@ def format_summary(summary: RunSummary) -> str:
     return "\n".join(lines)
 
 
+def engine_words(engine) -> str:
+    """Where the run's energies and forces are computed, for its header line."""
+    if engine.name == "openmm":
+        return f"engine = OpenMM, platform = {engine.platform}"
+    return "engine = NumPy reference"
+
+
 def describe_step(run) -> str:
     """The header's step: ``delta``, or for a finite rate the rate and the dt that runs
     ("automatic" when ``protocol.dt = 0``; a dt asked for runs as asked: it is apart
@@ -88,7 +95,7 @@ def run_main(args: argparse.Namespace) -> int:
         p = system.protocol
         print(f"mdwrinkle run: {name} -> {out} ({p.kind}, N = {system.model.N}, J = "
               f"{system.model.J}, bending = {system.model.bending}, {describe_step(run)}, "
-              f"platform = {p.platform})")
+              f"{engine_words(run.stepper.engine)})")
         print_warnings(run.warnings)
         started = time.perf_counter()
         try:

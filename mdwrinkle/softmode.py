@@ -1,9 +1,10 @@
-"""The softest modes of a configuration, from OpenMM forces alone (Lanczos).
+"""The softest modes of a configuration, from the engine's forces alone (Lanczos).
 
 Used to name the mode that goes unstable at a simulated onset independently
 of the linear-stability theory (``mdwrinkle.stability``): the lowest
 eigenvectors of the Hessian of Eq. (sim) at the state where the circle is
-left.  The Hessian is assembled from central differences of OpenMM forces
+left.  The Hessian is assembled from central differences of the run's
+engine's forces (:mod:`mdwrinkle.engine`: OpenMM, or the NumPy reference)
 (sparse: each force responds only to particles a few indices away) and
 diagonalized densely for small systems, by shift-invert Lanczos otherwise.
 """
@@ -14,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mdwrinkle.engine import Engine
 from mdwrinkle.geometry import split_chains
-from mdwrinkle.openmm_system import OpenMMRings
 from mdwrinkle.spectra import FIRST_SHAPE_MODE, mode_amplitudes, power_spectrum
 
 #: Finite-difference step of the Hessian-vector products (along a unit vector
@@ -65,14 +66,13 @@ def _column_groups(n: int) -> list[np.ndarray]:
     return groups + [np.array([i]) for i in range(full, n)]
 
 
-def sparse_hessian(rings: OpenMMRings, positions: np.ndarray):
-    """The Hessian of Eq. (sim) at ``positions`` (4N x 4N, sparse, symmetrized).
+def sparse_hessian(engine: Engine, positions: np.ndarray, a2: float):
+    """The Hessian of Eq. (sim) at ``positions`` and ``a2`` (4N x 4N, sparse, symmetrized).
 
-    Built from central differences of OpenMM forces, one pair of force
+    Built from central differences of the engine's forces, one pair of force
     evaluations per group of :func:`_column_groups` and coordinate (about
     2 x 2 x 7 pairs whatever N), since a force component responds only to
-    particles within ``COUPLING_REACH``.  The context's positions are
-    restored afterwards.
+    particles within ``COUPLING_REACH``.
     """
     from scipy.sparse import coo_matrix
 
@@ -90,17 +90,14 @@ def sparse_hessian(rings: OpenMMRings, positions: np.ndarray):
             for component in (0, 1):
                 displacement = np.zeros_like(x)
                 displacement[chain * n + members, component] = HESSIAN_STEP
-                rings.set_positions(x + displacement)
-                plus = rings.forces()
-                rings.set_positions(x - displacement)
-                minus = rings.forces()
+                plus = engine.forces(x + displacement, a2)
+                minus = engine.forces(x - displacement, a2)
                 response = -(plus - minus) / (2 * HESSIAN_STEP)
                 column = 2 * (chain * n + coupled[row_particles]) + component
                 for row_component in (0, 1):
                     rows.append(2 * row_particles + row_component)
                     cols.append(column)
                     values.append(response[row_particles, row_component])
-    rings.set_positions(x)
     size = 4 * n
     h = coo_matrix((np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))),
                    shape=(size, size)).tocsc()
@@ -111,10 +108,10 @@ def sparse_hessian(rings: OpenMMRings, positions: np.ndarray):
 DENSE_LIMIT = 3000
 
 
-def softest_modes(rings: OpenMMRings, positions: np.ndarray) -> list[SoftMode]:
+def softest_modes(engine: Engine, positions: np.ndarray, a2: float) -> list[SoftMode]:
     """The lowest Hessian eigenpairs at ``positions``, lowest first (see :func:`sparse_hessian`)."""
     x = np.asarray(positions, dtype=float)
-    h = sparse_hessian(rings, x)
+    h = sparse_hessian(engine, x, a2)
     if h.shape[0] <= DENSE_LIMIT:
         values, vectors = np.linalg.eigh(h.toarray())
         values, vectors = values[:EIGENPAIRS], vectors[:, :EIGENPAIRS]
@@ -130,14 +127,15 @@ def softest_modes(rings: OpenMMRings, positions: np.ndarray) -> list[SoftMode]:
     return modes
 
 
-def unstable_mode(rings: OpenMMRings, positions: np.ndarray, min_radial_fraction: float = 0.1) -> SoftMode | None:
+def unstable_mode(engine: Engine, positions: np.ndarray, a2: float,
+                  min_radial_fraction: float = 0.1) -> SoftMode | None:
     """The softest eigenpair that is a shape mode (not a rigid-body zero mode).
 
     Rigid rotations have no radial component and translations only n = 1,
     so they carry (almost) no weight in radial modes n >= 2; eigenvectors
     with less than ``min_radial_fraction`` of their norm there are skipped.
     """
-    for soft in softest_modes(rings, positions):
+    for soft in softest_modes(engine, positions, a2):
         if soft.radial_fraction >= min_radial_fraction:
             return soft
     return None

@@ -87,9 +87,9 @@ def test_unreachable_limit_raises_run_failure():
     with pytest.raises(RunFailure, match="above the limit"):
         relaxer.relax(MODEL.a2_at(STRAIN + DELTA), kick=seeded_noise(2 * MODEL.N, 1e-3, seed=1))
     np.testing.assert_array_equal(relaxer.current, before)
-    # the context keeps where the minimizer stopped (the run loop looks there for crossed chains)
-    assert relaxer.rings.a2 == MODEL.a2_at(STRAIN + DELTA)
-    assert np.max(np.abs(relaxer.rings.positions() - before)) > 1e-5
+    # failed keeps where the minimizer stopped (the run loop looks there for crossed chains)
+    assert relaxer.a2 == relaxer.rings.a2 == MODEL.a2_at(STRAIN + DELTA)
+    assert np.max(np.abs(relaxer.failed - before)) > 1e-5
 
 
 def test_nonpositive_rest_length_is_refused():

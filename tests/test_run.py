@@ -172,7 +172,7 @@ def test_relaxation_diverging_through_a_crossing_is_a_breakdown(tmp_path, monkey
         crossed = relaxer.current.copy()
         crossed[n + 3] = 1.3 * crossed[3]  # inner particle 3 beyond the outer chain
         assert chains_cross(crossed)
-        relaxer.rings.set_positions(crossed)
+        relaxer.failed = crossed  # where the planted failure stopped
         raise RunFailure("the minimizer stopped at RMS force 3e+03")
 
     monkeypatch.setattr(relaxer, "relax", diverging)

@@ -1,11 +1,11 @@
-"""The softest modes from OpenMM forces against the exact linear stability."""
+"""The softest modes from the engine's (OpenMM) forces against the exact linear stability."""
 
 import numpy as np
 import pytest
 
 from mdwrinkle import reference
 from mdwrinkle.geometry import ring
-from mdwrinkle.openmm_system import OpenMMRings
+from mdwrinkle.engine import OpenMMEngine
 from mdwrinkle.parameters import ModelParameters
 from mdwrinkle.softmode import _column_groups, sparse_hessian, unstable_mode
 from mdwrinkle.stability import circular_equilibrium, dispersion, linear_onset
@@ -32,7 +32,7 @@ def test_sparse_hessian_matches_dense_finite_differences(bending):
     model = ModelParameters(N=17, R0=4.0, J=0.7, V2=3.0, bending=bending)
     x = circle(model, 0.04) + np.random.default_rng(0).normal(scale=0.02, size=(34, 2))
     a2 = model.a2_at(0.04)
-    h = sparse_hessian(OpenMMRings(model, x, a2=a2, platform="Reference"), x).toarray()
+    h = sparse_hessian(OpenMMEngine(model, "Reference"), x, a2).toarray()
     dense = np.empty_like(h)
     step = 1e-5
     for j in range(h.shape[1]):
@@ -48,14 +48,12 @@ def test_sparse_hessian_matches_dense_finite_differences(bending):
 def test_softest_shape_mode_agrees_with_linear_stability(bending, strain):
     model = ModelParameters(N=60, R0=4.5, J=0.5, bending=bending)
     x = circle(model, strain)
-    rings = OpenMMRings(model, x, a2=model.a2_at(strain), platform="Reference")
-    soft = unstable_mode(rings, x)
+    soft = unstable_mode(OpenMMEngine(model, "Reference"), x, model.a2_at(strain))
     lowest = dispersion(model, strain)
     modes = np.arange(len(lowest))
     n_min = int(modes[np.nanargmin(lowest)])
     assert soft.eigenvalue == pytest.approx(float(np.nanmin(lowest)), rel=1e-4, abs=1e-7)
     assert soft.mode == max(n_min, 2)
-    assert np.allclose(rings.positions(), x)  # the context is left as it was
 
 
 def test_past_the_onset_the_softest_mode_is_unstable_and_near_n_c():
@@ -63,5 +61,5 @@ def test_past_the_onset_the_softest_mode_is_unstable_and_near_n_c():
     onset = linear_onset(model)
     strain = onset.onset_strain + 5e-4
     x = circle(model, strain)
-    soft = unstable_mode(OpenMMRings(model, x, a2=model.a2_at(strain), platform="Reference"), x)
+    soft = unstable_mode(OpenMMEngine(model, "Reference"), x, model.a2_at(strain))
     assert soft.eigenvalue < 0 and abs(soft.mode - onset.mode) <= 2

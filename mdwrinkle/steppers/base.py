@@ -18,6 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from mdwrinkle.engine import Engine, make_engine
 from mdwrinkle.parameters import SystemParameters
 
 
@@ -59,6 +60,9 @@ class Stepper(ABC):
     system : SystemParameters
     start : (2N, 2) array
         Positions at zero strain (the stress-free circle plus the initial noise).
+    engine : mdwrinkle.engine.Engine, optional
+        Where every energy and force of the protocol comes from; by default
+        :func:`mdwrinkle.engine.make_engine` of the system (``protocol.engine``).
     """
 
     #: ``protocol.kind`` of this stepper.
@@ -71,9 +75,11 @@ class Stepper(ABC):
     #: What ``noise.symmetry_breaking = "auto"`` means for this protocol.
     default_symmetry_breaking: ClassVar[str] = "kick"
 
-    def __init__(self, system: SystemParameters, start: np.ndarray):
+    def __init__(self, system: SystemParameters, start: np.ndarray, engine: Engine | None = None):
         self.system = system
         self.model = system.model
+        #: The run's one engine (:mod:`mdwrinkle.engine`).
+        self.engine = make_engine(system) if engine is None else engine
 
     # ------------------------------------------------------------ the state
     @property
@@ -91,9 +97,9 @@ class Stepper(ABC):
         """Inner rest length, ``a2_0 (1 - s)``."""
         return self.model.a2_at(self.strain)
 
-    @abstractmethod
     def energy_terms(self) -> dict[str, float]:
-        """Energy by term of Eq. (sim) at :attr:`positions` and :attr:`a2`."""
+        """Energy by term of Eq. (sim) at :attr:`positions` and :attr:`a2`, from the engine."""
+        return self.engine.energy_terms(self.positions, self.a2)
 
     # ------------------------------------------------------------ moving on
     def settle(self) -> None:
@@ -140,5 +146,5 @@ class Stepper(ABC):
         """Continue from a :meth:`state`."""
 
     def describe(self) -> dict[str, Any]:
-        """The choices this stepper made (tolerances, time step, ...) for the summary."""
-        return {"kind": self.kind, "work_unit": self.work_unit}
+        """The choices this stepper made (tolerances, time step, ...) and its engine, for the summary."""
+        return {"kind": self.kind, "work_unit": self.work_unit, **self.engine.describe()}

@@ -58,9 +58,9 @@ from typing import Any
 import numpy as np
 import openmm
 
-from mdwrinkle import reference
+from mdwrinkle.engine import make_engine
 from mdwrinkle.errors import ParameterError, RunFailure
-from mdwrinkle.openmm_system import A2_PARAMETER, OpenMMRings
+from mdwrinkle.openmm_system import A2_PARAMETER
 from mdwrinkle.parameters import INT32_MAX, MAX_STEPS, ModelParameters, SystemParameters
 from mdwrinkle.stability import mode_eigenvalues
 from mdwrinkle.steppers.base import StepReport, Stepper, residuals
@@ -176,8 +176,7 @@ def overdamped_integrator(model: ModelParameters, dt: float, rate: float, temper
 
 
 class OverdampedStepper(Stepper):
-    """What the finite-rate schemes share: the kind, no kicks, energies from the
-    NumPy reference, the stated choices, and the looks between time steps
+    """What the finite-rate schemes share: the kind, no kicks, the stated choices, and the looks between time steps
     (module docstring: an engine steps on its own grid, a look interpolates).
 
     A scheme implements :meth:`engine_strain`, :meth:`take_steps` and
@@ -194,8 +193,8 @@ class OverdampedStepper(Stepper):
     LANDING = ("linear interpolation of positions and forces between the time steps just "
                "before and at or after each look (exact where a step lands on it)")
 
-    def __init__(self, system: SystemParameters, start: np.ndarray):
-        super().__init__(system, start)
+    def __init__(self, system: SystemParameters, start: np.ndarray, engine=None):
+        super().__init__(system, start, engine=engine)
         self._strain = 0.0
         #: ``(strain, positions, forces)`` of the engine's last step, and of the step before.
         self._ahead: tuple[float, np.ndarray, np.ndarray] | None = None
@@ -290,12 +289,6 @@ class OverdampedStepper(Stepper):
         self._behind, self._ahead = None, self.engine_state()
 
     # ------------------------------------------------------------ the rest
-    def energy_terms(self) -> dict[str, float]:
-        """Energy by term from the NumPy reference (parity-tested against OpenMM): an
-        energy query of an OpenMM integrator's context shifts OpenMM's random-number
-        stream on the Reference platform, which would make a run depend on how
-        often it reports (tests/test_finite_rate.py)."""
-        return reference.energy_terms(self.positions, self.model, self.a2)
 
     @staticmethod
     def refuse_kick(kick) -> None:
@@ -318,7 +311,6 @@ class FiniteRateStepper(OverdampedStepper):
     integrator_name = "OpenMM CustomIntegrator, Euler-Maruyama"
 
     def __init__(self, system: SystemParameters, start: np.ndarray):
-        super().__init__(system, start)
         p = system.protocol
         self.lambda_max = largest_eigenvalue(system.model, 0.0)
         self.dt = requested_time_step(system, self.lambda_max)
@@ -326,8 +318,12 @@ class FiniteRateStepper(OverdampedStepper):
         # OpenMM's seed 0 means "pick one at random": shift so every seed is reproducible
         self.integrator = overdamped_integrator(system.model, self.dt, p.rate,
                                                 system.noise.temperature, system.noise.seed + 1)
-        self.rings = OpenMMRings(system.model, start, a2=system.model.a2_0, platform=p.platform,
-                                 integrator=self.integrator)
+        # the integrator's context is the run's engine (its energy queries keep the noise
+        # stream: mdwrinkle.engine.OpenMMEngine)
+        super().__init__(system, start, engine=make_engine(
+            system, integrator=self.integrator, positions=start, a2=system.model.a2_0))
+        #: The engine's OpenMM context, stepped by the integrator.
+        self.rings = self.engine.rings
         plane = [openmm.Vec3(1.0, 1.0, 0.0)] * (2 * system.model.N)
         self.integrator.setPerDofVariableByName("plane", plane)
         self._failed = self._positions

@@ -51,7 +51,10 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
     """Linearly implicit Euler for the finite-rate shrink (see the module docstring)."""
 
     scheme = "implicit"
-    integrator_name = "linearly implicit Euler (NumPy/SciPy banded Cholesky)"
+    integrator_name = "linearly implicit Euler (NumPy/SciPy banded Cholesky), forces from the engine"
+    #: The time stepper of a segment (one dt), and how often a segment may be redone with dt / 2.
+    integrator_class = implicit.LinearlyImplicitStepper
+    max_halvings = MAX_HALVINGS
 
     def __init__(self, system: SystemParameters, start: np.ndarray):
         super().__init__(system, start)
@@ -60,53 +63,54 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
         self._segment(0.0, dt, start, rng_state=None)
 
     def _segment(self, strain: float, dt: float, positions: np.ndarray, rng_state) -> None:
-        """Start an engine at ``strain`` with step ``dt``."""
+        """Start a time stepper (:attr:`integrator_class`) at ``strain`` with step ``dt``."""
         p = self.system.protocol
         self.dt, self.rate_dt = dt, p.rate * dt
         self.segment_start = float(strain)
-        self.engine = implicit.LinearlyImplicitStepper(
+        self.integrator = self.integrator_class(
             self.model, positions, rate=p.rate, dt=dt, temperature=self.system.noise.temperature,
-            seed=self.system.noise.seed, jacobian_every=JACOBIAN_EVERY, strain_offset=strain)
+            seed=self.system.noise.seed, jacobian_every=JACOBIAN_EVERY, strain_offset=strain,
+            engine=self.engine)
         if rng_state is not None:
-            state = self.engine.state()
+            state = self.integrator.state()
             state["rng_state"] = rng_state
-            self.engine.restore(state)
+            self.integrator.restore(state)
 
     def engine_strain(self) -> float:
-        return self.engine.strain
+        return self.integrator.strain
 
     def take_steps(self, n: int) -> None:
-        self.engine.advance(n)
+        self.integrator.advance(n)
 
     def engine_state(self) -> tuple[float, np.ndarray, np.ndarray]:
-        return self.engine.strain, self.engine.positions, self.engine.forces()
+        return self.integrator.strain, self.integrator.positions, self.integrator.forces()
 
     def reach(self, strain: float) -> int:
         """:meth:`OverdampedStepper.reach`, halving the step where ``I + dt H`` stops being
         positive definite (module docstring)."""
-        before = self.engine.state()
+        before = self.integrator.state()
         while True:
             try:
                 return super().reach(strain)
             except RunFailure:
-                if len(self.dt_reductions) >= MAX_HALVINGS:
+                if len(self.dt_reductions) >= self.max_halvings:
                     raise
                 start = self.strain_of(before)
                 self.dt_reductions.append({"strain": start, "dt": self.dt / 2})
                 self._segment(start, self.dt / 2, np.array(before["positions"]), before["rng_state"])
-                before = self.engine.state()
+                before = self.integrator.state()
 
     def strain_of(self, state: dict[str, np.ndarray]) -> float:
-        """Strain of an engine state of the current segment."""
+        """Strain of a time-stepper state of the current segment."""
         return self.segment_start + self.rate_dt * int(state["step"])
 
     def place(self, positions, strain, previous=None) -> None:
         self._segment(float(strain), self.dt, np.array(positions, dtype=float),
-                      self.engine.state()["rng_state"])
+                      self.integrator.state()["rng_state"])
         self.place_look(positions, strain)
 
     def state(self) -> dict[str, np.ndarray]:
-        return {**self.engine.state(), **self.look_state(),
+        return {**self.integrator.state(), **self.look_state(),
                 "segment": np.array([self.segment_start, self.dt]),
                 "dt_reductions": np.array(json.dumps(self.dt_reductions))}
 
@@ -114,7 +118,7 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
         start, dt = (float(v) for v in state["segment"])
         self.dt_reductions = json.loads(str(state["dt_reductions"]))
         self._segment(start, dt, np.array(state["positions"]), None)
-        self.engine.restore({k: v for k, v in state.items() if k not in ("segment", "dt_reductions")})
+        self.integrator.restore({k: v for k, v in state.items() if k not in ("segment", "dt_reductions")})
         self.restore_look(state)
 
     def describe(self) -> dict[str, Any]:
@@ -122,8 +126,25 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
                 "dt_reductions": self.dt_reductions}
 
 
+class ReferenceExplicitStepper(ImplicitFiniteRateStepper):
+    """Explicit Euler in NumPy (:class:`mdwrinkle.implicit.ExplicitEulerStepper`): the
+    explicit scheme where the engine is the NumPy reference (``protocol.engine =
+    "reference"``), which cannot run OpenMM's integrator.  Same equation, time step
+    (:func:`~mdwrinkle.steppers.finite_rate.requested_time_step`) and looks as
+    :class:`~mdwrinkle.steppers.finite_rate.FiniteRateStepper`; its noise stream is
+    NumPy's.  No step halving (as the OpenMM scheme: a NaN fails the run)."""
+
+    scheme = "explicit"
+    integrator_name = "explicit Euler-Maruyama (NumPy), forces from the engine"
+    integrator_class = implicit.ExplicitEulerStepper
+    max_halvings = 0
+
+
 def finite_rate_stepper(system: SystemParameters, start: np.ndarray) -> Stepper:
-    """The finite-rate stepper of ``protocol.scheme``: explicit (OpenMM) or implicit."""
+    """The finite-rate stepper of ``protocol.scheme``: explicit (OpenMM's integrator on the
+    engine's context; NumPy explicit Euler for the reference engine) or implicit."""
     if system.protocol.scheme in ("implicit", "auto"):
         return ImplicitFiniteRateStepper(system, start)
+    if system.protocol.engine == "reference":
+        return ReferenceExplicitStepper(system, start)
     return FiniteRateStepper(system, start)

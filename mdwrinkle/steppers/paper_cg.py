@@ -49,7 +49,6 @@ from typing import Any
 
 import numpy as np
 
-from mdwrinkle.engine import make_engine
 from mdwrinkle.errors import RunFailure
 from mdwrinkle.numerical_recipes import LineSearchError, frprmn
 from mdwrinkle.parameters import SystemParameters
@@ -70,7 +69,6 @@ class PaperCGStepper(Stepper):
         self.ftol, self.itmax, self.at_itmax = p.ftol, p.itmax, p.at_itmax
         self.line_search, self.line_energy = p.line_search, p.line_energy
         self._positions = np.array(start, dtype=float)
-        self.engine = make_engine(system, positions=self._positions)
         self._failed = self._positions
         self._strain = 0.0
         self.steps_at_itmax = 0

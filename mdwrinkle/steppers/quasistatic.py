@@ -2,8 +2,9 @@
 
 The paper's loop (section "Second Generation Wrinkling": "after each step,
 the particle positions ... are adjusted to minimize the energy, Eq. (sim)"),
-relaxed to a stated residual force with OpenMM's L-BFGS
-(:class:`mdwrinkle.relaxation.QuasiStaticRelaxer`).  This is the limit of
+relaxed to a stated residual force by damped Newton or L-BFGS
+(:class:`mdwrinkle.relaxation.QuasiStaticRelaxer`) on the run's engine
+(:mod:`mdwrinkle.engine`).  This is the limit of
 zero shrink rate: every state is a local minimum of Eq. (sim).
 
 Tolerance.  A circular state that has become unstable sits on a saddle; a
@@ -70,7 +71,7 @@ def on_circular_branch(system: SystemParameters, positions: np.ndarray, strain: 
 
 
 class QuasiStaticStepper(Stepper):
-    """Shrink, then relax with OpenMM's L-BFGS to :func:`automatic_tolerance`."""
+    """Shrink, then relax (``protocol.minimizer``) to :func:`automatic_tolerance`."""
 
     kind = "quasistatic"
     work_unit = "minimizer calls"
@@ -82,7 +83,7 @@ class QuasiStaticStepper(Stepper):
         self.relaxer = QuasiStaticRelaxer(
             system.model, start, a2=system.model.a2_0, tolerance=self.tolerance,
             max_residual=p.max_residual_factor * self.tolerance, platform=p.platform,
-            max_iterations=p.max_iterations, minimizer=p.minimizer,
+            max_iterations=p.max_iterations, minimizer=p.minimizer, engine=self.engine,
         )
         self._strain = 0.0
 
@@ -100,11 +101,8 @@ class QuasiStaticStepper(Stepper):
 
     @property
     def rings(self):
-        """The OpenMM context holding :attr:`positions` (for Hessians of the state)."""
+        """The OpenMM context holding :attr:`positions` (the OpenMM engine only)."""
         return self.relaxer.rings
-
-    def energy_terms(self) -> dict[str, float]:
-        return self.relaxer.rings.energy_terms()
 
     def settle(self) -> None:
         """Relax the initial noise at zero strain; it is not a response to a shrink."""
@@ -125,7 +123,7 @@ class QuasiStaticStepper(Stepper):
         self._strain = float(strain)
 
     def failed_positions(self) -> np.ndarray:
-        return self.relaxer.rings.positions()
+        return self.relaxer.failed
 
     def growing_mode(self, before: np.ndarray) -> SoftMode | None:
         """The softest Hessian eigenvector at the circular state of this step's strain.
@@ -133,20 +131,13 @@ class QuasiStaticStepper(Stepper):
         A subcritical instability jumps within one step from the circle to a
         large-amplitude state whose dominant mode need not be the one that
         went unstable.  So the lowest Hessian eigenvectors are computed (from
-        OpenMM forces: :mod:`mdwrinkle.softmode`) at the state before the
+        the engine's forces: :mod:`mdwrinkle.softmode`) at the state before the
         step brought onto the circular branch of this step's strain
         (:func:`on_circular_branch`), and the softest with a radial shape part
-        is returned.  The context is left holding :attr:`positions`.
+        is returned.
         """
-        rings = self.relaxer.rings
-        try:
-            return unstable_mode(rings, on_circular_branch(self.system, before, self.strain))
-        finally:
-            rings.set_positions(self.relaxer.current)
-
-    def recover(self) -> None:
-        """After a failed :meth:`advance`: put :attr:`positions` back into the context."""
-        self.relaxer.rings.set_positions(self.relaxer.current)
+        return unstable_mode(self.engine, on_circular_branch(self.system, before, self.strain),
+                             self.a2)
 
     def state(self) -> dict[str, np.ndarray]:
         relaxer = self.relaxer.state()
