@@ -60,6 +60,7 @@ import scipy.linalg
 import scipy.sparse
 
 from mdwrinkle.errors import ParameterError, RunFailure
+from mdwrinkle.extra_terms import extra_terms
 from mdwrinkle.parameters import ModelParameters
 from mdwrinkle.reference import CHORD_OFFSETS
 
@@ -193,6 +194,18 @@ class RingHessian:
                 source = (offset["bending"] + 16 * cells[:, None, None]
                           + 4 * (2 * vp + a) + (2 * vq + b))
                 add(p, q, cp * cq, source)
+        # each compound term of [model.extra]: a (2k, 2k) block over its k particles
+        self._extras = extra_terms(model)
+        start = self._source_size
+        for term in self._extras:
+            m, k = term.particles.shape
+            index = np.arange(m)[:, None, None]
+            for vp in range(k):
+                for vq in range(k):
+                    source = start + 4 * k * k * index + 2 * k * (2 * vp + a) + (2 * vq + b)
+                    add(term.particles[:, vp], term.particles[:, vq], 1.0, source)
+            start += 4 * k * k * m
+        self._source_size = start
         self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
         self._sources, self._signs = np.concatenate(sources), np.concatenate(signs)
         self.size = 4 * n
@@ -216,11 +229,13 @@ class RingHessian:
             shape=((kd + 1) * self.size, self._source_size))
 
     def term_blocks(self, positions: np.ndarray, a2: float) -> np.ndarray:
-        """Hessians of every term of Eq. (sim) w.r.t. its own vectors, raveled, ``(28 N,)``.
+        """Hessians of every term of Eq. (sim) w.r.t. its own vectors, raveled.
 
         Outer springs, inner springs, rungs (``(N, 2, 2)`` each, bond vectors
         ``r_{i+1} - r_i`` and ``r_{1,i} - r_{2,i}``), then bending ``(N, 4, 4)``
-        (chords ``u_i``, ``u_{i+1}`` of :data:`mdwrinkle.reference.CHORD_OFFSETS`).
+        (chords ``u_i``, ``u_{i+1}`` of :data:`mdwrinkle.reference.CHORD_OFFSETS`),
+        then each term of ``[model.extra]``, ``(M, 2k, 2k)`` w.r.t. its ``k``
+        particles' positions (:meth:`mdwrinkle.extra_terms.ExtraTerm.hessian_blocks`).
         """
         m = self.model
         x = np.asarray(positions, dtype=float)
@@ -231,6 +246,7 @@ class RingHessian:
             spring_blocks(np.roll(inner, -1, axis=0) - inner, m.V2, a2).ravel(),
             spring_blocks(outer - inner, m.V3, m.a3).ravel(),
             bending_blocks(chord, np.roll(chord, -1, axis=0), m.J).ravel(),
+            *(term.hessian_blocks(x[term.particles]).ravel() for term in self._extras),
         ))
 
     def values(self, positions: np.ndarray, a2: float) -> np.ndarray:

@@ -12,8 +12,9 @@ term keeps the group's energy near zero for precision and is subtracted again
 (:attr:`OpenMMRings.bending_offset`) so that reported energies follow the
 paper's convention ``-J n_{i+1} . n_i``.
 
-Each term has its own force group, :data:`FORCE_GROUPS`, looked up by the
-term's name (never by position).  Units: OpenMM's nm and kJ/mol carry the
+The terms of ``[model.extra]`` (:mod:`mdwrinkle.extra_terms`) are added as
+their own forces.  Each term has its own force group, :data:`FORCE_GROUPS`,
+looked up by the term's name (never by position).  Units: OpenMM's nm and kJ/mol carry the
 paper's dimensionless lengths and energies one to one; masses are 1 (they do
 not enter an energy minimization).
 """
@@ -27,12 +28,13 @@ import openmm
 from openmm import unit
 
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.extra_terms import TERM_CLASSES, extra_terms
 from mdwrinkle.geometry import to_xyz
 from mdwrinkle.parameters import ModelParameters
 from mdwrinkle.reference import TERMS
 
-#: Force group of each term of Eq. (sim).
-FORCE_GROUPS = {term: group for group, term in enumerate(TERMS)}
+#: Force group of each term of Eq. (sim), then of each term of ``[model.extra]``.
+FORCE_GROUPS = {term: group for group, term in enumerate((*TERMS, *TERM_CLASSES))}
 
 #: Name of the context parameter that holds the inner rest length a2.
 A2_PARAMETER = "a2"
@@ -118,6 +120,8 @@ def build_system(model: ModelParameters, a2: float | None = None) -> BuiltForces
 
     forces = {"bending": bending, "outer_springs": chain_springs(0, model.a1, model.V1),
               "inner_springs": inner, "rungs": rungs}
+    for term in extra_terms(model):
+        forces[term.name] = term.openmm_force()
     for term in sorted(forces, key=FORCE_GROUPS.__getitem__):
         forces[term].setForceGroup(FORCE_GROUPS[term])
         system.addForce(forces[term])

@@ -49,6 +49,7 @@ OBSERVABLE_COLUMNS = {
     "outer_springs": "V1 term",
     "inner_springs": "V2 term",
     "rungs": "V3 term",
+    "extra_terms": "sum of the [model.extra] terms (0 without any; summary.json conventions names them)",
     "rms_force": "RMS force per particle (quasistatic, paper_cg: the residual after relaxation)",
     "max_force": "largest force on a particle",
     "work": "cost of the step in the protocol's unit (summary.json stepper.work_unit)",

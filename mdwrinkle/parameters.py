@@ -130,6 +130,75 @@ class _CheckedOnBuild:
             object.__setattr__(self, spec.name, _coerce(self.section, spec, getattr(self, spec.name)))
 
 
+# ------------------------------------------------------------------ the extra terms
+def _sub_table(cls: type, optional: bool):
+    """Builder of a sub-table's dataclass ``cls`` from a mapping (or an instance; ``None``
+    for an optional term that is off), validating every key, for :func:`_coerce`."""
+
+    def build(name: str, value: Any):
+        if isinstance(value, cls) or (optional and value is None):
+            return value
+        if not isinstance(value, Mapping):
+            raise ParameterError(f"{name}: expected a table, got {type(value).__name__} {value!r}")
+        fields = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(value) - fields)
+        if unknown:
+            raise ParameterError(f"{name}.{unknown[0]}: unknown key; accepted keys: "
+                                 f"{', '.join(sorted(fields))}")
+        return cls(**value)
+
+    return build
+
+
+def _term(cls: type, doc: str):
+    """An optional sub-table of ``[model.extra]`` (absent: the term is off)."""
+    return field(default=None, metadata={"table": _sub_table(cls, optional=True), "doc": doc,
+                                         "accepted": f"a table of {', '.join(f.name for f in dataclasses.fields(cls))}"})
+
+
+@dataclass(frozen=True)
+class ExcludedVolumeParameters(_CheckedOnBuild):
+    """``[model.extra.excluded_volume]``: WCA repulsion between each particle of one chain
+    and the segments of the other chain near it (mdwrinkle.extra_terms.ExcludedVolume)."""
+
+    section: ClassVar[str] = "model.extra.excluded_volume"
+
+    epsilon: float = _param(1.0, CONSTANT, "strength of the WCA repulsion 4 eps [(sigma/d)^12 - "
+                            "(sigma/d)^6] + eps, d the particle-segment distance")
+    sigma: float = _param(0.15, LENGTH, "range: the repulsion acts for d < 2^(1/6) sigma (keep "
+                          "below a3 so that the circle does not feel it)")
+    window: int = _param(3, _check(int, "an integer >= 1", lambda v: v >= 1),
+                         "particle i meets the segments (j, j+1) of the other chain with |j - i| <= window")
+
+
+@dataclass(frozen=True)
+class QuarticRungParameters(_CheckedOnBuild):
+    """``[model.extra.quartic_rungs]``: a stiffening rung ``V4 (r - a3)^4`` on top of V3
+    (mdwrinkle.extra_terms.QuarticRungs)."""
+
+    section: ClassVar[str] = "model.extra.quartic_rungs"
+
+    V4: float = _param(10.0, CONSTANT, "quartic rung constant: V4 (|r_1i - r_2i| - a3)^4 added to "
+                       "each rung")
+
+
+@dataclass(frozen=True)
+class ExtraTerms(_CheckedOnBuild):
+    """``[model.extra]``: terms added to Eq. (sim), one sub-table each (absent = off)."""
+
+    section: ClassVar[str] = "model.extra"
+
+    excluded_volume: ExcludedVolumeParameters | None = _term(
+        ExcludedVolumeParameters, "excluded volume between the chains: they cannot cross")
+    quartic_rungs: QuarticRungParameters | None = _term(
+        QuarticRungParameters, "nonlinear (stiffening) rungs")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The terms switched on."""
+        return tuple(f.name for f in dataclasses.fields(self) if getattr(self, f.name) is not None)
+
+
 # ------------------------------------------------------------------ the dataclasses
 @dataclass(frozen=True)
 class ModelParameters(_CheckedOnBuild):
@@ -158,6 +227,18 @@ class ModelParameters(_CheckedOnBuild):
         "normal of particle i: 'neighbor' = normal to r_{i+1} - r_{i-1} (4-body, the "
         "paper's wording); 'bond' = normal of bond i (3-body)",
     )
+    extra: ExtraTerms = field(default_factory=ExtraTerms, metadata={
+        "table": _sub_table(ExtraTerms, optional=False),
+        "accepted": "a table of sub-tables excluded_volume, quartic_rungs",
+        "doc": "terms added to Eq. (sim) as OpenMM forces (mdwrinkle.extra_terms)"})
+
+    def __post_init__(self):
+        super().__post_init__()
+        volume = self.extra.excluded_volume
+        if volume is not None and volume.window > (self.N - 2) // 2:
+            raise ParameterError(
+                f"model.extra.excluded_volume.window: got {volume.window} with N = {self.N}; "
+                f"accepted: 1 <= window <= (N - 2) // 2 = {(self.N - 2) // 2}")
 
     @property
     def a1(self) -> float:
@@ -432,7 +513,7 @@ class SystemParameters:
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The parameters as nested plain dicts (the tables of a system file)."""
-        return {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
+        return {name: _without_none(dataclasses.asdict(getattr(self, name))) for name in SECTIONS}
 
     def replace(self, **changes: Mapping[str, Any]) -> "SystemParameters":
         """A copy with some keys changed, e.g. ``replace(model={"J": 1.0})``; validated."""
@@ -442,6 +523,18 @@ class SystemParameters:
                 raise ParameterError(f"{section}: unknown table; accepted: {', '.join(SECTIONS)}")
             merged[section].update(values)
         return system_from_dict(merged)
+
+
+def _without_none(table: dict[str, Any]) -> dict[str, Any]:
+    """``table`` without the keys whose value is None (the extra terms that are off) and
+    without empty sub-tables (no extra term: the dict of a system without any, as before
+    they existed), so that it reads back as a system file."""
+    out = {}
+    for key, value in table.items():
+        value = _without_none(value) if isinstance(value, dict) else value
+        if value is not None and value != {}:
+            out[key] = value
+    return out
 
 
 SECTIONS: dict[str, type] = {
@@ -457,6 +550,8 @@ def _coerce(section: str, spec: dataclasses.Field, value: Any) -> Any:
     """Check one value against its field's metadata and return it typed."""
     meta = spec.metadata
     name = f"{section}.{spec.name}"
+    if "table" in meta:  # a sub-table (model.extra and its terms): its own dataclass
+        return meta["table"](name, value)
     kind = meta["kind"]
     accepted = meta["accepted"]
     # NumPy numbers (from a sweep grid, a script) as plain ones (NumPy's bool is

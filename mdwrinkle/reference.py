@@ -2,6 +2,8 @@
 
 Standard library and NumPy only: this module is the independent computation
 against which the OpenMM system (``mdwrinkle.openmm_system``) is validated.
+The terms of ``[model.extra]`` are added from their NumPy form in
+:mod:`mdwrinkle.extra_terms`.
 
 The energy of Eq. (sim) is, with chain 1 the outer and chain 2 the inner chain,
 
@@ -33,6 +35,7 @@ from typing import Callable
 
 import numpy as np
 
+from mdwrinkle.extra_terms import extra_terms
 from mdwrinkle.geometry import split_chains
 from mdwrinkle.parameters import ModelParameters
 
@@ -94,12 +97,18 @@ def _evaluate(positions: np.ndarray, model: ModelParameters, a2: float, with_gra
     e_inner, g_inner = _spring_chain(inner, model.V2, a2, with_gradient)
     e_rung, g_rung = _rungs(outer, inner, model.V3, model.a3, with_gradient)
     energies = dict(zip(TERMS, (e_bend, e_outer, e_inner, e_rung)))
+    extras = extra_terms(model)
     if not with_gradient:
+        for term in extras:
+            energies[term.name] = float(np.sum(term.local_energy_and_gradient(positions[term.particles])[0]))
         return energies, None
     gradient = np.empty_like(positions)
     n = model.N
     gradient[:n] = g_bend + g_outer + g_rung[0]
     gradient[n:] = g_inner + g_rung[1]
+    for term in extras:
+        energies[term.name], g_extra = term.energy_and_gradient(positions)
+        gradient += g_extra
     return energies, gradient
 
 
@@ -117,7 +126,8 @@ def energy_terms(positions: np.ndarray, model: ModelParameters, a2: float) -> di
     Returns
     -------
     dict
-        ``bending``, ``outer_springs``, ``inner_springs``, ``rungs``.
+        ``bending``, ``outer_springs``, ``inner_springs``, ``rungs``, then the
+        terms of ``model.extra`` by name (:mod:`mdwrinkle.extra_terms`).
     """
     return _evaluate(positions, model, a2, with_gradient=False)[0]
 

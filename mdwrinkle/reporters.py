@@ -25,6 +25,7 @@ import numpy as np
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.geometry import split_chains
 from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npy, save_npz
+from mdwrinkle.reference import TERMS
 from mdwrinkle.spectra import defect_measure
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -89,7 +90,8 @@ class ObservablesReporter(Reporter):
         self.file.append({
             "step": run.step, "strain": f"{stepper.strain:.10g}", "a2": repr(stepper.a2),
             "time": repr(getattr(stepper, "time", float("nan"))),
-            "energy": repr(sum(energies.values())), **{k: repr(v) for k, v in energies.items()},
+            "energy": repr(sum(energies.values())), **{k: repr(energies[k]) for k in TERMS},
+            "extra_terms": repr(sum(v for k, v in energies.items() if k not in TERMS)),
             "rms_force": repr(step_report.rms_force) if step_report else "nan",
             "max_force": repr(step_report.max_force) if step_report else "nan",
             "work": step_report.work if step_report else 0,

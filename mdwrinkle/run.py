@@ -107,7 +107,8 @@ def symmetry_breaking(system: SystemParameters, default: str = "kick") -> str:
 
 def conventions(system: SystemParameters, takes_kicks: bool = True,
                 default_breaking: str = "kick") -> dict[str, str]:
-    """Which reading of the two ambiguities of the paper a result uses, and the protocol."""
+    """Which reading of the two ambiguities of the paper a result uses, the protocol, and
+    the terms of ``[model.extra]`` added to Eq. (sim)."""
     breaking = symmetry_breaking(system, default_breaking) if takes_kicks else (
         f"temperature (kT = {system.noise.temperature:g}) and the initial noise")
     return {
@@ -116,6 +117,7 @@ def conventions(system: SystemParameters, takes_kicks: bool = True,
         "bending": system.model.bending,
         "protocol": system.protocol.kind,
         "symmetry_breaking": breaking,
+        "extra_terms": ", ".join(system.model.extra.names) or "none (Eq. sim alone)",
     }
 
 

@@ -54,11 +54,19 @@ def _radial_mode(positions: np.ndarray, vector: np.ndarray) -> tuple[int, float]
 COUPLING_REACH = 3
 
 
-def _column_groups(n: int) -> list[np.ndarray]:
+def coupling_reach(model) -> int:
+    """Reach in particle index of the couplings of ``model``: :data:`COUPLING_REACH`,
+    or more where a term of ``[model.extra]`` reaches further (mdwrinkle.extra_terms)."""
+    from mdwrinkle.extra_terms import extra_terms
+
+    return max([COUPLING_REACH, *(term.reach for term in extra_terms(model))])
+
+
+def _column_groups(n: int, reach: int = COUPLING_REACH) -> list[np.ndarray]:
     """Particle indices of one chain split into groups whose members are more
-    than ``2 * COUPLING_REACH`` apart around the ring, so that no Hessian row
+    than ``2 * reach`` apart around the ring, so that no Hessian row
     couples to two members of a group (a distance-2 colouring of the ring)."""
-    period = 2 * COUPLING_REACH + 1
+    period = 2 * reach + 1
     full = (n // period) * period
     if full < period * 2:  # small rings: one particle per group
         return [np.array([i]) for i in range(n)]
@@ -78,12 +86,13 @@ def sparse_hessian(engine: Engine, positions: np.ndarray, a2: float):
 
     x = np.asarray(positions, dtype=float)
     n = len(x) // 2
+    reach = coupling_reach(engine.model)
     rows, cols, values = [], [], []
     particle_index = np.arange(2 * n) % n
     for chain in (0, 1):
-        for members in _column_groups(n):
+        for members in _column_groups(n, reach):
             owner = np.full(n, -1)
-            for k in range(-COUPLING_REACH, COUPLING_REACH + 1):
+            for k in range(-reach, reach + 1):
                 owner[(members + k) % n] = members
             coupled = owner[particle_index]  # member each row particle couples to (or -1)
             row_particles = np.nonzero(coupled >= 0)[0]

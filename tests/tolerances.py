@@ -61,3 +61,18 @@ CLOSED_FORM_ENERGY_FTOLS = 500
 #: (double): issue 17 asks for the same events within 1e-4 of strain.  The
 #: tiny run's grid (delta = 1e-3) is coarser, so this means the same step.
 PLATFORM_EVENT_STRAIN = 1e-4
+
+#: Reference forces of the [model.extra] terms vs central differences of the
+#: reference energy (step FD_STEP): the WCA repulsion's energy reaches ~1e2 and
+#: its third derivative ~eps sigma^-3 x^12 ~ 1e4 at the crowded test states, so
+#: truncation ~ FD_STEP^2 * 1e4 = 1e-8 and round-off ~ eps 1e2 / FD_STEP = 2e-8,
+#: relative to max |F| + 1 ~ 1e2: 1e-6 leaves 1e3 of margin over both.
+EXTRA_FD_RTOL = 1e-6
+
+#: Banded Hessian with the extra terms vs central differences (step 1e-6) of the
+#: reference forces: the excluded volume's blocks are themselves central
+#: differences of its analytic gradient (step 1e-5 sigma), truncation ~ (2e-6)^2
+#: |F'''| relative; the two together ~1e-8 of the largest entry (seen: see test);
+#: 1e-6 relative to the largest entry, far below the O(1) error of a missing
+#: block, which the test checks is there.
+EXTRA_HESSIAN_RTOL = 1e-6
