@@ -352,6 +352,11 @@ class LinearlyImplicitStepper:
         test of issue 9).
     engine : mdwrinkle.engine.Engine, optional
         Where the forces come from (the run's engine); by default the NumPy reference.
+    max_displacement : float, optional
+        A step that moves a particle by more than this raises
+        :class:`~mdwrinkle.errors.RunFailure` (the state is kept), so that the
+        caller retries with a smaller ``dt``: a contact term (the excluded
+        volume of ``[model.extra]``) must be resolved, not jumped through.
 
     Raises
     ------
@@ -365,7 +370,8 @@ class LinearlyImplicitStepper:
 
     def __init__(self, model: ModelParameters, positions: np.ndarray, *, rate: float,
                  dt: float, temperature: float, seed: int, step: int = 0,
-                 jacobian_every: int = 1, strain_offset: float = 0.0, engine=None):
+                 jacobian_every: int = 1, strain_offset: float = 0.0, engine=None,
+                 max_displacement: float | None = None):
         x = np.array(positions, dtype=np.float64)
         if x.shape != (2 * model.N, 2) or not np.all(np.isfinite(x)):
             raise ParameterError(f"positions: got shape {x.shape}; accepted: finite (2N, 2) = "
@@ -376,6 +382,7 @@ class LinearlyImplicitStepper:
 
             engine = ReferenceEngine(model)
         self.engine = engine
+        self.max_displacement = max_displacement
         self.rate = _positive("protocol.rate", rate, allow_zero=True)
         self.dt = _positive("protocol.dt", dt)
         self.temperature = _positive("noise.temperature", temperature, allow_zero=True)
@@ -522,7 +529,14 @@ class LinearlyImplicitStepper:
                                                    check_finite=False)
             dx = np.empty(self._x.size)
             dx[order] = folded
-            self._x = x + dx.reshape(shape)
+            dx = dx.reshape(shape)
+            if self.max_displacement is not None:
+                largest = float(np.sqrt(np.max(np.einsum("ij,ij->i", dx, dx))))
+                if not largest <= self.max_displacement:
+                    raise RunFailure(f"protocol.dt: a step at strain {self._strain_at(k):.6g} moves "
+                                     f"a particle by {largest:.3g} > {self.max_displacement:.3g} "
+                                     f"(dt = {self.dt!r}); accepted: a smaller dt")
+            self._x = x + dx
             self._step, self._forces = k + 1, None
             if not np.all(np.isfinite(self._x)):
                 raise RunFailure(f"positions: not finite after step {self._step}; "

@@ -40,9 +40,9 @@ Where the forces come from.  Every force and energy of a step (the guesses,
 Newton's trial states, the residual) comes from the run's one engine
 (:mod:`mdwrinkle.engine`, ``protocol.engine``): one OpenMM context on
 ``protocol.platform``, whose ``LocalEnergyMinimizer`` is the L-BFGS, or the
-NumPy reference, whose L-BFGS is SciPy's ``L-BFGS-B`` on the same energies
-(stopped at a largest force component of ``tolerance / sqrt 2``, which
-bounds the RMS force per particle by ``tolerance``).  a2 has one owner, the
+NumPy reference, whose L-BFGS is SciPy's ``L-BFGS-B`` on the same energies,
+stopped (its callback) at the same rule, RMS force per particle at most
+``tolerance``, or where its line search fails.  a2 has one owner, the
 engine (the context's parameter :data:`mdwrinkle.openmm_system.A2_PARAMETER`),
 set at every step; the context is brought to the accepted positions only
 when it is read (:attr:`QuasiStaticRelaxer.rings`).
@@ -306,15 +306,24 @@ class QuasiStaticRelaxer:
         import scipy.optimize
 
         a2, shape = self.a2, start.shape
+        last = {}
 
         def energy_and_gradient(flat):
             energy, forces = self.engine.energy_and_forces(flat.reshape(shape), a2)
+            last[flat.tobytes()] = forces
             return energy, -forces.ravel()
 
-        options = {"gtol": self.tolerance / np.sqrt(2.0), "ftol": 0.0, "maxcor": 10,
-                   "maxiter": self.max_iterations or 100_000, "maxfun": 10**7}
+        def stop_at_tolerance(intermediate_result):
+            forces = last.pop(intermediate_result.x.tobytes(), None)
+            last.clear()
+            if forces is not None and residuals(forces)[0] <= self.tolerance:
+                raise StopIteration
+
+        options = {"gtol": 0.0, "ftol": 0.0, "maxiter": self.max_iterations or 100_000,
+                   "maxfun": 10**7}
         result = scipy.optimize.minimize(energy_and_gradient, start.ravel(), jac=True,
-                                         method="L-BFGS-B", options=options)
+                                         method="L-BFGS-B", options=options,
+                                         callback=stop_at_tolerance)
         relaxed = result.x.reshape(shape)
         return relaxed, self.engine.forces(relaxed, a2)
 

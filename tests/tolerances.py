@@ -76,3 +76,15 @@ EXTRA_FD_RTOL = 1e-6
 #: 1e-6 relative to the largest entry, far below the O(1) error of a missing
 #: block, which the test checks is there.
 EXTRA_HESSIAN_RTOL = 1e-6
+
+#: Events of one protocol on the OpenMM engine vs the NumPy reference engine
+#: (issue 17): the two differ by round-off only (FORCE_RTOL), far below the
+#: strain grid (delta >= 1e-3 in those tests), so the same step fires; 1e-4 as
+#: the issue asks.
+EVENT_STRAIN_ATOL = 1e-4
+
+#: Explicit Euler positions, OpenMM CustomIntegrator vs NumPy, no noise, after
+#: ~800 steps: round-off (1e-16 relative per force) amplified by the unstable
+#: modes' growth exp(sigma t), sigma < 0.1, t < 2, on positions ~5: ~1e-13; the
+#: test also checks the rings moved 1e3 times more than this.
+ENGINE_TRAJECTORY_ATOL = 1e-9

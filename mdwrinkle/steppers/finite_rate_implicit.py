@@ -46,6 +46,10 @@ JACOBIAN_EVERY = 5
 #: Times the step may be halved where ``I + dt H`` loses positive definiteness.
 MAX_HALVINGS = 8
 
+#: With ``[model.extra.excluded_volume]``: the largest move of a particle in one step,
+#: in units of its sigma (the repulsion is resolved over several steps).
+CONTACT_RESOLUTION = 0.25
+
 
 class ImplicitFiniteRateStepper(OverdampedStepper):
     """Linearly implicit Euler for the finite-rate shrink (see the module docstring)."""
@@ -58,6 +62,12 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
 
     def __init__(self, system: SystemParameters, start: np.ndarray):
         super().__init__(system, start)
+        volume = system.model.extra.excluded_volume
+        #: With the excluded volume (a contact, whose Hessian switches on within one step)
+        #: every step refactors, and a step may move no particle by more than
+        #: CONTACT_RESOLUTION sigma (else the interval is redone with dt / 2).
+        self.jacobian_every = JACOBIAN_EVERY if volume is None else 1
+        self.max_displacement = None if volume is None else CONTACT_RESOLUTION * volume.sigma
         dt = requested_time_step(system)
         self.dt_reductions: list[dict[str, float]] = []
         self._segment(0.0, dt, start, rng_state=None)
@@ -69,8 +79,8 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
         self.segment_start = float(strain)
         self.integrator = self.integrator_class(
             self.model, positions, rate=p.rate, dt=dt, temperature=self.system.noise.temperature,
-            seed=self.system.noise.seed, jacobian_every=JACOBIAN_EVERY, strain_offset=strain,
-            engine=self.engine)
+            seed=self.system.noise.seed, jacobian_every=self.jacobian_every, strain_offset=strain,
+            engine=self.engine, max_displacement=self.max_displacement)
         if rng_state is not None:
             state = self.integrator.state()
             state["rng_state"] = rng_state
@@ -122,7 +132,8 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
         self.restore_look(state)
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "jacobian_every": JACOBIAN_EVERY,
+        return {**super().describe(), "jacobian_every": self.jacobian_every,
+                "max_displacement": self.max_displacement,
                 "dt_reductions": self.dt_reductions}
 
 
