@@ -6,6 +6,7 @@ folder (--out), and no committed file is rewritten (tests/runs.py checks).
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from pathlib import Path
@@ -141,3 +142,12 @@ def test_event_pictures_tiny(tmp_path):
         assert Path(copy).read_bytes() == Path(source).read_bytes()
         width, height = png_size(Path(copy))
         assert width > 200 and height > 200
+
+
+def test_extensions_tiny_runs_with_and_without_the_excluded_volume(tmp_path):
+    """analysis/extensions.py --tiny: Eq. (sim) and Eq. (sim) + excluded volume, judged."""
+    text = run_script("extensions.py", tmp_path)
+    rows = [line for line in text.splitlines() if line.startswith("| none") or line.startswith("| excluded_volume")]
+    assert len(rows) == 4  # each printed as it finishes, then the table
+    summary = json.loads((tmp_path / "extensions" / "excluded_volume_rate0.001" / "summary.json").read_text())
+    assert summary["conventions"]["extra_terms"] == "excluded_volume"
