@@ -33,3 +33,17 @@ def finite_difference_deviation(positions, model, a2, forces=reference.forces) -
         minus[index] -= FD_STEP
         numeric[index] = -(reference.energy(plus, model, a2) - reference.energy(minus, model, a2)) / (2 * FD_STEP)
     return float(np.max(np.abs(analytic - numeric)) / (np.max(np.abs(analytic)) + 1.0))
+
+
+def finite_difference_hessian(positions, model, a2, step) -> np.ndarray:
+    """The ``(4N, 4N)`` Hessian by central differences (``step``) of the reference forces."""
+    x = np.asarray(positions, dtype=float)
+    fd = np.empty((x.size, x.size))
+    for k in range(x.size):
+        y = x.ravel().copy()
+        y[k] += step
+        plus = reference.forces(y.reshape(x.shape), model, a2).ravel()
+        y[k] -= 2 * step
+        minus = reference.forces(y.reshape(x.shape), model, a2).ravel()
+        fd[:, k] = -(plus - minus) / (2 * step)
+    return fd

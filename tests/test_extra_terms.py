@@ -17,7 +17,7 @@ from mdwrinkle.parameters import (ExcludedVolumeParameters, ExtraTerms, ModelPar
                                   QuarticRungParameters, system_from_dict)
 from mdwrinkle.stability import circular_equilibrium
 from mdwrinkle.geometry import ring
-from parity import finite_difference_deviation
+from parity import finite_difference_deviation, finite_difference_hessian
 from tolerances import (ENERGY_RTOL, EXTRA_FD_RTOL, EXTRA_HESSIAN_RTOL, FD_RTOL, FORCE_RTOL)
 
 VOLUME = ExcludedVolumeParameters(epsilon=0.7, sigma=0.2, window=2)
@@ -73,15 +73,7 @@ def test_banded_hessian_includes_the_extra_terms(which):
     model = dataclasses.replace(MODEL, extra=EXTRAS[which])
     x, a2 = crowded(model), model.a2_at(0.03)
     h = RingHessian(model).matrix(x, a2).toarray()
-    step = 1e-6
-    fd = np.empty_like(h)
-    for k in range(h.shape[0]):
-        y = x.ravel().copy()
-        y[k] += step
-        plus = reference.forces(y.reshape(x.shape), model, a2).ravel()
-        y[k] -= 2 * step
-        minus = reference.forces(y.reshape(x.shape), model, a2).ravel()
-        fd[:, k] = -(plus - minus) / (2 * step)
+    fd = finite_difference_hessian(x, model, a2, step=1e-6)
     assert np.max(np.abs(h - fd)) <= EXTRA_HESSIAN_RTOL * np.max(np.abs(h))
     bare = RingHessian(MODEL).matrix(x, a2).toarray()
     assert np.max(np.abs(h - bare)) > 1e3 * EXTRA_HESSIAN_RTOL * np.max(np.abs(h))

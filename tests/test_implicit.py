@@ -24,6 +24,7 @@ from mdwrinkle.geometry import initial_positions, ring
 from mdwrinkle.implicit import (ACCURACY, ExplicitEulerStepper, LinearlyImplicitStepper, RingHessian,
                                  automatic_time_step, hessian)
 from mdwrinkle.parameters import ModelParameters
+from parity import finite_difference_hessian
 from mdwrinkle.stability import circular_equilibrium, dispersion, linear_onset, lowest_mode
 
 #: Issue 9's finite-mode system (onset s_c = 0.089, n = 33).
@@ -45,15 +46,7 @@ def test_hessian_matches_finite_differences(bending):
     x = perturbed(model, 0.05)  # far from the circle: every term curved, springs stretched
     a2 = model.a2_at(0.1)
     h = hessian(x, model, a2).toarray()
-    step = 1e-5
-    fd = np.empty_like(h)
-    for k in range(h.shape[0]):
-        y = x.ravel().copy()
-        y[k] += step
-        plus = reference.forces(y.reshape(x.shape), model, a2).ravel()
-        y[k] -= 2 * step
-        minus = reference.forces(y.reshape(x.shape), model, a2).ravel()
-        fd[:, k] = -(plus - minus) / (2 * step)
+    fd = finite_difference_hessian(x, model, a2, step=1e-5)
     # central differences: truncation ~ step^2 |F'''| and round-off ~ eps |F| / step,
     # both ~1e-10 of the entries; measured 3.4e-9 absolute on entries up to 187 (1.8e-11)
     assert np.max(np.abs(h - fd)) <= 1e-9 * np.max(np.abs(h))
