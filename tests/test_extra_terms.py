@@ -18,7 +18,7 @@ from mdwrinkle.parameters import (ExcludedVolumeParameters, ExtraTerms, ModelPar
 from mdwrinkle.stability import circular_equilibrium
 from mdwrinkle.geometry import ring
 from parity import finite_difference_deviation, finite_difference_hessian
-from tolerances import (ENERGY_RTOL, EXTRA_FD_RTOL, EXTRA_HESSIAN_RTOL, FD_RTOL, FORCE_RTOL)
+from tolerances import ENERGY_RTOL, EXTRA_FD_RTOL, EXTRA_HESSIAN_RTOL, FORCE_RTOL
 
 VOLUME = ExcludedVolumeParameters(epsilon=0.7, sigma=0.2, window=2)
 QUARTIC = QuarticRungParameters(V4=40.0)
