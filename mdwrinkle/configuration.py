@@ -24,7 +24,7 @@ import re
 from typing import Any, Iterable, Mapping
 
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.parameters import SECTIONS, SystemParameters
+from mdwrinkle.parameters import SECTIONS, SystemParameters, plain_table
 
 __all__ = ["apply_overrides", "check_key", "format_value", "parse_assignment",
            "parse_override", "parse_value", "point_name", "system_toml"]
@@ -174,7 +174,7 @@ def system_toml(system: SystemParameters, header: str = "") -> str:
             if "doc" in meta:
                 lines.append(f"# {meta['doc']} ({meta['accepted']})")
             value = getattr(values, spec.name)
-            if dataclasses.is_dataclass(value):
-                value = dataclasses.asdict(value)
+            if dataclasses.is_dataclass(value):  # a sub-table (model.extra): the terms that are on
+                value = plain_table(dataclasses.asdict(value))
             lines.append(f"{spec.name} = {toml_value(value)}")
     return "\n".join(lines) + "\n"

@@ -513,7 +513,7 @@ class SystemParameters:
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The parameters as nested plain dicts (the tables of a system file)."""
-        return {name: _without_none(dataclasses.asdict(getattr(self, name))) for name in SECTIONS}
+        return {name: plain_table(dataclasses.asdict(getattr(self, name))) for name in SECTIONS}
 
     def replace(self, **changes: Mapping[str, Any]) -> "SystemParameters":
         """A copy with some keys changed, e.g. ``replace(model={"J": 1.0})``; validated."""
@@ -525,16 +525,11 @@ class SystemParameters:
         return system_from_dict(merged)
 
 
-def _without_none(table: dict[str, Any]) -> dict[str, Any]:
-    """``table`` without the keys whose value is None (the extra terms that are off) and
-    without empty sub-tables (no extra term: the dict of a system without any, as before
-    they existed), so that it reads back as a system file."""
-    out = {}
-    for key, value in table.items():
-        value = _without_none(value) if isinstance(value, dict) else value
-        if value is not None and value != {}:
-            out[key] = value
-    return out
+def plain_table(table: dict[str, Any]) -> dict[str, Any]:
+    """``table`` without the keys whose value is None (the extra terms that are off), so
+    that it reads back as a system file (TOML has no null)."""
+    return {key: plain_table(value) if isinstance(value, dict) else value
+            for key, value in table.items() if value is not None}
 
 
 SECTIONS: dict[str, type] = {

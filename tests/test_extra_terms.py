@@ -103,7 +103,7 @@ def test_extra_terms_are_validated_keys_of_the_system_file():
     assert system.model.extra.names == ("excluded_volume", "quartic_rungs")
     assert system.model.extra.quartic_rungs.V4 == QuarticRungParameters().V4
     assert system_from_dict(system.to_dict()) == system
-    assert "extra" not in system_from_dict({}).to_dict()["model"]  # none: as before they existed
+    assert system_from_dict({}).to_dict()["model"]["extra"] == {}  # none on
     for bad, message in (
         ({"excluded_volume": {"sigma": -1}}, r"model.extra.excluded_volume.sigma: got -1.0; accepted: a finite number > 0"),
         ({"excluded_volume": {"width": 1}}, r"model.extra.excluded_volume.width: unknown key; accepted keys: epsilon, sigma, window"),
