@@ -69,7 +69,7 @@ OBSERVABLE_COLUMNS = {
 #: each meaning, in ``mdwrinkle.load_run(folder).observables.attrs["units"]``.
 OBSERVABLE_UNITS = {
     "step": "-", "strain": "-", "a2": "L", "time": "L^2/E", "energy": "E", "bending": "E",
-    "outer_springs": "E", "inner_springs": "E", "rungs": "E", "rms_force": "E/L",
+    "outer_springs": "E", "inner_springs": "E", "rungs": "E", "extra_terms": "E", "rms_force": "E/L",
     "max_force": "E/L", "work": "-", "outer_mode": "-", "outer_amplitude": "L",
     "outer_wavelength": "L", "inner_mode": "-", "inner_amplitude": "L", "outer_radius": "L",
     "inner_radius": "L", "defect": "-",
