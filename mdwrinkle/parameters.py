@@ -367,8 +367,8 @@ class ProtocolParameters(_CheckedOnBuild):
     )
     platform: str = _param(
         "Reference", _check(str, "the name of an installed OpenMM platform"),
-        "OpenMM platform (Reference by default: on 2 shared cores CPU was not clearly faster "
-        "for any protocol at N <= 2000 and mixed at 2e4, with the same events; "
+        "OpenMM platform (Reference by default: on 2 shared cores CPU was not consistently "
+        "faster for any protocol at N = 200 .. 2e4, with the same events; "
         "analysis/platforms.py, analysis/BENCHMARK.md; CUDA or OpenCL for a GPU)",
     )
     engine: str = _param(
