@@ -140,13 +140,18 @@ def test_a_look_between_steps_interpolates_the_two_steps_around_it():
     assert stepper.strain == 1.25 * step and stepper.a2 == system.model.a2_at(1.25 * step)
 
 
-def test_the_implicit_scheme_evaluates_the_forces_once_per_step(monkeypatch):
-    from mdwrinkle import reference
+@pytest.mark.parametrize("engine", ["openmm", "reference"])
+def test_the_implicit_scheme_evaluates_the_forces_once_per_step(monkeypatch, engine):
+    """Every force evaluation of the run's engine is counted (both engine classes, both
+    ways of asking: forces alone, or with the energy)."""
+    from mdwrinkle import engine as engines
 
     calls = []
-    forces = reference.forces
-    monkeypatch.setattr(reference, "forces", lambda *a, **k: calls.append(1) or forces(*a, **k))
-    system = finite_rate(scheme="implicit", dt=1 / 9, rate=3e-3, delta=1e-4)
+    for cls in engines.ENGINE_CLASSES.values():
+        for name in ("forces", "energy_and_forces"):
+            original = getattr(cls, name)
+            monkeypatch.setattr(cls, name, lambda self, *a, _f=original, **k: calls.append(1) or _f(self, *a, **k))
+    system = finite_rate(scheme="implicit", dt=1 / 9, rate=3e-3, delta=1e-4, engine=engine)
     _, reports = looked_at(system, [1e-4 * k for k in range(1, 31)])  # 3 looks per step
     steps = sum(r.work for r in reports)
     assert steps == 9 and len(calls) == steps + 1  # one per state: the start and each step's
