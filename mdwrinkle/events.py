@@ -218,18 +218,27 @@ def _segments_cross(p, p2, q, q2) -> np.ndarray:
     return (orient(p, p2, q) * orient(p, p2, q2) < 0) & (orient(q, q2, p) * orient(q, q2, p2) < 0)
 
 
+def _next(points: np.ndarray) -> np.ndarray:
+    """Each point's successor along the closed chains (axis -2), as ``np.roll(points, -1, -2)``
+    does, by slicing (a fifth of its cost: this runs after every step)."""
+    return np.concatenate((points[..., 1:, :], points[..., :1, :]), axis=-2)
+
+
+def _squared_norms(vectors: np.ndarray) -> np.ndarray:
+    return vectors[..., 0] * vectors[..., 0] + vectors[..., 1] * vectors[..., 1]
+
+
 def _separated_by_a_circle(outer: np.ndarray, inner: np.ndarray) -> bool:
     """A sufficient condition for no crossing, O(N) and cheap: about the outer
     centroid, every inner point lies within a radius that every outer segment
     stays beyond (a chord of length l between points at radius >= r stays at
     distance >= sqrt(r^2 - l^2/4) from the centre; the inner chain's segments
     stay within the disk of its farthest point)."""
-    centre = outer.mean(axis=0)
-    r_outer = np.sqrt(np.min(np.einsum("ij,ij->i", outer - centre, outer - centre)))
-    chords = np.roll(outer, -1, axis=0) - outer
-    half_chord_sq = 0.25 * np.max(np.einsum("ij,ij->i", chords, chords))
-    r_inner = np.sqrt(np.max(np.einsum("ij,ij->i", inner - centre, inner - centre)))
-    return r_outer * r_outer > half_chord_sq and r_inner < np.sqrt(r_outer * r_outer - half_chord_sq)
+    centre = outer.sum(axis=0) / len(outer)
+    r_outer_sq = _squared_norms(outer - centre).min()
+    half_chord_sq = 0.25 * _squared_norms(_next(outer) - outer).max()
+    r_inner_sq = _squared_norms(inner - centre).max()
+    return bool(r_outer_sq > half_chord_sq and r_inner_sq < r_outer_sq - half_chord_sq)
 
 
 def chains_cross(positions: np.ndarray, window: int | None = None) -> bool:
@@ -256,14 +265,29 @@ def chains_cross(positions: np.ndarray, window: int | None = None) -> bool:
     return False
 
 
+def turning_numbers(chains: np.ndarray) -> np.ndarray:
+    """How many times each closed chain's tangent turns around (+1 for a simple
+    counter-clockwise ring): the sum of the turning angles between its bonds over 2 pi.
+
+    Parameters
+    ----------
+    chains : (..., M, 2) array
+        One chain, or several of the same length stacked (e.g. ``positions.reshape(2, N, 2)``).
+
+    Returns
+    -------
+    int array of shape ``chains.shape[:-2]``
+    """
+    bonds = _next(chains) - chains
+    following = _next(bonds)
+    cross = bonds[..., 0] * following[..., 1] - bonds[..., 1] * following[..., 0]
+    dot = bonds[..., 0] * following[..., 0] + bonds[..., 1] * following[..., 1]
+    return np.rint(np.arctan2(cross, dot).sum(axis=-1) / (2.0 * np.pi)).astype(int)
+
+
 def turning_number(chain: np.ndarray) -> int:
-    """How many times the closed chain's tangent turns around (+1 for a simple
-    counter-clockwise ring): the sum of the turning angles between its bonds over 2 pi."""
-    bonds = np.roll(chain, -1, axis=0) - chain
-    following = np.roll(bonds, -1, axis=0)
-    cross = bonds[:, 0] * following[:, 1] - bonds[:, 1] * following[:, 0]
-    dot = np.einsum("ij,ij->i", bonds, following)
-    return int(round(float(np.sum(np.arctan2(cross, dot))) / (2.0 * np.pi)))
+    """:func:`turning_numbers` of one ``(M, 2)`` chain."""
+    return int(turning_numbers(chain))
 
 
 def broken(positions: np.ndarray, window: int | None = None) -> str | None:
@@ -271,7 +295,7 @@ def broken(positions: np.ndarray, window: int | None = None) -> str | None:
     or ``"winding"`` (a chain's :func:`turning_number` is not +-1)."""
     if chains_cross(positions, window=window):
         return "crossing"
-    if any(abs(turning_number(chain)) != 1 for chain in split_chains(positions)):
+    if np.any(np.abs(turning_numbers(positions.reshape(2, -1, 2))) != 1):
         return "winding"
     return None
 
