@@ -49,7 +49,6 @@ from dataclasses import asdict, dataclass
 from typing import Sequence
 
 import numpy as np
-from scipy.optimize import brentq
 
 from mdwrinkle import reference
 from mdwrinkle.errors import ParameterError
@@ -596,6 +595,8 @@ def linear_onset(
         elif value < -_zero_scale(model, strain):
             if stable_value <= 0.0:  # unstable from the start (round-off at s = 0)
                 return _prediction(model, stable, max_strain)
+            from scipy.optimize import brentq  # only where an onset is bracketed (0.3 s of imports)
+
             onset = brentq(lambda s: _lowest(model, s), stable, strain, xtol=1e-14)
             return _prediction(model, onset, max_strain)
     return OnsetPrediction(None, None, max_strain, model)
