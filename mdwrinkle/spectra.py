@@ -65,13 +65,15 @@ def dominant_mode(chain: np.ndarray, max_mode: int | None = None) -> tuple[Peak,
                 radius=radius), power
 
 
-def analytic_signal(u: np.ndarray) -> np.ndarray:
+def analytic_signal(u: np.ndarray, lowest_mode: int = 0) -> np.ndarray:
     """The analytic signal ``u + i H[u]`` of a real periodic sequence (H: the Hilbert transform).
 
     The FFT construction of :func:`scipy.signal.hilbert` (positive frequencies
     doubled, negative ones dropped, 0 and Nyquist kept), in NumPy: importing
     :mod:`scipy.signal` costs 2-3 s of every run's start-up, this function
     microseconds.  ``tests/test_events.py`` checks it against SciPy's.
+    ``lowest_mode`` > 0 gives the analytic signal of ``u`` without its modes
+    below it (their positive-frequency weights are zero, as the negative ones are).
     """
     n = len(u)
     weights = np.zeros(n)
@@ -79,6 +81,7 @@ def analytic_signal(u: np.ndarray) -> np.ndarray:
     weights[1:(n + 1) // 2] = 2.0
     if n % 2 == 0:
         weights[n // 2] = 1.0
+    weights[:lowest_mode] = 0.0
     return np.fft.ifft(np.fft.fft(u) * weights)
 
 
@@ -91,10 +94,7 @@ def local_mode_number(chain: np.ndarray) -> np.ndarray:
     The shrink's mean (n = 0) and the centroid drift (n = 1) are removed first.
     """
     u, _ = radial_displacement(chain)
-    coefficients = np.fft.rfft(u)
-    coefficients[:FIRST_SHAPE_MODE] = 0.0
-    u = np.fft.irfft(coefficients, n=len(u))
-    phase = np.unwrap(np.angle(analytic_signal(u)))
+    phase = np.unwrap(np.angle(analytic_signal(u, lowest_mode=FIRST_SHAPE_MODE)))
     n = len(u)
     step = np.diff(np.concatenate((phase, [phase[0] + (phase[-1] - phase[0]) * n / (n - 1)])))
     return step * n / (2 * np.pi)
