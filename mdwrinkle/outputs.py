@@ -27,6 +27,7 @@ import csv
 import errno
 import io
 import os
+import sys
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
@@ -120,6 +121,22 @@ def ascii_name(path: Path, mode: str = "r") -> Iterator[str]:
 
 
 @contextlib.contextmanager
+def _c_stdout_silenced() -> Iterator[None]:
+    """File descriptor 1 sent to /dev/null for the block: mdtraj's DCD plugin prints
+    two lines from C ("dcdplugin) detected standard 32-bit DCD file ...") on every
+    open for reading, which would land in the middle of a command's output."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+@contextlib.contextmanager
 def dcd_file(path: Path, mode: str) -> Iterator[DCDTrajectoryFile]:
     """mdtraj's ``DCDTrajectoryFile`` of ``path`` (``mode`` "r" or "w"), for any path
     (:func:`ascii_name`).  A write that fails (mdtraj then raises a TypeError and
@@ -129,7 +146,9 @@ def dcd_file(path: Path, mode: str) -> Iterator[DCDTrajectoryFile]:
     path = Path(path)
     with ascii_name(path, mode) as name:
         try:
-            with DCDTrajectoryFile(name, mode) as handle:
+            with (_c_stdout_silenced() if mode == "r" else contextlib.nullcontext()):
+                opened = DCDTrajectoryFile(name, mode)
+            with opened as handle:
                 yield handle
         except OSError as exc:
             raise naming(exc, path) from None

@@ -127,3 +127,22 @@ def test_plot_sweep_draws_onsets_against_the_key(tmp_path):
     text_rows = [dict(rows[0], **{"model.bending": b}) for b in ("bond", "neighbor")]
     assert plot_sweep(text_rows, "model.bending", ax=axes) is mine
     assert [t.get_text() for t in axes.get_xticklabels()] == ["bond", "neighbor"]
+
+
+def test_reading_a_dcd_prints_nothing(tmp_path, capfd):
+    """mdtraj's DCD plugin prints two lines from C on every open for reading; a command's
+    output (``mdwrinkle plot``, ``load_run``) must not carry them."""
+    import numpy as np
+
+    from mdwrinkle.outputs import dcd_file
+
+    path = tmp_path / "t.dcd"
+    with dcd_file(path, "w") as handle:
+        handle.write(np.zeros((2, 4, 3), dtype=np.float32))
+    capfd.readouterr()
+    with dcd_file(path, "r") as handle:
+        frames = handle.read()[0]
+    print("after")
+    out, err = capfd.readouterr()
+    assert frames.shape == (2, 4, 3)
+    assert "dcdplugin" not in out + err and out == "after\n"
