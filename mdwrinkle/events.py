@@ -361,11 +361,17 @@ class EventDetector:
         self.positions[name] = np.array(positions, copy=True)
         return record
 
-    def detect(self, positions: np.ndarray, strain: float, step: int, a2: float) -> list[str]:
-        """Look for events in a new state; returns the names of those that fired."""
+    def detect(self, positions: np.ndarray, strain: float, step: int, a2: float,
+               outer_spectrum: tuple[Peak, np.ndarray] | None = None) -> list[str]:
+        """Look for events in a new state; returns the names of those that fired.
+
+        ``outer_spectrum`` is the outer chain's :func:`~mdwrinkle.spectra.dominant_mode`
+        of ``positions`` where the caller already has it (the run's
+        :class:`~mdwrinkle.spectra.StateSpectra`, shared with its reporters).
+        """
         events, fired, c = self.events, [], self.criteria
         outer = split_chains(positions)[0]
-        peak, power = dominant_mode(outer)
+        peak, power = dominant_mode(outer) if outer_spectrum is None else outer_spectrum
         self._now = (int(step), power)
 
         def sudden(power_of: np.ndarray, mode: int) -> bool:

@@ -385,7 +385,8 @@ class ShrinkRun:
                     report = self.stepper.advance(self.strain_of(self.step), self._kick(self.step))
                     check_state(self.stepper.positions, self.system, self.stepper.strain)
                     fired = self.detector.detect(self.stepper.positions, self.stepper.strain,
-                                                 self.step, self.stepper.a2)
+                                                 self.step, self.stepper.a2,
+                                                 outer_spectrum=self.state_spectra().of("outer"))
                     if "first_generation" in fired:
                         self._record_growing_mode(before)
                 except RunFailure as exc:
