@@ -70,7 +70,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from mdwrinkle.geometry import split_chains
-from mdwrinkle.spectra import FIRST_SHAPE_MODE, Peak, defect_measure, dominant_mode, mode_amplitudes
+from mdwrinkle.intact import IntactCertificate, intact_margins, separated
+from mdwrinkle.spectra import (FIRST_SHAPE_MODE, ChainSpectrum, Peak, defect_measure, dominant_mode,
+                               mode_amplitudes)
 
 
 @dataclass(frozen=True)
@@ -119,24 +121,33 @@ def rose_suddenly(series: np.ndarray, factor: float) -> bool:
     return len(series) >= 2 and bool(np.all(series[1:] >= factor * series[:-1]))
 
 
+def _power(spectrum: ChainSpectrum | np.ndarray) -> np.ndarray:
+    """The power spectrum of a :class:`~mdwrinkle.spectra.ChainSpectrum`, or the array given."""
+    return spectrum.power if isinstance(spectrum, ChainSpectrum) else spectrum
+
+
 class SpectrumHistory:
     """The outer chain's power spectra a detector looks back at: the last step's (an
     event's ``spectrum_before``) and those at the last steps that are multiples of
-    ``every`` (the suddenness rule's samples)."""
+    ``every`` (the suddenness rule's samples).  Each is held as the step's
+    :class:`~mdwrinkle.spectra.ChainSpectrum` (or a power array), so that a
+    spectrum nobody reads is never transformed."""
 
     def __init__(self, every: int, samples: int):
         self.every = max(1, int(every))
-        self.last: tuple[int, np.ndarray] | None = None
-        self.samples: deque[tuple[int, np.ndarray]] = deque(maxlen=max(1, samples))
+        self.last: tuple[int, ChainSpectrum | np.ndarray] | None = None
+        self.samples: deque[tuple[int, ChainSpectrum | np.ndarray]] = deque(maxlen=max(1, samples))
 
-    def push(self, step: int, power: np.ndarray) -> None:
-        self.last = (int(step), power)
+    def push(self, step: int, spectrum: ChainSpectrum | np.ndarray) -> None:
+        self.last = (int(step), spectrum)
         if step % self.every == 0:
-            self.samples.append((int(step), power))
+            self.samples.append((int(step), spectrum))
 
     def before(self, step: int) -> tuple[int, np.ndarray] | None:
-        """The latest state before ``step``."""
-        return self.last if self.last is not None and self.last[0] < step else None
+        """``(step, power)`` of the latest state before ``step``."""
+        if self.last is None or self.last[0] >= step:
+            return None
+        return self.last[0], _power(self.last[1])
 
     def series(self, step: int, power: np.ndarray, mode: int, intervals: int):
         """``mode``'s power at ``step - intervals * every, ..., step - every`` and now; None
@@ -147,12 +158,13 @@ class SpectrumHistory:
         past = [held.get(step - j * self.every) for j in range(intervals, 0, -1)]
         if any(p is None for p in past):
             return None
-        return np.array([p[mode] for p in past] + [power[mode]])
+        return np.array([_power(p)[mode] for p in past] + [power[mode]])
 
     def arrays(self) -> dict[str, np.ndarray]:
         entries = list(self.samples) + ([self.last] if self.last is not None else [])
         steps = np.array([step for step, _ in entries], dtype=int)
-        powers = np.array([power for _, power in entries]) if entries else np.zeros((0, 0))
+        powers = (np.array([_power(spectrum) for _, spectrum in entries]) if entries
+                  else np.zeros((0, 0)))
         return {"history_steps": steps, "history_power": powers}
 
     def restore(self, arrays: dict[str, np.ndarray]) -> None:
@@ -187,9 +199,11 @@ def band_edges(power: np.ndarray, n_particles: int, peak_mode: int, floor: float
     return lo, hi
 
 
-def second_generation(outer: np.ndarray, band_lowest_mode: int, criteria: OnsetCriteria,
-                      sudden=None) -> Peak | None:
+def second_generation(outer: np.ndarray | ChainSpectrum, band_lowest_mode: int,
+                      criteria: OnsetCriteria, sudden=None) -> Peak | None:
     """The longer-wavelength peak that has overtaken the first generation, if any.
+
+    ``outer`` is the outer chain ``(N, 2)``, or its :class:`~mdwrinkle.spectra.ChainSpectrum`.
 
     ``band_lowest_mode`` is ``n_lo`` of the first generation's band
     (:func:`band_edges`; for a single-mode first generation, its mode).  The
@@ -200,8 +214,9 @@ def second_generation(outer: np.ndarray, band_lowest_mode: int, criteria: OnsetC
     longest_allowed = int(np.floor((1.0 - criteria.mode_gap) * band_lowest_mode))
     if longest_allowed < FIRST_SHAPE_MODE:
         return None
-    long_peak, power = dominant_mode(outer, max_mode=longest_allowed)
-    band_amplitude = float(np.max(mode_amplitudes(power, len(outer))[band_lowest_mode:]))
+    spectrum = outer if isinstance(outer, ChainSpectrum) else ChainSpectrum(outer)
+    long_peak, power = spectrum.peak(max_mode=longest_allowed), spectrum.power
+    band_amplitude = float(np.max(mode_amplitudes(power, spectrum.n_particles)[band_lowest_mode:]))
     if long_peak.amplitude <= band_amplitude:
         return None
     if criteria.detector == "prominence":
@@ -229,16 +244,12 @@ def _squared_norms(vectors: np.ndarray) -> np.ndarray:
 
 
 def _separated_by_a_circle(outer: np.ndarray, inner: np.ndarray) -> bool:
-    """A sufficient condition for no crossing, O(N) and cheap: about the outer
-    centroid, every inner point lies within a radius that every outer segment
-    stays beyond (a chord of length l between points at radius >= r stays at
-    distance >= sqrt(r^2 - l^2/4) from the centre; the inner chain's segments
-    stay within the disk of its farthest point)."""
+    """A sufficient condition for no crossing, O(N) and cheap: a circle about the
+    outer centroid separates the chains (:func:`mdwrinkle.intact.separated`)."""
     centre = outer.sum(axis=0) / len(outer)
-    r_outer_sq = _squared_norms(outer - centre).min()
-    half_chord_sq = 0.25 * _squared_norms(_next(outer) - outer).max()
-    r_inner_sq = _squared_norms(inner - centre).max()
-    return bool(r_outer_sq > half_chord_sq and r_inner_sq < r_outer_sq - half_chord_sq)
+    return separated(_squared_norms(outer - centre).min(),
+                     0.25 * _squared_norms(_next(outer) - outer).max(),
+                     _squared_norms(inner - centre).max())
 
 
 def chains_cross(positions: np.ndarray, window: int | None = None) -> bool:
@@ -293,6 +304,8 @@ def turning_number(chain: np.ndarray) -> int:
 def broken(positions: np.ndarray, window: int | None = None) -> str | None:
     """Why the rings are broken down, or None: ``"crossing"`` (:func:`chains_cross`)
     or ``"winding"`` (a chain's :func:`turning_number` is not +-1)."""
+    if intact_margins(positions) is not None:  # a cheap proof of the answer None
+        return None
     if chains_cross(positions, window=window):
         return "crossing"
     if np.any(np.abs(turning_numbers(positions.reshape(2, -1, 2))) != 1):
@@ -327,12 +340,13 @@ class EventDetector:
         self.positions: dict[str, np.ndarray] = {}
         self.band_edge: int | None = None
         self.history = SpectrumHistory(c.interval_steps, c.rise_reports)
-        self._now: tuple[int, np.ndarray] | None = None  # (step, outer power) of detect's state
+        self._now: tuple[int, ChainSpectrum] | None = None  # (step, outer spectrum) of detect's state
+        self.intact = IntactCertificate()  # proves most states unbroken at a fifth of the cost
 
     def _spectra_around(self, step: int, positions: np.ndarray) -> dict:
         """The record's spectra one step before and at ``step``, and their peaks' power ratio."""
         if self._now is not None and self._now[0] == step:
-            after = self._now[1]
+            after = _power(self._now[1])
         else:  # a state that detect() did not see (a failed step, a placed start)
             after = dominant_mode(split_chains(positions)[0])[1]
         n_after = FIRST_SHAPE_MODE + int(np.argmax(after[FIRST_SHAPE_MODE:]))
@@ -362,27 +376,32 @@ class EventDetector:
         return record
 
     def detect(self, positions: np.ndarray, strain: float, step: int, a2: float,
-               outer_spectrum: tuple[Peak, np.ndarray] | None = None) -> list[str]:
+               outer_spectrum: ChainSpectrum | None = None) -> list[str]:
         """Look for events in a new state; returns the names of those that fired.
 
-        ``outer_spectrum`` is the outer chain's :func:`~mdwrinkle.spectra.dominant_mode`
+        ``outer_spectrum`` is the outer chain's :class:`~mdwrinkle.spectra.ChainSpectrum`
         of ``positions`` where the caller already has it (the run's
         :class:`~mdwrinkle.spectra.StateSpectra`, shared with its reporters).
         """
         events, fired, c = self.events, [], self.criteria
         outer = split_chains(positions)[0]
-        peak, power = dominant_mode(outer) if outer_spectrum is None else outer_spectrum
-        self._now = (int(step), power)
+        spectrum = ChainSpectrum(outer) if outer_spectrum is None else outer_spectrum
+        self._now = (int(step), spectrum)
 
         def sudden(power_of: np.ndarray, mode: int) -> bool:
             return sudden_peak(self.history, step, strain, power_of, mode, c)
 
-        why = None if "breakdown" in events else broken(positions, window=self.crossing_window)
+        why = (None if "breakdown" in events or self.intact.holds(positions)
+               else broken(positions, window=self.crossing_window))
         crossed = why is not None
         if "first_generation" not in events:
-            onset = (sudden(power, peak.mode) if c.detector == "prominence"
-                     else first_generation(peak, c))
+            if c.detector == "prominence":
+                onset = sudden(spectrum.power, spectrum.dominant.mode)
+            else:  # no transform while no mode can be above the threshold
+                onset = (spectrum.amplitude_bound > c.threshold
+                         and first_generation(spectrum.dominant, c))
             if onset or crossed:
+                peak, power = spectrum.dominant, spectrum.power
                 lo, hi = band_edges(power, len(outer), peak.mode, self.criteria.band_floor)
                 self.record("first_generation", positions, strain, step, a2, peak,
                             band_lowest_mode=lo, band_highest_mode=hi,
@@ -390,7 +409,7 @@ class EventDetector:
                 self.band_edge = lo
                 fired.append("first_generation")
         elif "second_generation" not in events and not crossed and "breakdown" not in events:
-            peak = second_generation(outer, self.band_edge, c, sudden)
+            peak = second_generation(spectrum, self.band_edge, c, sudden)
             if peak is not None:
                 first = events["first_generation"]
                 self.record("second_generation", positions, strain, step, a2, peak,
@@ -402,7 +421,7 @@ class EventDetector:
                 events["breakdown"]["after_first_generation"] = (
                     float(strain) - events["first_generation"]["strain"])
             fired.append("breakdown")
-        self.history.push(step, power)
+        self.history.push(step, spectrum)
         return fired
 
     def state(self) -> tuple[dict, dict[str, np.ndarray]]:

@@ -34,6 +34,12 @@ from mdwrinkle.parameters import ModelParameters
 from mdwrinkle.reference import TERMS
 
 #: Force group of each term of Eq. (sim), then of each term of ``[model.extra]``.
+#: OpenMM's units, which carry the paper's dimensionless ones 1 to 1 (made once: a
+#: unit built at each query costs more than the force evaluation of a spring term).
+LENGTH_UNIT = unit.nanometer
+ENERGY_UNIT = unit.kilojoule_per_mole
+FORCE_UNIT = unit.kilojoule_per_mole / unit.nanometer
+
 FORCE_GROUPS = {term: group for group, term in enumerate((*TERMS, *TERM_CLASSES))}
 
 #: Name of the context parameter that holds the inner rest length a2.
@@ -155,6 +161,7 @@ class OpenMMRings:
         self._integrator = (openmm.VerletIntegrator(1e-3) if integrator is None  # never stepped
                             else integrator)
         self.context = openmm.Context(self.built.system, self._integrator, get_platform(platform))
+        self._xyz = to_xyz(np.asarray(positions, dtype=float))  # z stays 0; OpenMM copies it
         self.set_positions(positions)
 
     @property
@@ -175,7 +182,8 @@ class OpenMMRings:
     # ------------------------------------------------------------------ state in
     def set_positions(self, positions: np.ndarray) -> None:
         """Set the ``(2N, 2)`` positions (z = 0)."""
-        self.context.setPositions(to_xyz(np.asarray(positions, dtype=float)))
+        self._xyz[:, :2] = positions
+        self.context.setPositions(self._xyz)
 
     def set_a2(self, a2: float) -> None:
         """Change the rest length of every inner spring in the context (one parameter)."""
@@ -189,41 +197,41 @@ class OpenMMRings:
 
     def positions(self) -> np.ndarray:
         """Current ``(2N, 2)`` positions, double precision."""
-        xyz = self._state(getPositions=True).getPositions(asNumpy=True).value_in_unit(unit.nanometer)
+        xyz = self._state(getPositions=True).getPositions(asNumpy=True).value_in_unit(LENGTH_UNIT)
         return np.asarray(xyz)[:, :2].copy()
 
     def forces(self) -> np.ndarray:
         """Current ``(2N, 2)`` forces."""
         f = self._state(getForces=True).getForces(asNumpy=True)
-        return np.asarray(f.value_in_unit(unit.kilojoule_per_mole / unit.nanometer))[:, :2].copy()
+        return np.asarray(f.value_in_unit(FORCE_UNIT))[:, :2].copy()
 
     def positions_and_forces(self) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`positions` and :meth:`forces` from one ``getState`` (one force evaluation)."""
         state = self._state(getPositions=True, getForces=True)
-        xyz = state.getPositions(asNumpy=True).value_in_unit(unit.nanometer)
-        f = state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer)
+        xyz = state.getPositions(asNumpy=True).value_in_unit(LENGTH_UNIT)
+        f = state.getForces(asNumpy=True).value_in_unit(FORCE_UNIT)
         return np.asarray(xyz)[:, :2].copy(), np.asarray(f)[:, :2].copy()
 
     def energy_and_forces(self) -> tuple[float, np.ndarray]:
         """Total energy (paper's convention) and ``(2N, 2)`` forces from one ``getState``
         (one force evaluation)."""
         state = self._state(getEnergy=True, getForces=True)
-        energy = state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole)
-        f = state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer)
+        energy = state.getPotentialEnergy().value_in_unit(ENERGY_UNIT)
+        f = state.getForces(asNumpy=True).value_in_unit(FORCE_UNIT)
         return energy - self.bending_offset, np.asarray(f)[:, :2].copy()
 
     def energy_terms(self) -> dict[str, float]:
         """Energy by term of Eq. (sim), in the paper's convention (see module docstring)."""
         terms = {}
         for term, force in self.built.forces.items():
-            state = self._state(getEnergy=True, groups={force.getForceGroup()})
-            terms[term] = state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole)
+            state = self._state(getEnergy=True, groups=1 << force.getForceGroup())
+            terms[term] = state.getPotentialEnergy().value_in_unit(ENERGY_UNIT)
         terms["bending"] -= self.bending_offset
         return terms
 
     def energy(self) -> float:
         """Total energy of Eq. (sim) (paper's convention)."""
-        e = self._state(getEnergy=True).getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole)
+        e = self._state(getEnergy=True).getPotentialEnergy().value_in_unit(ENERGY_UNIT)
         return e - self.bending_offset
 
     # ------------------------------------------------------------------ relaxing

@@ -190,8 +190,7 @@ class ObservablesFile:
                 handle.write(meaning_line() + "\n")
             self.rows, self.last_step = 0, None
         self.handle = self.path.open("a", newline="")
-        self.writer = csv.DictWriter(self.handle, fieldnames=list(OBSERVABLE_COLUMNS),
-                                     lineterminator="\n")
+        self.writer = csv.writer(self.handle, lineterminator="\n")
 
     @classmethod
     def resume(cls, path: Path, rows: int, last_step: int | None) -> tuple["ObservablesFile", list[str]]:
@@ -231,8 +230,12 @@ class ObservablesFile:
         return file, notes
 
     def append(self, row: dict[str, Any]) -> None:
+        """Write one row (every column of :data:`OBSERVABLE_COLUMNS`, no other) and flush it."""
+        if len(row) != len(OBSERVABLE_COLUMNS):
+            raise ValueError(f"an observables row has the columns {sorted(OBSERVABLE_COLUMNS)}; "
+                             f"got {sorted(row)}")
         try:
-            self.writer.writerow(row)
+            self.writer.writerow([row[column] for column in OBSERVABLE_COLUMNS])
             self.handle.flush()
         except OSError as exc:
             raise naming(exc, self.path) from None
@@ -270,7 +273,7 @@ def ring_topology(n: int) -> mdtraj.Topology:
 
 
 class Trajectory:
-    """DCD frames of the rings (nm in memory, float32 Angstrom in the file), with a PDB topology.
+    """DCD frames of the rings (float32 Angstrom with z = 0, in memory as in the file), with a PDB topology.
 
     mdtraj's DCD writer cannot append to a file, and a DCD whose writer was
     killed has a stale header; so the frames are kept in memory (a few
@@ -311,17 +314,19 @@ class Trajectory:
                                  f"{frames}; {advice}")
         notes = [] if len(xyz) == frames else [
             f"trajectory.dcd: dropped {len(xyz) - frames} frame(s) written after the checkpoint"]
-        trajectory.frames = [np.array(frame[:, :2] / 10.0, dtype=np.float32) for frame in xyz[:frames]]
+        trajectory.frames = [np.array(frame, dtype=np.float32) for frame in xyz[:frames]]
         return trajectory, notes
 
     def append(self, positions: np.ndarray) -> None:
-        self.frames.append(np.array(positions, dtype=np.float32))
+        frame = np.zeros((len(positions), 3), dtype=np.float32)
+        frame[:, :2] = 10.0 * positions  # nm -> Angstrom, as the file holds it
+        self.frames.append(frame)
 
     def save(self) -> None:
         """Rewrite ``trajectory.dcd`` with every frame so far (atomic)."""
         if not self.frames:
             return
-        xyz = 10.0 * np.stack([to_xyz(f) for f in self.frames]).astype(np.float32)  # nm -> Angstrom
+        xyz = np.stack(self.frames)
         with atomic_path(self.dcd_path) as tmp, dcd_file(tmp, "w") as handle:
             handle.write(xyz)
 

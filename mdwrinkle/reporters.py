@@ -11,22 +11,23 @@ back to :meth:`Reporter.resume`, which checks the reporter's file against it,
 repairs what it can and says what it did.
 
 A new observable is a column of :data:`mdwrinkle.outputs.OBSERVABLE_COLUMNS`
-filled in :meth:`ObservablesReporter.report`; a new output is a new reporter
+filled in :meth:`ObservablesReporter._row`; a new output is a new reporter
 added in :meth:`mdwrinkle.run.ShrinkRun.make_reporters`.
 """
 
 from __future__ import annotations
 
+from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.geometry import split_chains
 from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npy, save_npz
 from mdwrinkle.reference import TERMS
-from mdwrinkle.spectra import defect_measure
+from mdwrinkle.spectra import StateSpectra
 
 if TYPE_CHECKING:  # pragma: no cover
     from mdwrinkle.run import ShrinkRun
@@ -69,27 +70,83 @@ class Reporter:
         """Release the file."""
 
 
+@dataclass(frozen=True)
+class PendingRow:
+    """A reported state whose observables row is not computed yet (:class:`ObservablesReporter`)."""
+
+    step: int
+    strain: float
+    a2: float
+    time: float
+    step_report: "StepReport | None"
+    spectra: StateSpectra  # holds the state's positions (never changed in place)
+
+
 class ObservablesReporter(Reporter):
-    """``observables.csv``: a row of energies, residuals and modes (see its header)."""
+    """``observables.csv``: a row of energies, residuals and modes (see its header).
+
+    Rows are computed and written in blocks, off the stepping's path: a
+    report keeps the state (:class:`PendingRow`); every :attr:`block_rows`
+    reports, at every checkpoint and at the run's end (:meth:`save`), the
+    block's rows are computed one after another, their energies by term from
+    the run's engine, and written.  A row thus reaches the file at most
+    ``block_rows`` reports after its state, and a checkpoint's count of rows
+    is always on disk.  Computing a block together, with the engine's and
+    the Fourier code's data at hand, costs a third less than a row at each
+    report between the steps (analysis/report_cost.py).
+    """
 
     name = "observables"
+    #: Reports whose rows are computed and written together.
+    block_rows = 16
 
     def __init__(self, folder: Path, every: int):
         super().__init__(every)
         self.path = Path(folder) / "observables.csv"
         self.file: ObservablesFile | None = None
+        self.pending: deque[PendingRow] = deque()
+        self.engine = None
 
     def start(self) -> None:
         self.file = ObservablesFile(self.path, keep_rows=None)
 
+    @property
+    def rows(self) -> int:
+        """Rows reported so far: written, and pending."""
+        return self.file.rows + len(self.pending)
+
     def report(self, run, step_report) -> None:
-        stepper, spectra = run.stepper, run.state_spectra()
+        stepper = run.stepper
+        self.engine = stepper.engine
+        self.pending.append(PendingRow(step=run.step, strain=stepper.strain, a2=stepper.a2,
+                                       time=getattr(stepper, "time", float("nan")),
+                                       step_report=step_report, spectra=run.state_spectra()))
+        if len(self.pending) >= self.block_rows:
+            self.save()
+
+    def save(self) -> None:
+        """Compute and write the pending rows (the engine is left at the rest length it had)."""
+        if not self.pending:
+            return
+        engine = self.engine
+        a2 = engine.a2
+        try:
+            while self.pending:
+                self.file.append(self._row(self.pending[0], engine))
+                self.pending.popleft()
+        finally:
+            engine.set_a2(a2)
+
+    @staticmethod
+    def _row(state: PendingRow, engine) -> dict[str, Any]:
+        """The observables row of one reported state."""
+        spectra, step_report = state.spectra, state.step_report
         outer_peak, _ = spectra.of("outer")
         inner_peak, _ = spectra.of("inner")
-        energies = stepper.energy_terms()
-        self.file.append({
-            "step": run.step, "strain": f"{stepper.strain:.10g}", "a2": repr(stepper.a2),
-            "time": repr(getattr(stepper, "time", float("nan"))),
+        energies = engine.energy_terms(spectra.positions, state.a2)
+        return {
+            "step": state.step, "strain": f"{state.strain:.10g}", "a2": repr(state.a2),
+            "time": repr(state.time),
             "energy": repr(sum(energies.values())), **{k: repr(energies[k]) for k in TERMS},
             "extra_terms": repr(sum(v for k, v in energies.items() if k not in TERMS)),
             "rms_force": repr(step_report.rms_force) if step_report else "nan",
@@ -99,13 +156,15 @@ class ObservablesReporter(Reporter):
             "outer_wavelength": repr(outer_peak.wavelength), "inner_mode": inner_peak.mode,
             "inner_amplitude": repr(inner_peak.amplitude),
             "outer_radius": repr(outer_peak.radius), "inner_radius": repr(inner_peak.radius),
-            "defect": repr(defect_measure(split_chains(stepper.positions)[0])),
-        })
+            "defect": repr(spectra.defect("outer")),
+        }
 
     def checkpoint(self):
+        self.save()
         return {"rows": self.file.rows, "last_step": self.file.last_step}, {}
 
     def resume(self, meta, arrays) -> list[str]:
+        self.pending.clear()
         self.file, notes = ObservablesFile.resume(self.path, meta["rows"], meta.get("last_step"))
         return notes
 
@@ -115,9 +174,14 @@ class ObservablesReporter(Reporter):
 
 
 class SpectraReporter(Reporter):
-    """``spectra.npz``: power spectra of both chains' radial displacement per recorded state."""
+    """``spectra.npz``: power spectra of both chains' radial displacement per recorded state.
+
+    Like :class:`ObservablesReporter`'s rows, the spectra are computed in
+    blocks of :attr:`block_rows` reports (and at every save) from the states kept.
+    """
 
     name = "spectra"
+    block_rows = ObservablesReporter.block_rows
 
     def __init__(self, folder: Path, every: int, n_particles: int):
         super().__init__(every)
@@ -127,24 +191,36 @@ class SpectraReporter(Reporter):
         self.step: list[int] = []
         self.outer: list[np.ndarray] = []
         self.inner: list[np.ndarray] = []
+        self.pending: list[StateSpectra] = []  # states reported, spectra not yet computed
+        self.saved_rows: int | None = None  # rows in the file (None: not written yet)
 
     def report(self, run, step_report) -> None:
-        spectra = run.state_spectra()
         self.strain.append(run.stepper.strain)
         self.step.append(run.step)
-        self.outer.append(spectra.of("outer")[1])
-        self.inner.append(spectra.of("inner")[1])
+        self.pending.append(run.state_spectra())
+        if len(self.pending) >= self.block_rows:
+            self._compute()
+
+    def _compute(self) -> None:
+        for spectra in self.pending:
+            self.outer.append(spectra.of("outer")[1])
+            self.inner.append(spectra.of("inner")[1])
+        self.pending.clear()
 
     def _array(self, rows) -> np.ndarray:
         return np.array(rows) if rows else np.zeros((0, self.n_modes))
 
     def arrays(self) -> dict[str, np.ndarray]:
+        self._compute()
         return {"mode": np.arange(self.n_modes), "strain": np.array(self.strain, dtype=float),
                 "step": np.array(self.step, dtype=np.int64),
                 "outer": self._array(self.outer), "inner": self._array(self.inner)}
 
     def save(self) -> None:
-        save_npz(self.path, **self.arrays())
+        """Write the file, unless it holds every row already (the final checkpoint wrote it)."""
+        if self.saved_rows != len(self.step):
+            save_npz(self.path, **self.arrays())
+            self.saved_rows = len(self.step)
 
     def checkpoint(self):
         self.save()
@@ -155,6 +231,8 @@ class SpectraReporter(Reporter):
         self.step = [int(s) for s in arrays["spectra_step"]]
         self.outer = list(arrays["spectra_outer"])
         self.inner = list(arrays["spectra_inner"])
+        self.pending.clear()
+        self.saved_rows = None
         self.save()
         return []
 
@@ -170,6 +248,7 @@ class TrajectoryReporter(Reporter):
         self.folder = Path(folder)
         self.trajectory: Trajectory | None = None
         self.strain: list[float] = []
+        self.saved_frames: int | None = None  # frames in the files (None: not written yet)
 
     def start(self, positions: np.ndarray) -> None:
         self.trajectory = Trajectory(self.folder, positions, keep_frames=None)
@@ -179,8 +258,11 @@ class TrajectoryReporter(Reporter):
         self.strain.append(run.stepper.strain)
 
     def save(self) -> None:
-        self.trajectory.save()
-        save_npy(self.folder / "trajectory_strain.npy", np.array(self.strain))
+        """Write the files, unless they hold every frame already (the final checkpoint wrote them)."""
+        if self.saved_frames != len(self.strain):
+            self.trajectory.save()
+            save_npy(self.folder / "trajectory_strain.npy", np.array(self.strain))
+            self.saved_frames = len(self.strain)
 
     def checkpoint(self):
         self.save()

@@ -367,7 +367,7 @@ class ShrinkRun:
         reporters = list(self.reporters)
         if self.progress:
             reporters.append(ProgressReporter(self.n_steps, self.step))
-        if self.started_fresh and self.step == 0 and self.observables.file.rows == 0:
+        if self.started_fresh and self.step == 0 and self.observables.rows == 0:
             self.stepper.settle()
             for reporter in reporters:
                 if reporter.on_events:
@@ -386,7 +386,7 @@ class ShrinkRun:
                     check_state(self.stepper.positions, self.system, self.stepper.strain)
                     fired = self.detector.detect(self.stepper.positions, self.stepper.strain,
                                                  self.step, self.stepper.a2,
-                                                 outer_spectrum=self.state_spectra().of("outer"))
+                                                 outer_spectrum=self.state_spectra().analysis("outer"))
                     if "first_generation" in fired:
                         self._record_growing_mode(before)
                 except RunFailure as exc:

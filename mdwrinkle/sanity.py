@@ -40,6 +40,9 @@ def insanity(positions: np.ndarray, system: SystemParameters) -> str | None:
     ``SANE_SIZE (R0 + a3)`` from the origin, the start's centre), or None if sane."""
     model = system.model
     bound = SANE_SIZE * (model.R0 + model.a3)
+    x, y = positions[:, 0], positions[:, 1]
+    if (x * x + y * y).max() <= bound * bound:  # False for NaN: one test, after every step
+        return None
     if not np.all(np.isfinite(positions)):
         return "the positions are no longer finite"
     largest = float(np.sqrt(np.max(np.einsum("ij,ij->i", positions, positions))))

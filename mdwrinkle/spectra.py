@@ -11,6 +11,7 @@ and wavelength ``2 pi R / n``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,17 +23,24 @@ FIRST_SHAPE_MODE = 2
 
 def radial_displacement(chain: np.ndarray) -> tuple[np.ndarray, float]:
     """``(u_i, R)``: radial distance of each particle from the centroid minus the mean ``R``."""
-    radius = np.linalg.norm(chain - chain.mean(axis=0), axis=1)
-    mean = float(radius.mean())
+    x, y = chain[:, 0], chain[:, 1]
+    n = len(chain)
+    radius = np.hypot(x - x.sum() / n, y - y.sum() / n)
+    mean = float(radius.sum() / len(radius))
     return radius - mean, mean
+
+
+def fourier_coefficients(displacement: np.ndarray) -> np.ndarray:
+    """One-sided Fourier coefficients ``u_n = (1/N) sum_i u_i exp(-2 pi i n i / N)``, n = 0 .. N//2."""
+    return np.fft.rfft(displacement) / len(displacement)
 
 
 def power_spectrum(displacement: np.ndarray) -> np.ndarray:
     """One-sided power ``|u_n|^2`` for n = 0 .. N//2, normalized so that a pure mode
     ``u_i = A cos(2 pi n i / N)`` (0 < n < N/2) has power ``A^2 / 4`` in that bin
     and an amplitude ``2 sqrt(P)`` = A."""
-    coefficients = np.fft.rfft(displacement) / len(displacement)
-    return np.abs(coefficients) ** 2
+    coefficients = fourier_coefficients(displacement)
+    return coefficients.real ** 2 + coefficients.imag ** 2
 
 
 def mode_amplitudes(power: np.ndarray, n_particles: int) -> np.ndarray:
@@ -54,15 +62,107 @@ class Peak:
     radius: float
 
 
+def _largest_shape_mode(power: np.ndarray, n_particles: int, stop: int) -> int:
+    """The mode n in ``[FIRST_SHAPE_MODE, stop)`` of largest amplitude (:func:`mode_amplitudes`),
+    found on the power (amplitude is 2 sqrt(P), but sqrt(P) at the zigzag n = N/2)."""
+    shape = power[FIRST_SHAPE_MODE:stop]
+    if n_particles % 2 == 0 and stop == len(power) and len(shape):
+        shape = shape.copy()
+        shape[-1] *= 0.25
+    return FIRST_SHAPE_MODE + int(np.argmax(shape))
+
+
+class ChainSpectrum:
+    """The Fourier analysis of one chain: radial displacement, coefficients, power;
+    its dominant peak and defect measure from them, with no second transform.
+    The transform is made when first needed (a detector may need only
+    :attr:`amplitude_bound`).
+
+    Parameters
+    ----------
+    chain : (M, 2) array
+    """
+
+    def __init__(self, chain: np.ndarray):
+        self.n_particles = len(chain)
+        self.displacement, self.radius = radial_displacement(chain)
+
+    @functools.cached_property
+    def coefficients(self) -> np.ndarray:
+        """:func:`fourier_coefficients` of the radial displacement (computed once, when read)."""
+        return fourier_coefficients(self.displacement)
+
+    @functools.cached_property
+    def power(self) -> np.ndarray:
+        """:func:`power_spectrum` of the radial displacement (computed once, when read)."""
+        coefficients = self.coefficients
+        return coefficients.real ** 2 + coefficients.imag ** 2
+
+    @property
+    def amplitude_bound(self) -> float:
+        """An upper bound on every shape mode's amplitude, with no transform:
+        ``sqrt(2 mean(u^2))`` (Parseval: ``2 |u_n|^2 <= mean(u^2)`` for 0 < n < N/2,
+        whose amplitude is ``2 |u_n|``; the zigzag's is ``|u_n|``)."""
+        u = self.displacement
+        return float(np.sqrt(2.0 * np.dot(u, u) / self.n_particles))
+
+    @functools.cached_property
+    def dominant(self) -> Peak:
+        """:meth:`peak` over all modes (computed once)."""
+        return self.peak()
+
+    def peak(self, max_mode: int | None = None) -> Peak:
+        """The largest peak among modes n >= 2 (up to ``max_mode``)."""
+        power = self.power
+        stop = len(power) if max_mode is None else min(len(power), max_mode + 1)
+        n = _largest_shape_mode(power, self.n_particles, stop)
+        amplitude = np.sqrt(power[n]) * (1.0 if 2 * n == self.n_particles else 2.0)
+        return Peak(mode=n, amplitude=float(amplitude), wavelength=2 * np.pi * self.radius / n,
+                    radius=self.radius)
+
+    def analytic_signal(self, lowest_mode: int = 0) -> np.ndarray:
+        """:func:`analytic_signal` of the radial displacement, from the coefficients held."""
+        return _analytic_from_coefficients(self.coefficients, self.n_particles, lowest_mode)
+
+    def local_mode_number(self) -> np.ndarray:
+        """:func:`local_mode_number` of the chain."""
+        signal = self.analytic_signal(lowest_mode=FIRST_SHAPE_MODE)
+        # the phase advance from each particle to the next, wrapped to (-pi, pi]
+        # (np.unwrap of the phase, then np.diff, gives the same)
+        n = self.n_particles
+        advance = np.empty(n)
+        advance[:-1] = np.angle(signal[1:] * np.conj(signal[:-1]))
+        advance[-1] = advance[:-1].sum() / (n - 1)  # the last particle's: the mean of the others
+        advance *= n / (2 * np.pi)
+        return advance
+
+    def defect(self) -> float:
+        """:func:`defect_measure` of the chain."""
+        local = self.local_mode_number()
+        n = self.n_particles
+        wavelength = np.where(local > 1.0, n / np.maximum(local, 1.0), float(n))
+        mean = wavelength.sum() / n
+        spread = wavelength - mean
+        return float(np.sqrt((spread * spread).sum() / n) / mean)
+
+
 def dominant_mode(chain: np.ndarray, max_mode: int | None = None) -> tuple[Peak, np.ndarray]:
     """The largest peak among modes n >= 2 (up to ``max_mode``), and the power spectrum."""
-    u, radius = radial_displacement(chain)
-    power = power_spectrum(u)
-    amplitudes = mode_amplitudes(power, len(chain))
-    stop = len(power) if max_mode is None else min(len(power), max_mode + 1)
-    n = FIRST_SHAPE_MODE + int(np.argmax(amplitudes[FIRST_SHAPE_MODE:stop]))
-    return Peak(mode=n, amplitude=float(amplitudes[n]), wavelength=2 * np.pi * radius / n,
-                radius=radius), power
+    spectrum = ChainSpectrum(chain)
+    return (spectrum.dominant if max_mode is None else spectrum.peak(max_mode)), spectrum.power
+
+
+def _analytic_from_coefficients(coefficients: np.ndarray, n: int, lowest_mode: int) -> np.ndarray:
+    """The analytic signal of the real sequence of length ``n`` whose one-sided
+    coefficients (:func:`fourier_coefficients`) are given: zero below ``lowest_mode``."""
+    positive = np.zeros(n, dtype=complex)
+    top = (n + 1) // 2  # modes 1 .. top - 1 have a negative-frequency twin
+    positive[:top] = 2.0 * coefficients[:top]
+    positive[0] = coefficients[0]
+    if n % 2 == 0:
+        positive[n // 2] = coefficients[n // 2]
+    positive[:lowest_mode] = 0.0
+    return np.fft.ifft(positive) * n
 
 
 def analytic_signal(u: np.ndarray, lowest_mode: int = 0) -> np.ndarray:
@@ -75,14 +175,7 @@ def analytic_signal(u: np.ndarray, lowest_mode: int = 0) -> np.ndarray:
     ``lowest_mode`` > 0 gives the analytic signal of ``u`` without its modes
     below it (their positive-frequency weights are zero, as the negative ones are).
     """
-    n = len(u)
-    weights = np.zeros(n)
-    weights[0] = 1.0
-    weights[1:(n + 1) // 2] = 2.0
-    if n % 2 == 0:
-        weights[n // 2] = 1.0
-    weights[:lowest_mode] = 0.0
-    return np.fft.ifft(np.fft.fft(u) * weights)
+    return _analytic_from_coefficients(fourier_coefficients(u), len(u), lowest_mode)
 
 
 def local_mode_number(chain: np.ndarray) -> np.ndarray:
@@ -90,14 +183,11 @@ def local_mode_number(chain: np.ndarray) -> np.ndarray:
 
     The phase of the analytic signal (:func:`analytic_signal`) of the radial
     displacement advances by ``2 pi n / N`` per particle in a region with
-    wrinkles of mode n, so ``N / (2 pi) d(phase)/di`` is the local mode number.
+    wrinkles of mode n, so ``N / (2 pi) d(phase)/di`` is the local mode number
+    (the last particle's advance, to the first, is taken as the mean of the others).
     The shrink's mean (n = 0) and the centroid drift (n = 1) are removed first.
     """
-    u, _ = radial_displacement(chain)
-    phase = np.unwrap(np.angle(analytic_signal(u, lowest_mode=FIRST_SHAPE_MODE)))
-    n = len(u)
-    step = np.diff(np.concatenate((phase, [phase[0] + (phase[-1] - phase[0]) * n / (n - 1)])))
-    return step * n / (2 * np.pi)
+    return ChainSpectrum(chain).local_mode_number()
 
 
 def defect_measure(chain: np.ndarray) -> float:
@@ -108,15 +198,12 @@ def defect_measure(chain: np.ndarray) -> float:
     large value.  Particles where the local mode number is not positive (phase
     slips) count with the largest wavelength, the whole ring.
     """
-    local = local_mode_number(chain)
-    n = len(chain)
-    wavelength = np.where(local > 1.0, n / np.maximum(local, 1.0), float(n))
-    return float(np.std(wavelength) / np.mean(wavelength))
+    return ChainSpectrum(chain).defect()
 
 
 class StateSpectra:
-    """The dominant peak and power spectrum of both chains of one state, each computed
-    once, on first use (several reporters read them at the same step).
+    """The Fourier analysis (:class:`ChainSpectrum`) of both chains of one state, each
+    computed once, on first use (the detector and several reporters read them at the same step).
 
     Parameters
     ----------
@@ -127,12 +214,21 @@ class StateSpectra:
 
     def __init__(self, positions: np.ndarray):
         self.positions = positions
-        self._chains: dict[str, tuple[Peak, np.ndarray]] = {}
+        self._chains: dict[str, ChainSpectrum] = {}
+
+    def analysis(self, chain: str) -> ChainSpectrum:
+        """The :class:`ChainSpectrum` of ``"outer"`` or ``"inner"``."""
+        if chain not in self._chains:
+            n = len(self.positions) // 2
+            self._chains[chain] = ChainSpectrum(self.positions[:n] if chain == "outer"
+                                                else self.positions[n:])
+        return self._chains[chain]
 
     def of(self, chain: str) -> tuple[Peak, np.ndarray]:
         """``(peak, power)`` of ``"outer"`` or ``"inner"`` (:func:`dominant_mode`)."""
-        if chain not in self._chains:
-            n = len(self.positions) // 2
-            part = self.positions[:n] if chain == "outer" else self.positions[n:]
-            self._chains[chain] = dominant_mode(part)
-        return self._chains[chain]
+        spectrum = self.analysis(chain)
+        return spectrum.dominant, spectrum.power
+
+    def defect(self, chain: str) -> float:
+        """:func:`defect_measure` of ``"outer"`` or ``"inner"``."""
+        return self.analysis(chain).defect()

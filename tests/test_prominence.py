@@ -63,7 +63,8 @@ def test_a_prominent_residue_that_jumps_and_falls_back_fires_nothing():
     states = [{6 + (k // 5) % 3: a} for k, a in enumerate(amplitudes)]
     det = detector()
     assert feed(det, states) == {}
-    assert prominence_of(det.history.last[1], 7) > 1e6 * det.criteria.prominence
+    _, last_power = det.history.before(10 ** 9)  # the last state's spectrum
+    assert prominence_of(last_power, 7) > 1e6 * det.criteria.prominence
 
 
 def test_a_band_growing_in_every_interval_fires_at_its_fourth_rise():

@@ -126,13 +126,15 @@ def test_stop_at_breakdown_false_runs_past_a_crossing(tmp_path, monkeypatch):
     from mdwrinkle import events as events_module
 
     calls = {"n": 0}
-    real = events_module.chains_cross
+    real = events_module.broken
 
     def crossing_at_step_5(positions, window=None):
         calls["n"] += 1
-        return calls["n"] == 5 or real(positions, window)
+        return "crossing" if calls["n"] == 5 else real(positions, window)
 
-    monkeypatch.setattr(events_module, "chains_cross", crossing_at_step_5)
+    # the detector asks broken() at every look once its cheap proof of intact rings is off
+    monkeypatch.setattr(events_module.IntactCertificate, "holds", lambda self, positions: False)
+    monkeypatch.setattr(events_module, "broken", crossing_at_step_5)
     keep_going = SMALL.replace(protocol={"stop_at_breakdown": False})
     summary = run_shrink(keep_going, tmp_path / "go")
     assert summary["breakdown"]["strain"] == pytest.approx(5e-3)
