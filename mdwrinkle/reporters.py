@@ -27,7 +27,7 @@ import numpy as np
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.outputs import ObservablesFile, Trajectory, save_npy, save_npz
 from mdwrinkle.reference import TERMS
-from mdwrinkle.spectra import StateSpectra
+from mdwrinkle.spectra import StateSpectra, defect_measures, transform_together
 
 if TYPE_CHECKING:  # pragma: no cover
     from mdwrinkle.run import ShrinkRun
@@ -88,8 +88,9 @@ class ObservablesReporter(Reporter):
     Rows are computed and written in blocks, off the stepping's path: a
     report keeps the state (:class:`PendingRow`); every :attr:`block_rows`
     reports, at every checkpoint and at the run's end (:meth:`save`), the
-    block's rows are computed one after another, their energies by term from
-    the run's engine, and written.  A row thus reaches the file at most
+    block's rows are computed, their energies by term from the run's engine
+    one state after another, the Fourier transforms and defect measures of
+    all its states in one pass, and written.  A row thus reaches the file at most
     ``block_rows`` reports after its state, and a checkpoint's count of rows
     is always on disk.  Computing a block together, with the engine's and
     the Fourier code's data at hand, costs a third less than a row at each
@@ -130,16 +131,20 @@ class ObservablesReporter(Reporter):
             return
         engine = self.engine
         a2 = engine.a2
+        outer = [state.spectra.analysis("outer") for state in self.pending]
+        transform_together(outer + [state.spectra.analysis("inner") for state in self.pending])
+        defects = defect_measures(outer)
         try:
-            while self.pending:
-                self.file.append(self._row(self.pending[0], engine))
+            for defect in defects:
+                self.file.append(self._row(self.pending[0], engine, defect))
                 self.pending.popleft()
         finally:
             engine.set_a2(a2)
 
     @staticmethod
-    def _row(state: PendingRow, engine) -> dict[str, Any]:
-        """The observables row of one reported state."""
+    def _row(state: PendingRow, engine, defect: float) -> dict[str, Any]:
+        """The observables row of one reported state (``defect``: its outer chain's
+        :func:`~mdwrinkle.spectra.defect_measure`)."""
         spectra, step_report = state.spectra, state.step_report
         outer_peak, _ = spectra.of("outer")
         inner_peak, _ = spectra.of("inner")
@@ -156,7 +161,7 @@ class ObservablesReporter(Reporter):
             "outer_wavelength": repr(outer_peak.wavelength), "inner_mode": inner_peak.mode,
             "inner_amplitude": repr(inner_peak.amplitude),
             "outer_radius": repr(outer_peak.radius), "inner_radius": repr(inner_peak.radius),
-            "defect": repr(spectra.defect("outer")),
+            "defect": repr(float(defect)),
         }
 
     def checkpoint(self):

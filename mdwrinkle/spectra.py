@@ -12,6 +12,7 @@ and wavelength ``2 pi R / n``.
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,8 +32,9 @@ def radial_displacement(chain: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def fourier_coefficients(displacement: np.ndarray) -> np.ndarray:
-    """One-sided Fourier coefficients ``u_n = (1/N) sum_i u_i exp(-2 pi i n i / N)``, n = 0 .. N//2."""
-    return np.fft.rfft(displacement) / len(displacement)
+    """One-sided Fourier coefficients ``u_n = (1/N) sum_i u_i exp(-2 pi i n i / N)``, n = 0 .. N//2
+    (along the last axis)."""
+    return np.fft.rfft(displacement, axis=-1) / displacement.shape[-1]
 
 
 def power_spectrum(displacement: np.ndarray) -> np.ndarray:
@@ -126,24 +128,51 @@ class ChainSpectrum:
 
     def local_mode_number(self) -> np.ndarray:
         """:func:`local_mode_number` of the chain."""
-        signal = self.analytic_signal(lowest_mode=FIRST_SHAPE_MODE)
-        # the phase advance from each particle to the next, wrapped to (-pi, pi]
-        # (np.unwrap of the phase, then np.diff, gives the same)
-        n = self.n_particles
-        advance = np.empty(n)
-        advance[:-1] = np.angle(signal[1:] * np.conj(signal[:-1]))
-        advance[-1] = advance[:-1].sum() / (n - 1)  # the last particle's: the mean of the others
-        advance *= n / (2 * np.pi)
-        return advance
+        return _local_mode_numbers(self.coefficients, self.n_particles)
 
     def defect(self) -> float:
         """:func:`defect_measure` of the chain."""
-        local = self.local_mode_number()
-        n = self.n_particles
-        wavelength = np.where(local > 1.0, n / np.maximum(local, 1.0), float(n))
-        mean = wavelength.sum() / n
-        spread = wavelength - mean
-        return float(np.sqrt((spread * spread).sum() / n) / mean)
+        return float(_defects(self.coefficients, self.n_particles))
+
+
+def _local_mode_numbers(coefficients: np.ndarray, n: int) -> np.ndarray:
+    """:func:`local_mode_number` of the chains whose coefficients are the rows (last axis)."""
+    signal = _analytic_from_coefficients(coefficients, n, FIRST_SHAPE_MODE)
+    # the phase advance from each particle to the next, wrapped to (-pi, pi]
+    # (np.unwrap of the phase, then np.diff, gives the same)
+    advance = np.empty(signal.shape)
+    advance[..., :-1] = np.angle(signal[..., 1:] * np.conj(signal[..., :-1]))
+    advance[..., -1] = advance[..., :-1].sum(axis=-1) / (n - 1)  # the last's: the mean of the others
+    advance *= n / (2 * np.pi)
+    return advance
+
+
+def _defects(coefficients: np.ndarray, n: int) -> np.ndarray:
+    """:func:`defect_measure` of the chains whose coefficients are the rows (last axis)."""
+    local = _local_mode_numbers(coefficients, n)
+    wavelength = np.where(local > 1.0, n / np.maximum(local, 1.0), float(n))
+    mean = wavelength.sum(axis=-1) / n
+    spread = wavelength - mean[..., None]
+    return np.sqrt((spread * spread).sum(axis=-1) / n) / mean
+
+
+def transform_together(spectra: Sequence[ChainSpectrum]) -> None:
+    """Make the transforms of many chain analyses of equal length in one FFT (each
+    :attr:`ChainSpectrum.coefficients` then holds its row; those made already are kept)."""
+    waiting = [spectrum for spectrum in spectra if "coefficients" not in vars(spectrum)]
+    if waiting:
+        rows = fourier_coefficients(np.stack([spectrum.displacement for spectrum in waiting]))
+        for spectrum, row in zip(waiting, rows):
+            vars(spectrum)["coefficients"] = row  # the cached_property's own slot
+
+
+def defect_measures(spectra: Sequence[ChainSpectrum]) -> np.ndarray:
+    """:meth:`ChainSpectrum.defect` of many chain analyses of equal length, in one pass."""
+    if not spectra:
+        return np.zeros(0)
+    transform_together(spectra)
+    return _defects(np.stack([spectrum.coefficients for spectrum in spectra]),
+                    spectra[0].n_particles)
 
 
 def dominant_mode(chain: np.ndarray, max_mode: int | None = None) -> tuple[Peak, np.ndarray]:
@@ -154,15 +183,15 @@ def dominant_mode(chain: np.ndarray, max_mode: int | None = None) -> tuple[Peak,
 
 def _analytic_from_coefficients(coefficients: np.ndarray, n: int, lowest_mode: int) -> np.ndarray:
     """The analytic signal of the real sequence of length ``n`` whose one-sided
-    coefficients (:func:`fourier_coefficients`) are given: zero below ``lowest_mode``."""
-    positive = np.zeros(n, dtype=complex)
+    coefficients (:func:`fourier_coefficients`, last axis) are given: zero below ``lowest_mode``."""
+    positive = np.zeros(coefficients.shape[:-1] + (n,), dtype=complex)
     top = (n + 1) // 2  # modes 1 .. top - 1 have a negative-frequency twin
-    positive[:top] = 2.0 * coefficients[:top]
-    positive[0] = coefficients[0]
+    positive[..., :top] = 2.0 * coefficients[..., :top]
+    positive[..., 0] = coefficients[..., 0]
     if n % 2 == 0:
-        positive[n // 2] = coefficients[n // 2]
-    positive[:lowest_mode] = 0.0
-    return np.fft.ifft(positive) * n
+        positive[..., n // 2] = coefficients[..., n // 2]
+    positive[..., :lowest_mode] = 0.0
+    return np.fft.ifft(positive, axis=-1) * n
 
 
 def analytic_signal(u: np.ndarray, lowest_mode: int = 0) -> np.ndarray:

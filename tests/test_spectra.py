@@ -62,3 +62,21 @@ def test_the_detector_transforms_nothing_below_the_threshold():
     outer = StateSpectra(positions).analysis("outer")
     assert detector.detect(positions, 0.01, 20, system.model.a2_at(0.01), outer_spectrum=outer) == []
     assert "power" not in vars(outer)  # a circle: no mode can be near the threshold
+
+
+def test_analyses_made_together_equal_those_made_one_by_one():
+    from mdwrinkle.spectra import defect_measures, transform_together
+
+    rng = np.random.default_rng(5)
+    chains = [chain(0.01 * np.cos(m * ANGLE + 0.3 * np.sin(3 * ANGLE)) + 1e-3 * rng.normal(size=N))
+              for m in (3, 8, 13, 20)]
+    alone = [ChainSpectrum(c) for c in chains]
+    together = [ChainSpectrum(c) for c in chains]
+    together[1].power  # one transformed already: kept as it is
+    transform_together(together)
+    for one, many in zip(alone, together):
+        np.testing.assert_allclose(many.coefficients, one.coefficients, rtol=0, atol=1e-15)
+    defects = defect_measures(together)
+    np.testing.assert_allclose(defects, [one.defect() for one in alone], rtol=1e-12)
+    assert defects[0] > 0.3 > 0.1 > defects[3]  # frequency modulation weighs more on long waves
+    assert defect_measures([]).shape == (0,)
