@@ -13,11 +13,12 @@ Two measurements, in-process, of ``system`` (default: the packaged default syste
    (tests/test_finite_rate.py), so both runs compute the same states.
 2. **Where it goes.**  One more run with each part timed in place (the
    stepper's ``advance``, the detector's ``detect``, each reporter's
-   ``report``, the Fourier analysis, the defect measure, the energy by term,
-   the state checks, the final outputs), each part's own time, less the time
-   of the timed parts inside it, as a share of the stepping.  Timing in place
-   costs a little itself; the parts then sum to the run loop's time less the
-   stepping, up to the loop's own bookkeeping ("the rest").
+   ``report``, the radial displacements and the Fourier transforms, the
+   defect measures, the energy by term, the state checks, the final
+   outputs), each part's own time, less the time of the timed parts inside
+   it, as a share of the stepping.  Timing in place costs a little itself;
+   the parts then sum to the run loop's time less the stepping, up to the
+   loop's own bookkeeping ("the rest").
 
 Usage::
 
@@ -33,6 +34,7 @@ import statistics
 import tempfile
 import time
 
+import mdwrinkle.reporters as reporters_module
 import mdwrinkle.run as run_module
 from mdwrinkle.configuration import apply_overrides, parse_override
 from mdwrinkle.parameters import SystemParameters, default_system, load_system
@@ -105,9 +107,11 @@ def breakdown(system: SystemParameters) -> None:
         run = ShrinkRun(system, folder)
         timed(spent, run.stepper, "advance", "stepping (advance)")
         timed(spent, run.detector, "detect", "detection")
-        timed(spent, ChainSpectrum, "__init__", "Fourier analysis of the chains")
-        timed(spent, ChainSpectrum, "defect", "defect measure")
-        timed(spent, run.stepper, "energy_terms", "energy by term")
+        timed(spent, ChainSpectrum, "__init__", "radial displacements")
+        timed(spent, ChainSpectrum.coefficients, "func", "Fourier transforms, one by one")
+        timed(spent, reporters_module, "transform_together", "Fourier transforms of a block")
+        timed(spent, reporters_module, "defect_measures", "defect measures of a block")
+        timed(spent, run.stepper.engine, "energy_terms", "energy by term")
         timed(spent, run, "finish", "final outputs (finish)")
         timed(spent, run_module, "check_state", "state checks")
         for reporter in run.reporters:
