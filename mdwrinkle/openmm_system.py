@@ -33,13 +33,13 @@ from mdwrinkle.geometry import to_xyz
 from mdwrinkle.parameters import ModelParameters
 from mdwrinkle.reference import TERMS
 
-#: Force group of each term of Eq. (sim), then of each term of ``[model.extra]``.
 #: OpenMM's units, which carry the paper's dimensionless ones 1 to 1 (made once: a
 #: unit built at each query costs more than the force evaluation of a spring term).
 LENGTH_UNIT = unit.nanometer
 ENERGY_UNIT = unit.kilojoule_per_mole
 FORCE_UNIT = unit.kilojoule_per_mole / unit.nanometer
 
+#: Force group of each term of Eq. (sim), then of each term of ``[model.extra]``.
 FORCE_GROUPS = {term: group for group, term in enumerate((*TERMS, *TERM_CLASSES))}
 
 #: Name of the context parameter that holds the inner rest length a2.

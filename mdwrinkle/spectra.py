@@ -41,7 +41,11 @@ def power_spectrum(displacement: np.ndarray) -> np.ndarray:
     """One-sided power ``|u_n|^2`` for n = 0 .. N//2, normalized so that a pure mode
     ``u_i = A cos(2 pi n i / N)`` (0 < n < N/2) has power ``A^2 / 4`` in that bin
     and an amplitude ``2 sqrt(P)`` = A."""
-    coefficients = fourier_coefficients(displacement)
+    return _power_of(fourier_coefficients(displacement))
+
+
+def _power_of(coefficients: np.ndarray) -> np.ndarray:
+    """``|u_n|^2`` of Fourier coefficients."""
     return coefficients.real ** 2 + coefficients.imag ** 2
 
 
@@ -97,8 +101,7 @@ class ChainSpectrum:
     @functools.cached_property
     def power(self) -> np.ndarray:
         """:func:`power_spectrum` of the radial displacement (computed once, when read)."""
-        coefficients = self.coefficients
-        return coefficients.real ** 2 + coefficients.imag ** 2
+        return _power_of(self.coefficients)
 
     @property
     def amplitude_bound(self) -> float:
