@@ -1,7 +1,7 @@
 """Fig. 2 of Concha et al. from synthetic balloons, and the theory's wavelength range.
 
 Generates a synthetic set of balloons from the paper's numbers
-(:func:`mdwrinkle.metrology.synthetic_data`), fits Young's modulus (Fig. 2(b))
+(:func:`mdwrinkle.theory.metrology.synthetic_data`), fits Young's modulus (Fig. 2(b))
 and the power-law exponent (Fig. 2(a)), draws both panels and writes the data
 to the output folder (``--out``, default ``analysis/output/``), prints the wavelength range Eq. (lambda) predicts for
 the paper's balloons (h = 25..160 um), and checks over an ensemble of
@@ -27,8 +27,8 @@ if str(ROOT) not in sys.path:  # run as a script from a source checkout
     sys.path.insert(0, str(ROOT))
 
 import common  # noqa: E402
-from mdwrinkle import continuum  # noqa: E402
-from mdwrinkle import metrology as m  # noqa: E402
+from mdwrinkle.theory import continuum  # noqa: E402
+from mdwrinkle.theory import metrology as m  # noqa: E402
 from mdwrinkle.plots.metrology import plot_fit  # noqa: E402
 
 

@@ -9,7 +9,7 @@ Quasi-static part.  What is timed.  Shrink steps ``a2 -> a2 - delta a2_0`` of th
 "neighbor") with N particles per chain, in the regime that matters:
 
 * start: the closed-form circular equilibrium at strain ``s``
-  (:func:`mdwrinkle.stability.circular_equilibrium`) plus one seeded kick of
+  (:func:`mdwrinkle.theory.stability.circular_equilibrium`) plus one seeded kick of
   RMS ``noise.kick_amplitude`` (the run's symmetry-breaking kick), relaxed by
   each method itself (timed: the "kick" table), then the history is forgotten,
   as the run does after relaxing its initial noise;
@@ -21,10 +21,10 @@ Quasi-static part.  What is timed.  Shrink steps ``a2 -> a2 - delta a2_0`` of th
 Every method has the same convergence rule, RMS force per particle at most
 the tolerance (one value for all N, stated in the output), and after every
 step the accepted state is checked with the NumPy reference forces
-(:func:`mdwrinkle.reference.forces`, untimed): the table shows the worst RMS
+(:func:`mdwrinkle.model.reference.forces`, untimed): the table shows the worst RMS
 and max force over the steps.  Methods:
 
-* ``openmm-<platform>``: :class:`mdwrinkle.relaxation.QuasiStaticRelaxer` on
+* ``openmm-<platform>``: :class:`mdwrinkle.protocols.quasistatic.relaxation.QuasiStaticRelaxer` on
   Reference and CPU (CUDA, OpenCL, HIP, Metal when installed with a device;
   skipped otherwise);
 * ``scipy-lbfgs`` / ``scipy-cg``: :class:`scipy_baseline.BaselineRelaxer` (analysis/scipy_baseline.py),
@@ -33,7 +33,7 @@ and max force over the steps.  Methods:
   loop a user writes by hand; it was mdwrinkle's own guess policy before);
 * ``scipy-lbfgs-breathing``: the same with mdwrinkle's present guess policy,
   to separate the engine from the policy;
-* ``reference-cg``: the paper's Polak-Ribiere CG of :mod:`mdwrinkle.reference`
+* ``reference-cg``: the paper's Polak-Ribiere CG of :mod:`mdwrinkle.model.reference`
   (N = 200 only: it is slow).
 
 Each case is repeated (``--repeats``; the start state is restored, so every
@@ -54,7 +54,7 @@ kT = 1.6667e-16) on every engine of ``finite_rate_engines``: the run's
 explicit OpenMM ``CustomIntegrator`` (Reference, CPU), LAMMPS ``fix
 brownian`` (when ``pip install lammps mpich`` is done; skipped with the
 reason otherwise) at dt = 0.003, and the linearly implicit stepper at its
-automatic dt (:func:`mdwrinkle.implicit.automatic_time_step`).  Full mode:
+automatic dt (:func:`mdwrinkle.protocols.finite_rate.integrators.automatic_time_step`).  Full mode:
 whole runs at N = 200 from the circle to the end of the first generation
 (events and wall time, 4 seeds), and timed windows at N = 200, 2000, 20000
 extrapolated to the same strain.  Quick mode: the N = 200 windows only.
@@ -112,14 +112,14 @@ for _path in (ROOT, ROOT / "analysis"):
 import openmm  # noqa: E402
 import scipy  # noqa: E402
 
-from mdwrinkle import reference  # noqa: E402
-from mdwrinkle.geometry import ring, seeded_noise  # noqa: E402
-from mdwrinkle.implicit import automatic_time_step  # noqa: E402
-from mdwrinkle.openmm_system import OpenMMRings, available_platforms  # noqa: E402
-from mdwrinkle.parameters import ModelParameters, NoiseParameters, ProtocolParameters, SystemParameters  # noqa: E402
-from mdwrinkle.steppers.quasistatic import automatic_tolerance  # noqa: E402
-from mdwrinkle.relaxation import QuasiStaticRelaxer  # noqa: E402
-from mdwrinkle.stability import circular_equilibrium, linear_onset  # noqa: E402
+from mdwrinkle.model import reference  # noqa: E402
+from mdwrinkle.model.geometry import ring, seeded_noise  # noqa: E402
+from mdwrinkle.protocols.finite_rate.integrators import automatic_time_step  # noqa: E402
+from mdwrinkle.model.openmm_system import OpenMMRings, available_platforms  # noqa: E402
+from mdwrinkle.config.schema import ModelParameters, NoiseParameters, ProtocolParameters, SystemParameters  # noqa: E402
+from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance  # noqa: E402
+from mdwrinkle.protocols.quasistatic.relaxation import QuasiStaticRelaxer  # noqa: E402
+from mdwrinkle.theory.stability import circular_equilibrium, linear_onset  # noqa: E402
 
 import finite_rate_engines as finite  # noqa: E402  (analysis/)
 import quasistatic_engines as qs_engines  # noqa: E402  (analysis/)
@@ -218,7 +218,7 @@ class Method:
     """A relaxation loop under test.
 
     ``make(model, positions, a2, tolerance)`` builds an object with the step
-    API of :class:`~mdwrinkle.relaxation.QuasiStaticRelaxer`.
+    API of :class:`~mdwrinkle.protocols.quasistatic.relaxation.QuasiStaticRelaxer`.
     """
 
     name: str

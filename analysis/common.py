@@ -32,7 +32,7 @@ if str(ROOT) not in sys.path:
 
 from mdwrinkle import sweep  # noqa: E402
 from mdwrinkle.cli.sweep import format_row  # noqa: E402
-from mdwrinkle.parameters import SystemParameters, load_system  # noqa: E402
+from mdwrinkle.config.schema import SystemParameters, load_system  # noqa: E402
 
 #: Output folder of the scripts: ``--out`` (:class:`AnalysisParser` sets it), default
 #: ``$MDWRINKLE_ANALYSIS_OUT`` or analysis/output/.

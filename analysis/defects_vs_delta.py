@@ -1,7 +1,7 @@
 """Defects of the first generation against the shrink step delta (claim C5).
 
 The defect measure is summary["events"]["first_generation"]["defect"]
-(mdwrinkle.spectra.defect_measure: std / mean of the local wavelength along
+(mdwrinkle.detect.spectra.defect_measure: std / mean of the local wavelength along
 the outer chain; 0 for a uniform pattern).  For two systems, each delta is a
 shrink run (mdwrinkle.sweep, cached): the literal model at J = 0.5 (Fig. 5
 inset's J, N = 200) and the finite-mode variant "bond_stiff_soft" at J = 0.1.
@@ -10,7 +10,7 @@ delta change the result?).  The rings at the first generation are drawn for
 the smallest and largest delta.
 
 The table also gives the Hessian eigenvalue of the growing mode
-(``growing_eigenvalue``, mdwrinkle.softmode): a positive one means the state
+(``growing_eigenvalue``, mdwrinkle.protocols.quasistatic.softmode): a positive one means the state
 it was computed at was stable, so that "growing mode" is only the softest
 stable mode.
 
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 import common
-from mdwrinkle.summary import RunSummary  # noqa: E402
+from mdwrinkle.runner.summary import RunSummary  # noqa: E402
 from mdwrinkle.plots import draw_rings
 
 

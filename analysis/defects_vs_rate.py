@@ -14,10 +14,10 @@ Two measures, both at the first-generation event (the dominant mode's
 amplitude first exceeds ``events.onset_fraction * a3``; the rings there are
 ``final_state.npz`` ``first_generation_positions``):
 
-* **defect** (:func:`mdwrinkle.spectra.defect_measure`): std / mean of the
+* **defect** (:func:`mdwrinkle.detect.spectra.defect_measure`): std / mean of the
   local wavelength ``N / n_loc(i)`` along the outer chain, ``n_loc`` the local
   mode number from the phase of the analytic signal of the radial
-  displacement (:func:`mdwrinkle.spectra.local_mode_number`); 0 for one
+  displacement (:func:`mdwrinkle.detect.spectra.local_mode_number`); 0 for one
   uniform wavelength, large where domains of different wavelength meet (the
   phase slips of Fig. 3b count as the whole ring's wavelength);
 * **band width**: the power-weighted standard deviation of the mode number
@@ -41,9 +41,9 @@ from pathlib import Path
 import numpy as np
 
 import common
-from mdwrinkle.geometry import split_chains
-from mdwrinkle.parameters import load_system
-from mdwrinkle.spectra import FIRST_SHAPE_MODE, defect_measure, local_mode_number, radial_displacement
+from mdwrinkle.model.geometry import split_chains
+from mdwrinkle.config.schema import load_system
+from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE, defect_measure, local_mode_number, radial_displacement
 
 #: Modes whose power is at least this fraction of the peak make up the band.
 BAND_FRACTION = 0.01

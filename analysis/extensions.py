@@ -46,8 +46,8 @@ for _path in (ROOT, ROOT / "analysis"):
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
 
-from mdwrinkle.parameters import default_system  # noqa: E402
-from mdwrinkle.run import run_shrink  # noqa: E402
+from mdwrinkle.config.schema import default_system  # noqa: E402
+from mdwrinkle.runner.shrink_run import run_shrink  # noqa: E402
 
 from finite_rate_explore import localization  # noqa: E402  (analysis/)
 

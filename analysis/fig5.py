@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 import common
-from mdwrinkle.summary import RunSummary
-from mdwrinkle.stability import linear_onset
+from mdwrinkle.runner.summary import RunSummary
+from mdwrinkle.theory.stability import linear_onset
 
 TINY_MODEL = {"N": 24, "R0": 3.0, "V3": 1.0}
 
@@ -45,7 +45,7 @@ def setups(args):
 def growing_eigenvalue(row: dict) -> float | None:
     """Hessian eigenvalue of the first generation's growing mode (summary.json), or None.
 
-    Negative: the mode was unstable where it was computed (mdwrinkle.softmode);
+    Negative: the mode was unstable where it was computed (mdwrinkle.protocols.quasistatic.softmode);
     positive: that state was stable and the "growing mode" is only its softest mode.
     """
     folder = Path(row.get("folder") or "")

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import common
-from mdwrinkle.parameters import load_system
+from mdwrinkle.config.schema import load_system
 
 
 #: Shrink step of --quick.  Kept below noise.kick_interval (1e-3): with one

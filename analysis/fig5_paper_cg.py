@@ -1,6 +1,6 @@
 """Fig. 5 and its inset under the paper's protocol: Numerical Recipes' CG at delta = 1e-5, read by the paper's detector.
 
-Issue 16.  Every run is ``protocol.kind = "paper_cg"`` (mdwrinkle.numerical_recipes:
+Issue 16.  Every run is ``protocol.kind = "paper_cg"`` (mdwrinkle.protocols.paper_cg.numerical_recipes:
 frprmn with linmin, ITMAX = 200 and "continue" at the cap, no kicks) read with
 ``events.detector = "prominence"`` (a peak that stands out of the spectrum and
 grew in each of the last four intervals of 1e-3 strain, from s = 0.01 on).  Beside it, the
@@ -43,8 +43,8 @@ from pathlib import Path
 import numpy as np
 
 import common
-from mdwrinkle.parameters import load_system
-from mdwrinkle.summary import RunSummary
+from mdwrinkle.config.schema import load_system
+from mdwrinkle.runner.summary import RunSummary
 
 #: The paper's detector, as a system change.
 PROMINENCE = {"detector": "prominence"}

@@ -13,9 +13,9 @@ mean compression behind a2(t), :func:`lagged_strain`) plus a margin, so that
 slow points do not run to needlessly large strains.
 
 Drawn and tabulated against J: the first-generation onset strain (Eq. sim's
-rings, events of mdwrinkle.events), the second generation where any, the
+rings, events of mdwrinkle.detect.events), the second generation where any, the
 breakdown, the quasi-static linear onset ``s_c(J)`` of
-:func:`mdwrinkle.stability.linear_onset` (the zero-rate limit), and the
+:func:`mdwrinkle.theory.stability.linear_onset` (the zero-rate limit), and the
 first-generation mode beside ``n_c(J)``.  Fits ``s = A J^beta`` (log-log
 least squares, beta +- its standard error; analysis/common.py) per rate, over
 all J and over the J whose first-generation mode is off the lattice limit
@@ -38,10 +38,10 @@ import math
 import numpy as np
 
 import common
-from mdwrinkle.events import OnsetCriteria
-from mdwrinkle.parameters import ModelParameters, SystemParameters, load_system
-from mdwrinkle.spectra import FIRST_SHAPE_MODE
-from mdwrinkle.stability import dispersion, linear_onset, mode_eigenvalues, with_J
+from mdwrinkle.detect.events import OnsetCriteria
+from mdwrinkle.config.schema import ModelParameters, SystemParameters, load_system
+from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE
+from mdwrinkle.theory.stability import dispersion, linear_onset, mode_eigenvalues, with_J
 
 SYSTEM = common.ROOT / "mdwrinkle" / "systems" / "default.toml"
 
@@ -101,7 +101,7 @@ def dispersion_table(model: ModelParameters, max_strain: float, ds: float = 1e-3
     """``(strains, eigenvalues)``: ``lambda_n(s)`` of the circular state on ``0, ds, .. >= max_strain``.
 
     ``lambda_n`` is the lowest Hessian eigenvalue of mode ``n``
-    (:func:`mdwrinkle.stability.dispersion`, Eq. sim); zero modes give +inf.
+    (:func:`mdwrinkle.theory.stability.dispersion`, Eq. sim); zero modes give +inf.
     """
     strains = np.arange(0.0, max_strain + ds * 1.5, ds)
     return strains, np.array([np.nan_to_num(dispersion(model, s), nan=np.inf) for s in strains])
@@ -111,7 +111,7 @@ def breathing_time(model: ModelParameters) -> float:
     """Relaxation time ``1 / lambda`` of the uniform (n = 0) breathing of the stress-free rings.
 
     ``lambda`` is the smallest n = 0 eigenvalue at s = 0 that is not a zero
-    mode (:func:`mdwrinkle.stability.mode_eigenvalues`; the relative rotation
+    mode (:func:`mdwrinkle.theory.stability.mode_eigenvalues`; the relative rotation
     of the two chains is free at s = 0).  It scales as ``1/R^2``: 0.0508 at
     N = 200, R0 = 15, 0.0057 at N = 600, R0 = 45 (default springs).
     """

@@ -5,11 +5,11 @@ Every engine integrates the overdamped flow of Eq. (sim) while a2 shrinks,
 ``advance(n_steps)``, ``positions`` ((2N, 2), outer chain first), ``step``
 and ``strain``:
 
-* ``implicit``: :class:`mdwrinkle.implicit.LinearlyImplicitStepper`;
-* ``explicit``: :class:`mdwrinkle.implicit.ExplicitEulerStepper` (NumPy);
+* ``implicit``: :class:`mdwrinkle.protocols.finite_rate.integrators.LinearlyImplicitStepper`;
+* ``explicit``: :class:`mdwrinkle.protocols.finite_rate.integrators.ExplicitEulerStepper` (NumPy);
 * ``openmm-explicit``: the run's ``CustomIntegrator``
-  (:func:`mdwrinkle.steppers.finite_rate.overdamped_integrator`) on an
-  :class:`mdwrinkle.openmm_system.OpenMMRings` context, any platform;
+  (:func:`mdwrinkle.protocols.finite_rate.explicit_stepper.overdamped_integrator`) on an
+  :class:`mdwrinkle.model.openmm_system.OpenMMRings` context, any platform;
 * ``lammps``: LAMMPS ``fix brownian`` (``gamma_t 1``, Gaussian noise,
   ``x += dt F + sqrt(2 kT dt) xi``), ``bond_style harmonic`` (``K (r - r0)^2``:
   K = V), ``angle_style cosine`` (``K (1 + cos theta)`` = ``-J n_{i+1}.n_i + J``
@@ -17,7 +17,7 @@ and ``strain``:
   ``fix adapt ... bond harmonic r0`` from ``a2_0 (1 - rate dt step)``.
   Optional (``pip install lammps mpich``); :func:`lammps_available` says why not.
 
-:func:`run_events` reads the run's events (:class:`mdwrinkle.events.EventDetector`)
+:func:`run_events` reads the run's events (:class:`mdwrinkle.detect.events.EventDetector`)
 every ``CHECK_STRAIN`` of strain.
 """
 
@@ -33,11 +33,11 @@ from pathlib import Path
 import numpy as np
 
 from mdwrinkle.errors import RunFailure
-from mdwrinkle.events import EventDetector
-from mdwrinkle.geometry import initial_positions, seeded_noise, split_chains
-from mdwrinkle.implicit import ExplicitEulerStepper, LinearlyImplicitStepper
-from mdwrinkle.parameters import ModelParameters, SystemParameters
-from mdwrinkle.spectra import dominant_mode
+from mdwrinkle.detect.events import EventDetector
+from mdwrinkle.model.geometry import initial_positions, seeded_noise, split_chains
+from mdwrinkle.protocols.finite_rate.integrators import ExplicitEulerStepper, LinearlyImplicitStepper
+from mdwrinkle.config.schema import ModelParameters, SystemParameters
+from mdwrinkle.detect.spectra import dominant_mode
 
 #: Issue 9's finite-mode system (N = 200); other N scale R0 with N (same spacing).
 MODEL = dict(N=200, R0=15.0, a3=0.3, V1=50.0, V2=2.0, V3=1.0, J=0.01, bending="bond")
@@ -68,8 +68,8 @@ class OpenMMExplicit:
     def __init__(self, model, positions, *, rate, dt, temperature, seed, platform="Reference"):
         import openmm
 
-        from mdwrinkle.openmm_system import OpenMMRings
-        from mdwrinkle.steppers.finite_rate import overdamped_integrator
+        from mdwrinkle.model.openmm_system import OpenMMRings
+        from mdwrinkle.protocols.finite_rate.explicit_stepper import overdamped_integrator
 
         self.integrator = overdamped_integrator(model, dt, rate, temperature, seed + 1)
         self.rings = OpenMMRings(model, positions, a2=model.a2_0, platform=platform,
@@ -205,7 +205,7 @@ def run_events(engine, model: ModelParameters, *, stop_after: str = "second",
                max_strain: float = MAX_STRAIN) -> dict:
     """Advance ``engine`` to the second generation (or the first), reading events every CHECK_STRAIN.
 
-    The events are the run's own (:class:`mdwrinkle.events.EventDetector`,
+    The events are the run's own (:class:`mdwrinkle.detect.events.EventDetector`,
     default ``[events]``: threshold 0.01 a3, the first generation's band
     followed within 15 %, a second generation at n <= 0.8 n1 above the
     band's peak; breakdown = chains crossing).  Also recorded, and waited

@@ -3,12 +3,12 @@
 For each candidate system (changes to :data:`BASE`, a finite-rate bond-normal
 ring) the script
 
-1. places the linear onset ``s_c, n_c`` (:func:`mdwrinkle.stability.linear_onset`)
+1. places the linear onset ``s_c, n_c`` (:func:`mdwrinkle.theory.stability.linear_onset`)
    and the *linear-growth prediction* of the first generation: every mode n
    of the circle grows as ``exp(-int lambda_n(s) ds / rate)``
-   (:func:`mdwrinkle.stability.dispersion`) from an amplitude :data:`A0`;
+   (:func:`mdwrinkle.theory.stability.dispersion`) from an amplitude :data:`A0`;
    the predicted onset is where the first mode passes ``onset_fraction * a3``;
-2. runs the shrink (``protocol.kind = "finite_rate"``, :func:`mdwrinkle.run.run_shrink`);
+2. runs the shrink (``protocol.kind = "finite_rate"``, :func:`mdwrinkle.runner.shrink_run.run_shrink`);
 3. reads the events (summary.json) and judges the second generation honestly:
 
    * ``pr``: participation ratio ``(sum u^2)^2 / (N sum u^4)`` of the outer
@@ -53,13 +53,13 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from mdwrinkle.summary import RunSummary  # noqa: E402
-from mdwrinkle.events import OnsetCriteria  # noqa: E402
-from mdwrinkle.geometry import split_chains  # noqa: E402
-from mdwrinkle.parameters import system_from_dict  # noqa: E402
-from mdwrinkle.run import run_shrink  # noqa: E402
-from mdwrinkle.spectra import FIRST_SHAPE_MODE, radial_displacement  # noqa: E402
-from mdwrinkle.stability import dispersion, linear_onset  # noqa: E402
+from mdwrinkle.runner.summary import RunSummary  # noqa: E402
+from mdwrinkle.detect.events import OnsetCriteria  # noqa: E402
+from mdwrinkle.model.geometry import split_chains  # noqa: E402
+from mdwrinkle.config.schema import system_from_dict  # noqa: E402
+from mdwrinkle.runner.shrink_run import run_shrink  # noqa: E402
+from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE, radial_displacement  # noqa: E402
+from mdwrinkle.theory.stability import dispersion, linear_onset  # noqa: E402
 
 #: The lead's rate-series system (/tmp/fr/base.toml): bond normals, equation's
 #: pairing V = 50, 2, 1, N = 200, R0 = 15, a3 = 0.3, J = 0.01, rate 2e-4.

@@ -7,13 +7,13 @@ does).  The flow is x' = F(x; a2(t)) + sqrt(2 kT) xi (Eq. sim, mobility 1).
 
 Reference trajectory: explicit Euler at dt = 0.003 inside OpenMM (the
 run's ``CustomIntegrator``, Reference platform, ``openmm-explicit``); the
-NumPy explicit Euler (:class:`mdwrinkle.implicit.ExplicitEulerStepper`) at
+NumPy explicit Euler (:class:`mdwrinkle.protocols.finite_rate.integrators.ExplicitEulerStepper`) at
 dt = 0.003 and 0.0015 checks it and its convergence in dt (full mode).  Schemes: linearly implicit Euler
-(:class:`mdwrinkle.implicit.LinearlyImplicitStepper`) at several dt, with
+(:class:`mdwrinkle.protocols.finite_rate.integrators.LinearlyImplicitStepper`) at several dt, with
 the Hessian refactored every step or every few steps (``jacobian_every``).
 
 Events, read every 2e-4 of strain by the run's own detector
-(:class:`mdwrinkle.events.EventDetector`, default ``[events]``): the first
+(:class:`mdwrinkle.detect.events.EventDetector`, default ``[events]``): the first
 generation (dominant outer mode amplitude above 0.01 a3 = 0.003) and the
 second (a peak at n <= 0.8 n1 above the first generation's band, the band
 followed as it drifts).  "Equal accuracy" (issue 12): the mean

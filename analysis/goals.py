@@ -5,7 +5,7 @@ imports included (what a user waits for), run one after the other:
 
 1. **Finite rate** (issue 18's case: bond normals, V = 50, 2, 1, J = 0.02,
    N = 200, rate 2e-4, to s = 0.26 or the breakdown): ``mdwrinkle run`` at the
-   finite-rate default delta (``parameters.DEFAULT_DELTA``, dt automatic)
+   finite-rate default delta (``the protocol's default_delta``, dt automatic)
    against LAMMPS ``fix brownian`` at dt = 0.003
    (``finite_rate_engines.LammpsBrownian`` and its event loop
    ``run_events``, the run's own event detector every 2e-4 of strain).
@@ -112,7 +112,7 @@ LAMMPS_FINITE = """
 import json, sys
 sys.path.insert(0, {analysis!r})
 import finite_rate_engines as finite
-from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.config.schema import ModelParameters
 ok, why = finite.lammps_available()
 if not ok:
     print(json.dumps({{"skipped": why}})); sys.exit(0)
@@ -129,9 +129,9 @@ import json, sys
 sys.path.insert(0, {analysis!r})
 import finite_rate_engines as finite
 import quasistatic_engines as qs
-from mdwrinkle.geometry import initial_positions, seeded_noise
-from mdwrinkle.parameters import ModelParameters, system_from_dict
-from mdwrinkle.steppers.quasistatic import automatic_tolerance
+from mdwrinkle.model.geometry import initial_positions, seeded_noise
+from mdwrinkle.config.schema import ModelParameters, system_from_dict
+from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance
 ok, why = finite.lammps_available()
 if not ok:
     print(json.dumps({{"skipped": why}})); sys.exit(0)
@@ -162,7 +162,7 @@ def lammps_process(script: str) -> dict:
 
 def finite_goal(work: Path, max_strain: float, fine_looks: bool, finer=FINER_DELTAS) -> dict:
     """Goal 1: the finite-rate case, mdwrinkle at several deltas, LAMMPS fix brownian."""
-    from mdwrinkle.parameters import DEFAULT_DELTA
+    from mdwrinkle.protocols.registry import get_protocol
 
     rows = []
     for delta in (None, *finer, *((1e-5,) if fine_looks else ())):
@@ -173,7 +173,7 @@ def finite_goal(work: Path, max_strain: float, fine_looks: bool, finer=FINER_DEL
         path.write_text(toml({"model": FINITE_MODEL, "protocol": protocol}))
         result = mdwrinkle_run(path, work / f"finite_{delta}", "--no-plots")
         stepper = result["summary"]["stepper"]
-        rows.append({"delta": DEFAULT_DELTA["finite_rate"] if delta is None else delta,
+        rows.append({"delta": get_protocol("finite_rate").default_delta if delta is None else delta,
                      "default": delta is None, "wall_s": result["wall_s"], "dt": stepper["dt"],
                      **event_strains(result["summary"])})
     script = LAMMPS_FINITE.format(analysis=str(ANALYSIS), model=FINITE_MODEL, rate=FINITE_RATE,
@@ -192,7 +192,7 @@ def quasistatic_goal(work: Path, steps: int) -> dict:
     path = work / "quasistatic.toml"
     path.write_text(toml(tables))
     result = mdwrinkle_run(path, work / "quasistatic", "--no-plots")
-    from mdwrinkle.parameters import load_system
+    from mdwrinkle.config.schema import load_system
 
     system = load_system(path).to_dict()
     lammps = lammps_process(LAMMPS_QUASISTATIC.format(analysis=str(ANALYSIS), system=system,
@@ -215,8 +215,8 @@ def default_run_goal(work: Path, max_strain: float | None) -> dict:
 
 FIRST_STEP = """
 import sys, time
-from mdwrinkle.parameters import default_system
-from mdwrinkle.run import ShrinkRun
+from mdwrinkle.config.schema import default_system
+from mdwrinkle.runner.shrink_run import ShrinkRun
 run = ShrinkRun(default_system(), sys.argv[1], overwrite=True)
 run.run(max_steps=1, on_step=lambda step: print(time.time()))
 """

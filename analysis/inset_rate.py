@@ -10,7 +10,7 @@ Reading: systems/fig5_inset_finite_mode.toml (bond normals, V = 50, 50, 3,
 N = 600, J = 0.5: linear stability s_c = 0.254, n_c = 26, the finite-mode
 reading closest to the paper's n ~ 27; the literal reading goes unstable in
 the zigzag n = 300) with ``protocol.kind = "finite_rate"`` (scheme "auto").
-The script checks the onset with :func:`mdwrinkle.stability.linear_onset`.
+The script checks the onset with :func:`mdwrinkle.theory.stability.linear_onset`.
 
 Rates.  At N = 600 the breathing mode (n = 0) of the stiff rings relaxes
 slowly (Hessian eigenvalue 0.011: time 91), so the rings lag the shrink by
@@ -41,9 +41,9 @@ from pathlib import Path
 import numpy as np
 
 import common
-from mdwrinkle.parameters import load_system
-from mdwrinkle.spectra import FIRST_SHAPE_MODE
-from mdwrinkle.stability import linear_onset
+from mdwrinkle.config.schema import load_system
+from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE
+from mdwrinkle.theory.stability import linear_onset
 
 #: The paper's ratio of the peak after the second generation to the
 #: first-generation peak before it (Fig. 5 caption: "scaled by 10^7").

@@ -47,10 +47,10 @@ for path in (ROOT, ROOT / "analysis"):
 import finite_rate_engines as finite  # noqa: E402
 from quasistatic_engines import LammpsCG  # noqa: E402
 
-from mdwrinkle import reference  # noqa: E402
-from mdwrinkle.geometry import initial_positions, seeded_noise  # noqa: E402
-from mdwrinkle.parameters import load_system  # noqa: E402
-from mdwrinkle.steppers import make_stepper  # noqa: E402
+from mdwrinkle.model import reference  # noqa: E402
+from mdwrinkle.model.geometry import initial_positions, seeded_noise  # noqa: E402
+from mdwrinkle.config.schema import load_system  # noqa: E402
+from mdwrinkle.protocols import make_stepper  # noqa: E402
 
 SYSTEM = ROOT / "systems" / "paper_cg.toml"
 

@@ -18,7 +18,7 @@ cores.  So the runs use a coarse delta (--quick: 1e-3 at three ftol values,
 and 5e-4 at ftol 1e-8, the cheapest) and the rest is extrapolated:
 
 1. **CG iterations per step on the circle** (before the onset) against delta,
-   measured directly with :func:`mdwrinkle.reference.conjugate_gradient`
+   measured directly with :func:`mdwrinkle.model.reference.conjugate_gradient`
    (20 steps from the circular equilibrium at s = 0.05, the stepper's call),
    fitted by a power law and extrapolated to delta = 1e-5;
 2. **near the saddle**: the runs' ``work`` column (CG iterations per step)
@@ -45,11 +45,11 @@ from pathlib import Path
 import numpy as np
 
 import common
-from mdwrinkle import reference
-from mdwrinkle.geometry import ring, seeded_noise
-from mdwrinkle.parameters import load_system
-from mdwrinkle.spectra import FIRST_SHAPE_MODE
-from mdwrinkle.stability import circular_equilibrium, linear_onset
+from mdwrinkle.model import reference
+from mdwrinkle.model.geometry import ring, seeded_noise
+from mdwrinkle.config.schema import load_system
+from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE
+from mdwrinkle.theory.stability import circular_equilibrium, linear_onset
 
 #: Power over the circle's level that marks the growth onset (amplitude x 5.5):
 #: low enough that paper_cg's pattern (n = 52 grows ~x100 in power before the
@@ -95,8 +95,8 @@ def circle_cost(base, delta: float, ftol: float, steps: int = CIRCLE_STEPS) -> t
 
     The start is the circular equilibrium (two regular N-gons) plus the run's
     initial noise, relaxed once; then ``steps`` steps of ``delta``, each a
-    call of :func:`mdwrinkle.reference.conjugate_gradient` with ``ftol`` from
-    the previous state, as :class:`mdwrinkle.steppers.paper_cg.PaperCGStepper` does.
+    call of :func:`mdwrinkle.model.reference.conjugate_gradient` with ``ftol`` from
+    the previous state, as :class:`mdwrinkle.protocols.paper_cg.stepper.PaperCGStepper` does.
     """
     model = base.model
     r1, r2 = circular_equilibrium(model, CIRCLE_STRAIN)

@@ -3,13 +3,13 @@
 Measured on the literal Fig. 5 system (systems/fig5.toml: N = 200, J = 0.5,
 "neighbor", V = 50, 2, 30) with the protocol of the sweeps
 (``common.QUICK_PROTOCOL``, platform Reference) at delta = 1e-5.  "run" is
-``ShrinkRun.run`` (mdwrinkle.run): the relaxer's starting guesses, OpenMM
+``ShrinkRun.run`` (mdwrinkle.runner.shrink_run): the relaxer's starting guesses, OpenMM
 L-BFGS where they are not converged, the kicks, events and observables.
 
 1. **run from s = 0**: a few hundred steps from the stress-free start.
 2. **run just below the onset**: the same, started at step
    ``k0 = floor(s_c / delta) - steps - margin`` from the closed-form circular
-   equilibrium (:func:`mdwrinkle.stability.circular_equilibrium`, two regular
+   equilibrium (:func:`mdwrinkle.theory.stability.circular_equilibrium`, two regular
    N-gons) plus one symmetry-breaking kick (``noise.kick_amplitude``, seeded
    with draw k0) relaxed to the tolerance (untimed), as a continuous run
    carries; the relaxer's history is set to the circle's shrink response.
@@ -18,10 +18,10 @@ L-BFGS where they are not converged, the kicks, events and observables.
    first-generation state (zigzag, s = 0.081) of the delta = 5e-4 run of
    ``defects_vs_delta.py --quick`` (literal, J = 0.5), continued at
    delta = 1e-5 (history: none; the first generation counts as fired).
-4. **Conjugate gradients** (:func:`mdwrinkle.reference.conjugate_gradient`,
+4. **Conjugate gradients** (:func:`mdwrinkle.model.reference.conjugate_gradient`,
    the paper's minimizer, NumPy forces) for a few steps from the starts of
    (1) and (2), with the run's RMS-force tolerance
-   (:func:`mdwrinkle.steppers.quasistatic.automatic_tolerance`) and the extrapolated
+   (:func:`mdwrinkle.protocols.quasistatic.stepper.automatic_tolerance`) and the extrapolated
    guess ``2 x_k - x_{k-1}``, plus one step with a kick (the run kicks
    every ``kick_every`` steps).
 
@@ -63,13 +63,13 @@ if str(ROOT) not in sys.path:
 
 import common  # noqa: E402
 from mdwrinkle import sweep  # noqa: E402
-from mdwrinkle.geometry import initial_positions, ring, seeded_noise, split_chains  # noqa: E402
-from mdwrinkle.parameters import SystemParameters  # noqa: E402
-from mdwrinkle.run import ShrinkRun, kick_every  # noqa: E402
-from mdwrinkle.steppers.quasistatic import automatic_tolerance  # noqa: E402
-from mdwrinkle.reference import conjugate_gradient  # noqa: E402
-from mdwrinkle.spectra import dominant_mode  # noqa: E402
-from mdwrinkle.stability import circular_equilibrium, linear_onset  # noqa: E402
+from mdwrinkle.model.geometry import initial_positions, ring, seeded_noise, split_chains  # noqa: E402
+from mdwrinkle.config.schema import SystemParameters  # noqa: E402
+from mdwrinkle.runner.shrink_run import ShrinkRun, kick_every  # noqa: E402
+from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance  # noqa: E402
+from mdwrinkle.model.reference import conjugate_gradient  # noqa: E402
+from mdwrinkle.detect.spectra import dominant_mode  # noqa: E402
+from mdwrinkle.theory.stability import circular_equilibrium, linear_onset  # noqa: E402
 
 #: Strain steps left between the end of the near-onset run and s_c.
 ONSET_MARGIN_STEPS = 20
@@ -213,7 +213,7 @@ def time_cg(system: SystemParameters, steps: int, start_step: int = 0,
     circular equilibrium of :func:`kicked_circle` at ``start_step``, relaxed
     by CG (untimed), with the circle's shrink response as history.  Each
     step sets a2, starts from ``2 x_k - x_{k-1}`` and minimizes, like
-    :meth:`mdwrinkle.relaxation.QuasiStaticRelaxer.relax`.  ``steps`` plain
+    :meth:`mdwrinkle.protocols.quasistatic.relaxation.QuasiStaticRelaxer.relax`.  ``steps`` plain
     steps are timed (fewer if ``max_seconds`` is spent), then one step with a
     symmetry-breaking kick (``noise.kick_amplitude``) added to the guess, as
     the run does every ``kick_every`` steps.

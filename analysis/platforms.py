@@ -1,7 +1,7 @@
 """Which engine and OpenMM platform each protocol should run on (issue 17 items 4-5).
 
 Every protocol takes its energies and forces from one engine
-(:mod:`mdwrinkle.engine`: ``protocol.engine = "openmm"`` on
+(:mod:`mdwrinkle.model.engine`: ``protocol.engine = "openmm"`` on
 ``protocol.platform``, or ``"reference"``, the NumPy reference).  This script
 measures, for each protocol and N:
 
@@ -89,13 +89,13 @@ if str(ROOT) not in sys.path:
 
 import openmm  # noqa: E402
 
-from mdwrinkle import reference  # noqa: E402
-from mdwrinkle.engine import make_engine  # noqa: E402
+from mdwrinkle.model import reference  # noqa: E402
+from mdwrinkle.model.engine import make_engine  # noqa: E402
 from mdwrinkle.errors import MdwrinkleError  # noqa: E402
-from mdwrinkle.geometry import ring, seeded_noise  # noqa: E402
-from mdwrinkle.parameters import SystemParameters, default_system  # noqa: E402
-from mdwrinkle.stability import circular_equilibrium  # noqa: E402
-from mdwrinkle.steppers import make_stepper  # noqa: E402
+from mdwrinkle.model.geometry import ring, seeded_noise  # noqa: E402
+from mdwrinkle.config.schema import SystemParameters, default_system  # noqa: E402
+from mdwrinkle.theory.stability import circular_equilibrium  # noqa: E402
+from mdwrinkle.protocols import make_stepper  # noqa: E402
 
 OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ROOT / "analysis" / "output"))
 
@@ -279,7 +279,7 @@ def agreement(settings: Settings, out: Path, protocols: list[str], others: tuple
     """Events of each protocol on OpenMM Reference and on each platform of ``others`` (CPU, or
     the GPU platforms with their :data:`GPU_PRECISION`) for one small system (the NumPy
     engine's are tests/test_engine.py's)."""
-    from mdwrinkle.run import run_shrink
+    from mdwrinkle.runner.shrink_run import run_shrink
 
     results = {}
     for protocol in [p for p in settings.agreement_protocols or PROTOCOLS if p in protocols]:
@@ -332,8 +332,8 @@ def verdict(runs: dict, other: str = "CPU") -> str:
 # ------------------------------------------------------------------ before / after
 WHOLE_RUN_DRIVER = """
 import json, sys, time
-from mdwrinkle.parameters import load_system
-from mdwrinkle.run import run_shrink
+from mdwrinkle.config.schema import load_system
+from mdwrinkle.runner.shrink_run import run_shrink
 system = load_system(sys.argv[1])
 t0 = time.perf_counter()
 summary = run_shrink(system, sys.argv[2], overwrite=True)

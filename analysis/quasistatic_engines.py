@@ -5,7 +5,7 @@ The system: the bond-normal finite-mode reading of Eq. (sim) of
 a3 = 0.3, V = 50, 50, 30, J = 0.1, bond normals: linear onset s_c = 0.119,
 n_c = 44), other N with R0 = 15 N / 200 (same spacing, so the same a2_0,
 tolerance and onset strain, n_c scaling with N).  The schedule is the run's
-(:class:`mdwrinkle.run.ShrinkRun`): the initial noise (RMS 1e-6, draw 0 of
+(:class:`mdwrinkle.runner.shrink_run.ShrinkRun`): the initial noise (RMS 1e-6, draw 0 of
 seed 0) relaxed at s = 0, history forgotten, then steps of ``DELTA`` with a
 kick (RMS 3e-4, ``seeded_noise(..., seed, draw=step)``) every ``KICK_EVERY``
 steps, to ``MAX_STRAIN``.
@@ -17,7 +17,7 @@ and a category:
 * ``circle``: no kick, before the first generation: the breathing guess;
 * ``kick``: a kicked step before the first generation;
 * ``post-onset``: every step past the linear onset s_c
-  (:func:`mdwrinkle.stability.linear_onset`), kicked or not.  (The run's
+  (:func:`mdwrinkle.theory.stability.linear_onset`), kicked or not.  (The run's
   event detector is not used for this: in this system the first unstable
   step collapses the rings into a multiply wound coil, nearly circular about
   its centre, that neither the spectral onset nor the local crossing test
@@ -25,7 +25,7 @@ and a category:
 
 :func:`replay` then relaxes chosen steps with any engine from exactly those
 states, timing each and checking the result with the reference forces
-(:func:`mdwrinkle.reference.forces`).  Engines: the mdwrinkle relaxer
+(:func:`mdwrinkle.model.reference.forces`).  Engines: the mdwrinkle relaxer
 (``QuasiStaticRelaxer``, ``minimizer = "lbfgs"`` or ``"newton"``) and LAMMPS's
 conjugate gradients (:class:`LammpsCG`, optional).
 """
@@ -41,14 +41,14 @@ import numpy as np
 
 import finite_rate_engines as finite  # analysis/: LAMMPS loader and data file
 
-from mdwrinkle import reference
+from mdwrinkle.model import reference
 from mdwrinkle.errors import RunFailure
-from mdwrinkle.events import EventDetector, chains_cross
-from mdwrinkle.geometry import initial_positions, seeded_noise
-from mdwrinkle.parameters import ModelParameters, SystemParameters
-from mdwrinkle.relaxation import QuasiStaticRelaxer, starting_guesses
-from mdwrinkle.stability import linear_onset
-from mdwrinkle.steppers.quasistatic import automatic_tolerance
+from mdwrinkle.detect.events import EventDetector, chains_cross
+from mdwrinkle.model.geometry import initial_positions, seeded_noise
+from mdwrinkle.config.schema import ModelParameters, SystemParameters
+from mdwrinkle.protocols.quasistatic.relaxation import QuasiStaticRelaxer, starting_guesses
+from mdwrinkle.theory.stability import linear_onset
+from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance
 
 #: tests/test_run.py::ONSET_SYSTEMS["finite_mode"] at N = 200.
 MODEL = dict(N=200, R0=15.0, J=0.1, V1=50.0, V2=50.0, V3=30.0, bending="bond")

@@ -3,7 +3,7 @@
 Two measurements, in-process, of ``system`` (default: the packaged default system):
 
 1. **The share** (the goal's number).  ``--repeats`` pairs, in alternation, of
-   a whole run (:meth:`mdwrinkle.run.ShrinkRun.run`: stepping, state checks,
+   a whole run (:meth:`mdwrinkle.runner.shrink_run.ShrinkRun.run`: stepping, state checks,
    detection, every reporter, checkpoints, the final outputs) and of the
    stepping alone (the same stepper advanced through the same looks, nothing
    else).  Their difference is everything that is not stepping, the slowing
@@ -34,12 +34,12 @@ import statistics
 import tempfile
 import time
 
-import mdwrinkle.reporters as reporters_module
-import mdwrinkle.run as run_module
-from mdwrinkle.configuration import apply_overrides, parse_override
-from mdwrinkle.parameters import SystemParameters, default_system, load_system
-from mdwrinkle.run import ShrinkRun
-from mdwrinkle.spectra import ChainSpectrum
+import mdwrinkle.runner.reporters as reporters_module
+import mdwrinkle.runner.shrink_run as run_module
+from mdwrinkle.config.overrides import apply_overrides, parse_override
+from mdwrinkle.config.schema import SystemParameters, default_system, load_system
+from mdwrinkle.runner.shrink_run import ShrinkRun
+from mdwrinkle.detect.spectra import ChainSpectrum
 
 
 def timed(spent: collections.Counter, obj, name: str, label: str,

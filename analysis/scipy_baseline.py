@@ -1,18 +1,18 @@
 """A hand-written relaxation loop on NumPy and SciPy: the baseline of ``analysis/benchmark.py``.
 
 What a user without OpenMM would write for the shrink protocol of Eq. (sim):
-the vectorized NumPy energy and forces of :mod:`mdwrinkle.reference`
-(:func:`~mdwrinkle.reference.forces` with a round-off-free energy by default,
-or :func:`~mdwrinkle.reference.energy_and_forces` in one pass: see "Precise
+the vectorized NumPy energy and forces of :mod:`mdwrinkle.model.reference`
+(:func:`~mdwrinkle.model.reference.forces` with a round-off-free energy by default,
+or :func:`~mdwrinkle.model.reference.energy_and_forces` in one pass: see "Precise
 energy"), ``scipy.optimize.minimize(..., jac=True)`` with L-BFGS-B or CG (or the
-reference's Polak-Ribiere CG, :func:`~mdwrinkle.reference.conjugate_gradient`,
+reference's Polak-Ribiere CG, :func:`~mdwrinkle.model.reference.conjugate_gradient`,
 the paper's minimizer), and a starting guess per step.  :class:`BaselineRelaxer`
-has the step API of :class:`mdwrinkle.relaxation.QuasiStaticRelaxer`
+has the step API of :class:`mdwrinkle.protocols.quasistatic.relaxation.QuasiStaticRelaxer`
 (``relax``, ``state``, ``restore``, ``forget_history``, ``current``,
 ``previous``, ``a2``), so that both run under the same benchmark loop.
 
 Fair chance, same final convergence.  A step is converged when the RMS force
-per particle (:func:`mdwrinkle.reference.rms_force`, OpenMM's measure) is at
+per particle (:func:`mdwrinkle.model.reference.rms_force`, OpenMM's measure) is at
 most ``tolerance``.  SciPy's own stopping tests measure something else (the
 largest gradient component, the relative decrease of the energy), so they are
 switched off (``gtol = 0``, and ``ftol = 0`` for L-BFGS-B) and the objective
@@ -22,7 +22,7 @@ one evaluation).  A minimization that ends above the tolerance (SciPy's line
 search loses precision near the minimum, as OpenMM's does) is restarted from
 where it ended, up to :data:`MAX_RESTARTS` times, like the OpenMM loop.
 
-Precise energy.  The energy of :func:`~mdwrinkle.reference.energy_and_forces`
+Precise energy.  The energy of :func:`~mdwrinkle.model.reference.energy_and_forces`
 carries the bending term as ``-J sum t_{i+1} . t_i ~ -N J``, whose round-off
 (~1e-12 at N = 10^4) is as large as the energy changes of the last line
 searches before the tolerance: SciPy's L-BFGS-B then stops for lack of
@@ -31,15 +31,15 @@ N = 10^4).  So by default (``precise_energy=True``) the objective's energy is
 the same up to the constant ``N J``: the bending term written as
 ``J/2 sum |t_{i+1} - t_i|^2`` (:func:`precise_energy`, what OpenMM's system
 does with its constant ``J`` per term), the springs from
-:func:`~mdwrinkle.reference.energy_terms`; the forces are
-:func:`~mdwrinkle.reference.forces`.
+:func:`~mdwrinkle.model.reference.energy_terms`; the forces are
+:func:`~mdwrinkle.model.reference.forces`.
 
 Guess policies (``guess``):
 
 * ``"extrapolated"``: ``2 x_k - x_{k-1}``, the linear extrapolation of the
   last response (what mdwrinkle's OpenMM loop used before the breathing
   guess), the minimizer started from it;
-* ``"breathing"``: mdwrinkle's present policy (:mod:`mdwrinkle.relaxation`):
+* ``"breathing"``: mdwrinkle's present policy (:mod:`mdwrinkle.protocols.quasistatic.relaxation`):
   the breathing guess, then the extrapolated one, each accepted as it stands
   if converged, else the minimizer from the extrapolated one;
 * ``"previous"``: the naive guess ``x_k``.
@@ -52,11 +52,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-from mdwrinkle import reference
+from mdwrinkle.model import reference
 from mdwrinkle.errors import ParameterError, RunFailure
-from mdwrinkle.parameters import ModelParameters
-from mdwrinkle.relaxation import MAX_RESTARTS, StepReport, starting_guesses
-from mdwrinkle.steppers.base import residuals
+from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.protocols.quasistatic.relaxation import MAX_RESTARTS, StepReport, starting_guesses
+from mdwrinkle.protocols.stepper import residuals
 
 #: Minimizers of :class:`BaselineRelaxer`.
 METHODS = ("L-BFGS-B", "CG", "reference-CG")
@@ -70,7 +70,7 @@ def precise_energy(positions: np.ndarray, model: ModelParameters, a2: float) -> 
 
     ``-J t_{i+1} . t_i = J/2 |t_{i+1} - t_i|^2 - J`` for unit tangents, so the
     bending term is summed as small non-negative numbers; the springs are
-    those of :func:`mdwrinkle.reference.energy_terms`.
+    those of :func:`mdwrinkle.model.reference.energy_terms`.
     """
     lo, hi = reference.CHORD_OFFSETS[model.bending]
     outer = np.asarray(positions[: model.N], dtype=float)
@@ -113,7 +113,7 @@ class BaselineRelaxer:
         reference CG).
     precise_energy : bool
         Give SciPy :func:`precise_energy` (default) instead of the energy of
-        :func:`~mdwrinkle.reference.energy_and_forces`.
+        :func:`~mdwrinkle.model.reference.energy_and_forces`.
 
     Attributes
     ----------

@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from mdwrinkle import stability
-from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.theory import stability
+from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.plots.stability import plot_dispersion, plot_onset_map
 
 #: Fig. 5 caption: N = 200, a3 = 0.3, R0 = 15, V_j = 50, 2, 30.

@@ -1,6 +1,6 @@
 """Linear-stability scans of the readings of Eq. (sim) behind REPORT.md.
 
-Two scans of :func:`mdwrinkle.stability.linear_onset` (circular state of
+Two scans of :func:`mdwrinkle.theory.stability.linear_onset` (circular state of
 the discrete rings, ``max_strain`` 0.99), no simulation:
 
 1. **Inset scan** (N = 600, J = 0.5, R0 = 15, a3 = 0.3, the Fig. 5 inset):
@@ -35,8 +35,8 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 import common  # noqa: E402
-from mdwrinkle.parameters import ModelParameters  # noqa: E402
-from mdwrinkle.stability import linear_onset  # noqa: E402
+from mdwrinkle.config.schema import ModelParameters  # noqa: E402
+from mdwrinkle.theory.stability import linear_onset  # noqa: E402
 
 #: Geometry shared by every scan (Fig. 5 caption).
 GEOMETRY = {"R0": 15.0, "a3": 0.3}

@@ -12,7 +12,7 @@ For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
 
 * ``n1``, the simulated mode (dominant outer-chain mode at the event);
 * ``n_fast``, the fastest-growing mode of the linear dispersion at ``s1``:
-  ``argmin_n lambda_n(s1)``, :func:`mdwrinkle.stability.dispersion` (Eq. sim);
+  ``argmin_n lambda_n(s1)``, :func:`mdwrinkle.theory.stability.dispersion` (Eq. sim);
 * ``n_fast(s_eff)``, the same at the strain ``s_eff`` that the circular
   state has really reached (its circular equilibrium has the run's measured
   outer radius): the mean compression lags behind a2(t) by about
@@ -22,7 +22,7 @@ For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
   lag model :func:`fig5_rate.lagged_strain`), what linear growth from a flat
   noise spectrum selects;
 * ``n_c`` at ``s_c``, the quasi-static linear onset
-  (:func:`mdwrinkle.stability.linear_onset`).
+  (:func:`mdwrinkle.theory.stability.linear_onset`).
 
 Fits ``lambda = A J^beta`` (beta +- its standard error, analysis/common.py)
 of each, over all J and over the J with ``n1 < N/4`` (wavelength at least 4
@@ -49,8 +49,8 @@ from scipy.optimize import brentq
 
 import common
 import fig5_rate
-from mdwrinkle.events import OnsetCriteria
-from mdwrinkle.stability import circular_equilibrium, dispersion, linear_onset, with_J
+from mdwrinkle.detect.events import OnsetCriteria
+from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset, with_J
 
 #: Fraction of N below which a mode counts as off the lattice limit (lambda >= 4 spacings).
 OFF_LATTICE = 0.25

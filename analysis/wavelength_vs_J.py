@@ -1,13 +1,13 @@
 """Wavelength of the first generation against J, with fitted exponents.
 
 lambda = 2 pi R1 / n, R1 the outer radius of the circular state at the onset
-strain (mdwrinkle.stability.circular_equilibrium), for three modes:
+strain (mdwrinkle.theory.stability.circular_equilibrium), for three modes:
 
 * the simulated *growing* mode (summary "growing_mode": the mode that grew
   first when the circle went unstable),
 * the simulated *relaxed* mode (summary "mode": dominant mode of the relaxed
   state at the onset),
-* the linear-stability n_c (mdwrinkle.stability.linear_onset).
+* the linear-stability n_c (mdwrinkle.theory.stability.linear_onset).
 
 Fits lambda ~ J^beta (log-log least squares, beta +- its standard error),
 over the J values where the mode is finite (n < N/2).  Paper: beta = 1/2
@@ -28,8 +28,8 @@ import numpy as np
 
 import common
 import fig5
-from mdwrinkle.parameters import ModelParameters
-from mdwrinkle.stability import circular_equilibrium, linear_onset
+from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.theory.stability import circular_equilibrium, linear_onset
 
 
 def wavelength(model: ModelParameters, strain: float, n: int) -> float:

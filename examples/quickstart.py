@@ -24,7 +24,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import mdwrinkle  # noqa: E402
-from mdwrinkle.configuration import parse_override  # noqa: E402
+from mdwrinkle.config.overrides import parse_override  # noqa: E402
 
 
 class EnergyPrinter:

@@ -16,7 +16,7 @@ class RunFailure(MdwrinkleError, RuntimeError):
     """A run stopped midway (NaN, minimizer failure, chains crossing, ...).
 
     Everything written before the failure is kept.  ``step_report`` (a
-    :class:`~mdwrinkle.steppers.base.StepReport`, or None) is what the failed
+    :class:`~mdwrinkle.protocols.stepper.StepReport`, or None) is what the failed
     step cost, when the stepper knows it: the run records it in observables.csv.
     """
 
@@ -25,7 +25,7 @@ class RunFailure(MdwrinkleError, RuntimeError):
         self.step_report = step_report
 
 class FolderLocked(MdwrinkleError):
-    """Another live process holds a folder's lock (:mod:`mdwrinkle.folder_lock`).
+    """Another live process holds a folder's lock (:mod:`mdwrinkle.util.folder_lock`).
 
     The message names the holder's PID; nothing in the folder was touched.
     """

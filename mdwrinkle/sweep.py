@@ -2,7 +2,7 @@
 
 A sweep is a base system plus a list of *points*, each a mapping of dotted
 keys (``"model.J"``, ``"protocol.delta"``, ``"model.bending"`` ...) to values.
-Each point is run with :func:`mdwrinkle.run.run_shrink` into its own
+Each point is run with :func:`mdwrinkle.runner.shrink_run.run_shrink` into its own
 subfolder of the sweep folder, named after its values (``model.J_0.01`` ...),
 and the results are gathered into ``sweep.csv`` (one row per point, see
 :data:`COLUMNS`) and ``sweep.json``.
@@ -20,7 +20,7 @@ Where the runs execute:
 Restart.  A point whose folder holds a ``summary.json`` with
 ``finished = true`` and the same parameters is *not* run again (its files are
 not touched); an unfinished point resumes from its checkpoint
-(:class:`mdwrinkle.run.ShrinkRun`); a folder holding a run of other
+(:class:`mdwrinkle.runner.shrink_run.ShrinkRun`); a folder holding a run of other
 parameters is an error of that point (status ``failed``, message in the
 table), not of the sweep.
 
@@ -62,12 +62,12 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from mdwrinkle.atomic_files import atomic_path, write_json
-from mdwrinkle.configuration import apply_overrides, format_value, parse_value, point_name
+from mdwrinkle.util.atomic_files import atomic_path, write_json
+from mdwrinkle.config.overrides import apply_overrides, format_value, parse_value, point_name
 from mdwrinkle.errors import FolderLocked, MdwrinkleError, ParameterError, RunFailure
-from mdwrinkle.folder_lock import folder_lock, lock_holder as folder_lock_holder
-from mdwrinkle.summary import RunSummary
-from mdwrinkle.parameters import SECTIONS, SystemParameters, system_from_dict
+from mdwrinkle.util.folder_lock import folder_lock, lock_holder as folder_lock_holder
+from mdwrinkle.runner.summary import RunSummary
+from mdwrinkle.config.schema import SECTIONS, SystemParameters, system_from_dict
 
 #: Columns of sweep.csv after the swept keys.
 COLUMNS = (
@@ -123,7 +123,7 @@ def finished_summary(folder: str | Path, system: SystemParameters) -> dict | Non
 
 
 def summary_row(summary: dict | RunSummary) -> dict[str, Any]:
-    """The table columns of one run's summary (a :class:`~mdwrinkle.summary.RunSummary`
+    """The table columns of one run's summary (a :class:`~mdwrinkle.runner.summary.RunSummary`
     or its JSON)."""
     if not isinstance(summary, RunSummary):
         summary = RunSummary.from_json(summary)
@@ -163,7 +163,7 @@ def lock_holder(folder: str | Path) -> dict:
 
 def point_lock(folder: str | Path):
     """Hold the exclusive lock ``folder/sweep_point.lock`` of a point while the block runs
-    (:func:`mdwrinkle.folder_lock.folder_lock`: removed when the block ends).
+    (:func:`mdwrinkle.util.folder_lock.folder_lock`: removed when the block ends).
 
     Raises
     ------
@@ -198,7 +198,7 @@ def run_point(system_dict: dict, folder: str, options: dict | None = None) -> di
 
 def _run_locked(system: SystemParameters, folder_path: Path, options: dict | None) -> dict:
     """Run one point whose lock this process holds; returns its row."""
-    from mdwrinkle.run import run_shrink
+    from mdwrinkle.runner.shrink_run import run_shrink
 
     done = finished_summary(folder_path, system)  # finished while we waited for the lock
     if done is not None:
@@ -266,14 +266,13 @@ def check_before_work(system: SystemParameters) -> None:
     """What a run of ``system`` refuses before its first step and validation cannot see:
     an OpenMM platform that is not installed; for a finite rate, an explicit step above
     its stability limit or a run of too many time steps
-    (:func:`mdwrinkle.steppers.finite_rate.requested_time_step`)."""
-    from mdwrinkle.openmm_system import get_platform
+    (:func:`mdwrinkle.protocols.finite_rate.explicit_stepper.requested_time_step`)."""
+    from mdwrinkle.model.openmm_system import get_platform
+
+    from mdwrinkle.protocols.registry import get_protocol
 
     get_platform(system.protocol.platform)
-    if system.protocol.kind == "finite_rate":
-        from mdwrinkle.steppers.finite_rate import requested_time_step
-
-        requested_time_step(system)
+    get_protocol(system.protocol.kind).check_before_work(system)
 
 
 def prepare(base: SystemParameters, points: Iterable[Mapping[str, Any]]):

@@ -6,8 +6,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))  # tests/tolerances.py, tests/parity.py
 
-from mdwrinkle.geometry import initial_positions  # noqa: E402
-from mdwrinkle.parameters import ModelParameters  # noqa: E402
+from mdwrinkle.model.geometry import initial_positions  # noqa: E402
+from mdwrinkle.config.schema import ModelParameters  # noqa: E402
 
 
 def perturbed_rings(model: ModelParameters, scale: float, seed: int) -> np.ndarray:

@@ -6,8 +6,8 @@ the mutation tests check that a planted error pushes them far above it.
 
 import numpy as np
 
-from mdwrinkle import reference
-from mdwrinkle.openmm_system import OpenMMRings
+from mdwrinkle.model import reference
+from mdwrinkle.model.openmm_system import OpenMMRings
 from tolerances import FD_STEP
 
 

@@ -64,8 +64,8 @@ def test_whole_runs_per_tree_tiny(tmp_path):
 
     sys.path.insert(0, str(ANALYSIS))
     import platforms
-    from mdwrinkle.parameters import system_from_dict
-    from mdwrinkle.run import run_shrink
+    from mdwrinkle.config.schema import system_from_dict
+    from mdwrinkle.runner.shrink_run import run_shrink
 
     root = ANALYSIS.parent
     done = subprocess.run([sys.executable, str(ANALYSIS / "platforms.py"), "--tiny", "--no-tables",

@@ -3,7 +3,7 @@ in their --tiny mode (N = 24, 3 J values, 2 rates: about 20 s together).
 
 Every number the scripts print or tabulate is checked against an independent
 computation: the sweep's rows, the saved spectra, the dispersion of
-mdwrinkle.stability, scipy's linear regression, and a second quadrature of
+mdwrinkle.theory.stability, scipy's linear regression, and a second quadrature of
 the accumulated growth.
 """
 
@@ -20,8 +20,8 @@ from scipy.integrate import cumulative_trapezoid, solve_ivp
 from scipy.stats import linregress
 
 from mdwrinkle import sweep
-from mdwrinkle.parameters import load_system
-from mdwrinkle.stability import circular_equilibrium, dispersion, with_J
+from mdwrinkle.config.schema import load_system
+from mdwrinkle.theory.stability import circular_equilibrium, dispersion, with_J
 
 ROOT = Path(__file__).resolve().parent.parent
 ANALYSIS = ROOT / "analysis"

@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 from mdwrinkle import sweep
-from mdwrinkle.geometry import split_chains
-from mdwrinkle.parameters import load_system
-from mdwrinkle.spectra import defect_measure
-from mdwrinkle.stability import linear_onset
+from mdwrinkle.model.geometry import split_chains
+from mdwrinkle.config.schema import load_system
+from mdwrinkle.detect.spectra import defect_measure
+from mdwrinkle.theory.stability import linear_onset
 from runs import run_script
 
 ANALYSIS = Path(__file__).resolve().parent.parent / "analysis"
@@ -153,9 +153,9 @@ def test_paper_cg_rate_tiny(tmp_path):
     else:
         assert any(g is None for g in fr_grow) or not (min(fr_grow) <= grow <= max(fr_grow))
     # circle cost: iterations per step, recomputed for one entry with the reference CG
-    from mdwrinkle import reference
-    from mdwrinkle.geometry import ring, seeded_noise
-    from mdwrinkle.stability import circular_equilibrium
+    from mdwrinkle.model import reference
+    from mdwrinkle.model.geometry import ring, seeded_noise
+    from mdwrinkle.theory.stability import circular_equilibrium
     m = base.model
     r1, r2 = circular_equilibrium(m, 0.05)
     x = np.vstack((ring(r1, m.N), ring(r2, m.N))) + seeded_noise(2 * m.N, base.noise.amplitude,

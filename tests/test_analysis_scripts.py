@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from mdwrinkle import sweep
-from mdwrinkle.geometry import split_chains
-from mdwrinkle.spectra import defect_measure
+from mdwrinkle.model.geometry import split_chains
+from mdwrinkle.detect.spectra import defect_measure
 from runs import run_script
 
 ANALYSIS = Path(__file__).resolve().parent.parent / "analysis"
@@ -100,7 +100,7 @@ def test_defects_vs_delta_tiny(tmp_path):
         assert int(mode) == row["first_mode"] and int(growing) == row["first_growing_mode"]
         assert same_number(amplitude, row["first_amplitude"])
         assert same_number(breakdown, row["breakdown_strain"])
-        # the defect, independently: mdwrinkle.spectra on the rings saved at the event
+        # the defect, independently: mdwrinkle.detect.spectra on the rings saved at the event
         with np.load(Path(row["folder"]) / "final_state.npz") as state:
             outer = split_chains(state["first_generation_positions"])[0]
         assert float(defect) == pytest.approx(defect_measure(outer), abs=5e-4)  # printed to 1e-3

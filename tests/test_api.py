@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import mdwrinkle
-from mdwrinkle.configuration import apply_overrides
+from mdwrinkle.config.overrides import apply_overrides
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.outputs import OBSERVABLE_COLUMNS
+from mdwrinkle.runner.files import OBSERVABLE_COLUMNS
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -102,7 +102,7 @@ def test_user_reporters_get_the_runs_state_on_their_schedule(small_run):
 
 def test_a_reporter_must_have_the_shape():
     run = mdwrinkle.ShrinkRun.__new__(mdwrinkle.ShrinkRun)
-    from mdwrinkle.user_reporters import ReporterList
+    from mdwrinkle.runner.openmm_reporters import ReporterList
 
     reporters = ReporterList(run)
     with pytest.raises(TypeError, match="describeNextReport"):
@@ -129,7 +129,7 @@ def test_events_are_attributes_of_the_run_and_of_the_result(small_run):
     # a finite-rate run with a breakdown satisfies the schema too (tests/test_outputs.py)
     import jsonschema
 
-    from mdwrinkle.summary import schema
+    from mdwrinkle.runner.summary import schema
 
     jsonschema.validate(result.as_dict(), schema(), cls=jsonschema.Draft202012Validator)
 

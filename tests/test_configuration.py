@@ -11,12 +11,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from mdwrinkle import configuration
+from mdwrinkle.config import overrides as configuration
 from mdwrinkle.cli import main
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.parameters import SECTIONS, SYSTEMS_DIR, default_system, load_system
-from mdwrinkle.run_checks import after_run_warnings
-from mdwrinkle.summary import RunSummary
+from mdwrinkle.config.schema import SECTIONS, SYSTEMS_DIR, default_system, load_system
+from mdwrinkle.runner.checks import after_run_warnings
+from mdwrinkle.runner.summary import RunSummary
 
 #: A small, fast quasi-static system as --set options (linear onset s_c = 0.01522, n = 12).
 TINY = ["model.N=24", "model.R0=3.0", "model.J=0.01", "model.bending=neighbor",

@@ -12,7 +12,7 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import fsolve, minimize_scalar
 
-from mdwrinkle import continuum as c
+from mdwrinkle.theory import continuum as c
 from mdwrinkle.errors import ParameterError
 
 #: amplitudes (in units of R / n) at which the remainder of an expansion is sampled

@@ -1,4 +1,4 @@
-"""The run's one engine (mdwrinkle.engine): OpenMM (Reference, CPU) against the NumPy
+"""The run's one engine (mdwrinkle.model.engine): OpenMM (Reference, CPU) against the NumPy
 reference engine, through the engine interface every stepper uses."""
 
 import dataclasses
@@ -6,9 +6,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mdwrinkle.engine import OpenMMEngine, ReferenceEngine, make_engine
+from mdwrinkle.model.engine import OpenMMEngine, ReferenceEngine, make_engine
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.parameters import ModelParameters, system_from_dict
+from mdwrinkle.config.schema import ModelParameters, system_from_dict
 from tolerances import ENERGY_RTOL, FORCE_RTOL
 
 PLATFORMS = ("Reference", "CPU")

@@ -4,12 +4,12 @@ events (issue 17: strain within EVENT_STRAIN_ATOL, the same mode), on a small sy
 import numpy as np
 import pytest
 
-from mdwrinkle.geometry import initial_positions
-from mdwrinkle.parameters import system_from_dict
-from mdwrinkle.run import run_shrink
-from mdwrinkle.steppers import make_stepper
-from mdwrinkle.steppers.finite_rate import FiniteRateStepper
-from mdwrinkle.steppers.finite_rate_implicit import ReferenceExplicitStepper
+from mdwrinkle.model.geometry import initial_positions
+from mdwrinkle.config.schema import system_from_dict
+from mdwrinkle.runner.shrink_run import run_shrink
+from mdwrinkle.protocols import make_stepper
+from mdwrinkle.protocols.finite_rate.explicit_stepper import FiniteRateStepper
+from mdwrinkle.protocols.finite_rate.implicit_stepper import ReferenceExplicitStepper
 from tolerances import ENGINE_TRAJECTORY_ATOL, EVENT_STRAIN_ATOL
 
 #: A finite-mode reading small enough for seconds: linear onset s_c = 0.065, n_c = 16.

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from mdwrinkle.events import OnsetCriteria, chains_cross, first_generation, second_generation
-from mdwrinkle.spectra import defect_measure, dominant_mode, local_mode_number, power_spectrum
+from mdwrinkle.detect.events import OnsetCriteria, chains_cross, first_generation, second_generation
+from mdwrinkle.detect.spectra import defect_measure, dominant_mode, local_mode_number, power_spectrum
 
 N = 240
 PHI = 2 * np.pi * np.arange(N) / N
@@ -93,7 +93,7 @@ def test_defect_measure_sees_segments_of_other_wavelengths():
 
 def test_circle_shortcut_never_hides_a_crossing():
     """chains_cross's O(N) early exit against a brute-force test of every segment pair."""
-    from mdwrinkle.events import _segments_cross
+    from mdwrinkle.detect.events import _segments_cross
 
     rng = np.random.default_rng(5)
     for trial in range(40):
@@ -110,8 +110,8 @@ def test_circle_shortcut_never_hides_a_crossing():
 def test_a_peak_hopping_inside_the_first_band_is_no_second_generation():
     """Under dynamics the first generation is a band of modes (here 70..110 at its onset);
     its peak hopping from 95 to 71 stays the first generation, a longer wave does not."""
-    from mdwrinkle.events import EventDetector, band_edges
-    from mdwrinkle.parameters import system_from_dict
+    from mdwrinkle.detect.events import EventDetector, band_edges
+    from mdwrinkle.config.schema import system_from_dict
 
     system = system_from_dict({"model": {"N": N, "R0": 15.0, "a3": 0.3}})
     detector = EventDetector(system)
@@ -129,7 +129,7 @@ def test_a_peak_hopping_inside_the_first_band_is_no_second_generation():
 
 
 def test_turning_number_tells_a_ring_from_a_coil():
-    from mdwrinkle.events import broken, turning_number
+    from mdwrinkle.detect.events import broken, turning_number
 
     assert turning_number(chain(np.zeros(N))) == 1
     assert turning_number(chain(np.zeros(N))[::-1]) == -1
@@ -144,8 +144,8 @@ def test_turning_number_tells_a_ring_from_a_coil():
 
 
 def test_a_breakdown_without_a_first_generation_records_both():
-    from mdwrinkle.events import EventDetector
-    from mdwrinkle.parameters import system_from_dict
+    from mdwrinkle.detect.events import EventDetector
+    from mdwrinkle.config.schema import system_from_dict
 
     detector = EventDetector(system_from_dict({"model": {"N": N, "R0": 15.0, "a3": 0.3}}))
     coil = np.column_stack((np.cos(4 * PHI), np.sin(4 * PHI))) * (3.0 + 0.01 * PHI)[:, None]

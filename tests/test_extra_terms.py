@@ -1,4 +1,4 @@
-"""The terms of [model.extra] (mdwrinkle.extra_terms): OpenMM force vs NumPy reference
+"""The terms of [model.extra] (mdwrinkle.model.extra_terms): OpenMM force vs NumPy reference
 (energy, forces), reference forces vs finite differences of its energy, the banded
 Hessian vs finite differences of the forces, and the Newton and implicit steps on them."""
 
@@ -7,16 +7,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mdwrinkle import reference
-from mdwrinkle.engine import OpenMMEngine, ReferenceEngine
+from mdwrinkle.model import reference
+from mdwrinkle.model.engine import OpenMMEngine, ReferenceEngine
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.events import chains_cross
-from mdwrinkle.implicit import LinearlyImplicitStepper, RingHessian
-from mdwrinkle.newton import NewtonMinimizer
-from mdwrinkle.parameters import (ExcludedVolumeParameters, ExtraTerms, ModelParameters,
+from mdwrinkle.detect.events import chains_cross
+from mdwrinkle.protocols.finite_rate.integrators import LinearlyImplicitStepper, RingHessian
+from mdwrinkle.protocols.quasistatic.newton import NewtonMinimizer
+from mdwrinkle.config.schema import (ExcludedVolumeParameters, ExtraTerms, ModelParameters,
                                   QuarticRungParameters, system_from_dict)
-from mdwrinkle.stability import circular_equilibrium
-from mdwrinkle.geometry import ring
+from mdwrinkle.theory.stability import circular_equilibrium
+from mdwrinkle.model.geometry import ring
 from parity import finite_difference_deviation, finite_difference_hessian
 from tolerances import ENERGY_RTOL, EXTRA_FD_RTOL, EXTRA_HESSIAN_RTOL, FORCE_RTOL
 

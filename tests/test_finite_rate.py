@@ -10,11 +10,11 @@ import pytest
 
 from mdwrinkle.cli import main
 from runs import kill_after_first_checkpoint
-from mdwrinkle.geometry import ring
-from mdwrinkle.parameters import system_from_dict
-from mdwrinkle.run import run_shrink
-from mdwrinkle.stability import circular_equilibrium, dispersion, linear_onset, lowest_mode
-from mdwrinkle.steppers.finite_rate import FiniteRateStepper, automatic_time_step, requested_time_step
+from mdwrinkle.model.geometry import ring
+from mdwrinkle.config.schema import system_from_dict
+from mdwrinkle.runner.shrink_run import run_shrink
+from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset, lowest_mode
+from mdwrinkle.protocols.finite_rate.explicit_stepper import FiniteRateStepper, automatic_time_step, requested_time_step
 
 #: The finite-mode reading of issue 9 (bond normals, soft rungs): linear onset
 #: s_c = 0.089 at n_c = 33; under the finite rate a first generation n ~ 70.
@@ -173,7 +173,7 @@ def test_same_seed_same_platform_is_bit_identical_and_another_seed_is_not(tmp_pa
 
 
 def _start(system):
-    from mdwrinkle.geometry import initial_positions
+    from mdwrinkle.model.geometry import initial_positions
 
     return initial_positions(system.model)
 
@@ -203,7 +203,7 @@ def test_how_often_a_run_reports_does_not_change_its_dynamics(tmp_path):
 
 
 def test_auto_scheme_is_the_implicit_one_and_resumes_bit_identically(tmp_path):
-    from mdwrinkle.steppers.finite_rate_implicit import ImplicitFiniteRateStepper
+    from mdwrinkle.protocols.finite_rate.implicit_stepper import ImplicitFiniteRateStepper
 
     system = finite_rate(scheme="auto", rate=3e-3, max_strain=0.05, checkpoint_every=7)
     whole = run_shrink(system, tmp_path / "whole")
@@ -218,14 +218,14 @@ def test_auto_scheme_is_the_implicit_one_and_resumes_bit_identically(tmp_path):
                 np.testing.assert_array_equal(a[key], b[key])
     assert (tmp_path / "whole" / "observables.csv").read_bytes() == \
         (tmp_path / "split" / "observables.csv").read_bytes()
-    from mdwrinkle.steppers import make_stepper
+    from mdwrinkle.protocols import make_stepper
     assert isinstance(make_stepper(system, _start(system)), ImplicitFiniteRateStepper)
 
 
 def test_implicit_step_is_halved_where_a_fold_outgrows_it(tmp_path, monkeypatch):
     """Where I + dt H stops being positive definite the interval is redone with dt/2,
     and the run resumes bit-identically across such a reduction."""
-    from mdwrinkle import implicit
+    from mdwrinkle.protocols.finite_rate import integrators as implicit
     from mdwrinkle.errors import RunFailure
 
     system = finite_rate(scheme="implicit", rate=3e-3, max_strain=0.03, checkpoint_every=4)

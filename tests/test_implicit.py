@@ -1,11 +1,11 @@
-"""The linearly implicit finite-rate stepper (mdwrinkle.implicit, issue 12).
+"""The linearly implicit finite-rate stepper (mdwrinkle.protocols.finite_rate.integrators, issue 12).
 
 * the analytic sparse Hessian of Eq. (sim) equals central differences of
   the reference forces, both bending definitions;
 * one small step agrees with explicit Euler to O(dt^2), with the known
   leading term ``-dt^2 H F``;
 * at a fixed strain past the onset (rate 0) the unstable mode grows at minus
-  its eigenvalue from mdwrinkle.stability, and per step by exactly
+  its eigenvalue from mdwrinkle.theory.stability, and per step by exactly
   ``1 / (1 - dt sigma)`` (the scheme's own amplification) at a large dt;
 * same seed, same run; state()/restore() (also through an .npz) continue
   bit for bit; a dt beyond ``1 / sigma`` fails loudly.
@@ -18,14 +18,14 @@ import math
 import numpy as np
 import pytest
 
-from mdwrinkle import reference
+from mdwrinkle.model import reference
 from mdwrinkle.errors import ParameterError, RunFailure
-from mdwrinkle.geometry import initial_positions, ring
-from mdwrinkle.implicit import (ACCURACY, ExplicitEulerStepper, LinearlyImplicitStepper, RingHessian,
+from mdwrinkle.model.geometry import initial_positions, ring
+from mdwrinkle.protocols.finite_rate.integrators import (ACCURACY, ExplicitEulerStepper, LinearlyImplicitStepper, RingHessian,
                                  automatic_time_step, hessian)
-from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.config.schema import ModelParameters
 from parity import finite_difference_hessian
-from mdwrinkle.stability import circular_equilibrium, dispersion, linear_onset, lowest_mode
+from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset, lowest_mode
 
 #: Issue 9's finite-mode system (onset s_c = 0.089, n = 33).
 FINITE_MODE = dict(N=200, R0=15.0, a3=0.3, V1=50.0, V2=2.0, V3=1.0, J=0.01, bending="bond")

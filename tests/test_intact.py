@@ -9,10 +9,10 @@ intact, also when the moves are chosen to break it.
 import numpy as np
 import pytest
 
-from mdwrinkle.events import broken, chains_cross, turning_numbers
-from mdwrinkle.geometry import initial_positions
-from mdwrinkle.intact import SAFETY, IntactCertificate, intact_margins
-from mdwrinkle.parameters import default_system
+from mdwrinkle.detect.events import broken, chains_cross, turning_numbers
+from mdwrinkle.model.geometry import initial_positions
+from mdwrinkle.detect.intact import SAFETY, IntactCertificate, intact_margins
+from mdwrinkle.config.schema import default_system
 
 MODEL = default_system().model  # N = 200, R0 = 15, a3 = 0.3: the rings of the default run
 N = MODEL.N
@@ -130,8 +130,8 @@ def test_the_certificate_rechecks_a_state_that_moved_too_far():
 def test_a_run_finds_the_same_events_with_and_without_the_proof(tmp_path, monkeypatch):
     """The default system to its breakdown (337 looks): the proof answers at most looks,
     and the events are those of the full checks at every look, to the last digit."""
-    from mdwrinkle import events as events_module
-    from mdwrinkle.run import ShrinkRun
+    from mdwrinkle.detect import events as events_module
+    from mdwrinkle.runner.shrink_run import ShrinkRun
 
     system = default_system()
     proved = ShrinkRun(system, tmp_path / "proved")

@@ -8,8 +8,10 @@ import re
 import numpy as np
 import pytest
 
-from mdwrinkle import cli, continuum
-from mdwrinkle import metrology as m
+from mdwrinkle import cli
+
+from mdwrinkle.theory import continuum
+from mdwrinkle.theory import metrology as m
 from mdwrinkle.errors import ParameterError
 
 PAPER = m.PAPER

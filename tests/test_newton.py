@@ -1,4 +1,4 @@
-"""The Newton minimizer (mdwrinkle.newton) and the relaxer's ``minimizer = "newton"``:
+"""The Newton minimizer (mdwrinkle.protocols.quasistatic.newton) and the relaxer's ``minimizer = "newton"``:
 the same minimum as OpenMM's L-BFGS on a kicked circle and past the onset, no stop on a
 saddle, and clean failure (fallback to L-BFGS, then RunFailure) where it cannot converge."""
 
@@ -6,16 +6,16 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg
 
-from mdwrinkle import reference
+from mdwrinkle.model import reference
 from mdwrinkle.errors import ParameterError, RunFailure
-from mdwrinkle.geometry import ring, seeded_noise
-from mdwrinkle.implicit import hessian
-from mdwrinkle.newton import NewtonMinimizer
-from mdwrinkle.openmm_system import OpenMMRings
-from mdwrinkle.parameters import ModelParameters, SystemParameters
-from mdwrinkle.relaxation import QuasiStaticRelaxer
-from mdwrinkle.stability import circular_equilibrium, linear_onset, mode_eigenvalues
-from mdwrinkle.steppers.quasistatic import automatic_tolerance
+from mdwrinkle.model.geometry import ring, seeded_noise
+from mdwrinkle.protocols.finite_rate.integrators import hessian
+from mdwrinkle.protocols.quasistatic.newton import NewtonMinimizer
+from mdwrinkle.model.openmm_system import OpenMMRings
+from mdwrinkle.config.schema import ModelParameters, SystemParameters
+from mdwrinkle.protocols.quasistatic.relaxation import QuasiStaticRelaxer
+from mdwrinkle.theory.stability import circular_equilibrium, linear_onset, mode_eigenvalues
+from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance
 
 #: tests/test_run.py::ONSET_SYSTEMS["finite_mode"]: s_c = 0.119, n_c = 44.
 MODEL = ModelParameters(N=200, J=0.1, V1=50.0, V2=50.0, V3=30.0, bending="bond")

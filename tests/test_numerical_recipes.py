@@ -1,4 +1,4 @@
-"""paper_cg as Numerical Recipes wrote it (mdwrinkle.numerical_recipes, steppers/paper_cg.py).
+"""paper_cg as Numerical Recipes wrote it (mdwrinkle.protocols.paper_cg.numerical_recipes, steppers/paper_cg.py).
 
 The reference here is a plain transcription of the book's C routines
 (Press et al., Numerical Recipes in C, 2nd ed., frprmn / linmin / dlinmin /
@@ -15,15 +15,15 @@ import json
 import numpy as np
 import pytest
 
-from mdwrinkle import numerical_recipes as nr
-from mdwrinkle import reference
+from mdwrinkle.protocols.paper_cg import numerical_recipes as nr
+from mdwrinkle.model import reference
 from mdwrinkle.errors import RunFailure
-from mdwrinkle.geometry import initial_positions, seeded_noise
-from mdwrinkle.parameters import ModelParameters, default_system
-from mdwrinkle.ring_line import RingLine
-from mdwrinkle.run import ShrinkRun
-from mdwrinkle.steppers import make_stepper
-from mdwrinkle.openmm_system import OpenMMRings
+from mdwrinkle.model.geometry import initial_positions, seeded_noise
+from mdwrinkle.config.schema import ModelParameters, default_system
+from mdwrinkle.model.line_energy import RingLine
+from mdwrinkle.runner.shrink_run import ShrinkRun
+from mdwrinkle.protocols import make_stepper
+from mdwrinkle.model.openmm_system import OpenMMRings
 from tolerances import CLOSED_FORM_ENERGY_FTOLS, LINE_ENERGY_RTOL, NR_TRANSCRIPTION_ATOL
 
 # ----------------------------------------------------------------- the book, transcribed

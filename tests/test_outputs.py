@@ -12,8 +12,8 @@ import pytest
 
 import mdwrinkle
 from mdwrinkle.cli import main
-from mdwrinkle.outputs import OBSERVABLE_COLUMNS, OBSERVABLE_UNITS
-from mdwrinkle.summary import RunSummary, schema
+from mdwrinkle.runner.files import OBSERVABLE_COLUMNS, OBSERVABLE_UNITS
+from mdwrinkle.runner.summary import RunSummary, schema
 
 ROOT = Path(__file__).resolve().parent.parent
 OUTPUTS_DOC = (ROOT / "docs" / "outputs.md").read_text()
@@ -134,7 +134,7 @@ def test_reading_a_dcd_prints_nothing(tmp_path, capfd):
     output (``mdwrinkle plot``, ``load_run``) must not carry them."""
     import numpy as np
 
-    from mdwrinkle.outputs import dcd_file
+    from mdwrinkle.runner.files import dcd_file
 
     path = tmp_path / "t.dcd"
     with dcd_file(path, "w") as handle:

@@ -15,14 +15,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-from mdwrinkle.parameters import DEFAULT_SYSTEM, load_system
+from mdwrinkle.config.schema import DEFAULT_SYSTEM, load_system
 
 ROOT = Path(__file__).resolve().parent.parent
 
 PROBE = """
 import json, sys
 sys.path.insert(0, sys.argv[1])
-import mdwrinkle, mdwrinkle.parameters as p
+import mdwrinkle, mdwrinkle.config.schema as p
 print(json.dumps({"package": mdwrinkle.__file__, "default": str(p.DEFAULT_SYSTEM),
                   "system": p.default_system().to_dict()}))
 """
@@ -46,8 +46,8 @@ def test_wheel_install_reads_the_packaged_default_system(tmp_path):
     assert installed.returncode == 0, installed.stdout + installed.stderr
     # every subpackage made it (a hand-kept package list would miss new ones)
     for module in ("cli/__init__.py", "cli/stability.py", "plots/__init__.py",
-                   "plots/stability.py", "steppers/__init__.py", "systems/default.toml",
-                   "summary.schema.json"):
+                   "plots/stability.py", "protocols/paper_cg/__init__.py", "systems/default.toml",
+                   "runner/summary.schema.json"):
         assert (target / "mdwrinkle" / module).is_file(), module
     probe = subprocess.run([sys.executable, "-S", "-c", PROBE, str(target)], capture_output=True,
                            text=True, timeout=120, cwd=tmp_path)

@@ -12,7 +12,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.parameters import (
+from mdwrinkle.config.schema import (
     DEFAULT_SYSTEM,
     MEMORY_LIMIT_VARIABLE,
     SYSTEMS_DIR,
@@ -138,7 +138,7 @@ def test_replace_revalidates():
 
 
 def test_unknown_platform_lists_the_available_ones():
-    from mdwrinkle.openmm_system import get_platform
+    from mdwrinkle.model.openmm_system import get_platform
 
     with pytest.raises(ParameterError, match=r"protocol.platform: no OpenMM platform 'Warp'; available: .*CPU"):
         get_platform("Warp")
@@ -190,10 +190,10 @@ def test_huge_system_is_refused_by_the_commands(tmp_path, monkeypatch, capsys):
 
 MEASURE = """
 import resource, sys
-from mdwrinkle.geometry import initial_positions
-from mdwrinkle.parameters import ModelParameters
-from mdwrinkle.relaxation import QuasiStaticRelaxer
-from mdwrinkle.stability import dispersion
+from mdwrinkle.model.geometry import initial_positions
+from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.protocols.quasistatic.relaxation import QuasiStaticRelaxer
+from mdwrinkle.theory.stability import dispersion
 m = ModelParameters(N=int(sys.argv[1]))
 r = QuasiStaticRelaxer(m, initial_positions(m), a2=m.a2_0, tolerance=1e-3, max_residual=1e-2,
                        platform="CPU", max_iterations=0)
@@ -222,7 +222,7 @@ def test_memory_estimate_bounds_a_measured_peak():
 def test_numpy_numbers_are_taken_as_plain_ones():
     import numpy as np
 
-    from mdwrinkle.parameters import system_from_dict
+    from mdwrinkle.config.schema import system_from_dict
 
     system = system_from_dict({"model": {"N": np.int64(24), "J": np.float32(0.25)}})
     assert system.model.N == 24 and type(system.model.N) is int

@@ -8,10 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mdwrinkle import reference
-from mdwrinkle.geometry import initial_positions
-from mdwrinkle.openmm_system import OpenMMRings
-from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.model import reference
+from mdwrinkle.model.geometry import initial_positions
+from mdwrinkle.model.openmm_system import OpenMMRings
+from mdwrinkle.config.schema import ModelParameters
 from parity import energy_deviation, finite_difference_deviation, force_deviation
 from tolerances import (
     ENERGY_RTOL,

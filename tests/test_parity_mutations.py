@@ -9,9 +9,11 @@ import dataclasses
 
 import pytest
 
-from mdwrinkle import openmm_system, reference
-from mdwrinkle.openmm_system import OpenMMRings
-from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.model import openmm_system
+
+from mdwrinkle.model import reference
+from mdwrinkle.model.openmm_system import OpenMMRings
+from mdwrinkle.config.schema import ModelParameters
 from parity import energy_deviation, finite_difference_deviation, force_deviation
 from tolerances import ENERGY_RTOL, FD_RTOL, FORCE_RTOL
 

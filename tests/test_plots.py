@@ -13,16 +13,16 @@ from PIL import Image
 
 from mdwrinkle.cli import main
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.outputs import read_observables
-from mdwrinkle.parameters import system_from_dict
+from mdwrinkle.runner.files import read_observables
+from mdwrinkle.config.schema import system_from_dict
 from mdwrinkle.plots import plot_run
 from mdwrinkle.plots.animation import MAX_FRAMES, choose_frames, common_magnification
 from mdwrinkle.plots.run import (
     FRAME_STRAIN_FILE, frame_strains, onset_threshold, plot_animation, read_events, read_frames, read_summary,
 )
 from mdwrinkle.plots.spectrogram import spectrogram_array
-from mdwrinkle.run import run_shrink
-from mdwrinkle.spectra import radial_displacement
+from mdwrinkle.runner.shrink_run import run_shrink
+from mdwrinkle.detect.spectra import radial_displacement
 
 #: Circle stable up to max_strain (tests/test_run.py SMALL): no event, 7 frames.
 QUIET = {
@@ -340,7 +340,7 @@ def test_dispersion_plot_draws_on_a_given_axes_with_readable_ticks():
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from mdwrinkle.parameters import ModelParameters
+    from mdwrinkle.config.schema import ModelParameters
     from mdwrinkle.plots.stability import MAX_DECADE_TICKS, plot_dispersion
 
     fig = Figure()

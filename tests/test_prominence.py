@@ -12,9 +12,9 @@ import json
 import numpy as np
 import pytest
 
-from mdwrinkle.events import EventDetector, prominence_of, rose_suddenly
-from mdwrinkle.parameters import default_system
-from mdwrinkle.run import ShrinkRun
+from mdwrinkle.detect.events import EventDetector, prominence_of, rose_suddenly
+from mdwrinkle.config.schema import default_system
+from mdwrinkle.runner.shrink_run import ShrinkRun
 
 N = 240
 PHI = 2 * np.pi * np.arange(N) / N

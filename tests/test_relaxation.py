@@ -1,16 +1,16 @@
-"""The quasi-static step (mdwrinkle.relaxation): it lands on the closed-form
+"""The quasi-static step (mdwrinkle.protocols.quasistatic.relaxation): it lands on the closed-form
 circular equilibrium, fails loudly when the limit cannot be met, and continues
 bit for bit from a saved state."""
 
 import numpy as np
 import pytest
 
-from mdwrinkle import reference
+from mdwrinkle.model import reference
 from mdwrinkle.errors import ParameterError, RunFailure
-from mdwrinkle.geometry import ring, seeded_noise
-from mdwrinkle.parameters import ModelParameters
-from mdwrinkle.relaxation import QuasiStaticRelaxer, breathe, breathing_factors
-from mdwrinkle.stability import circular_equilibrium, mode_eigenvalues
+from mdwrinkle.model.geometry import ring, seeded_noise
+from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.protocols.quasistatic.relaxation import QuasiStaticRelaxer, breathe, breathing_factors
+from mdwrinkle.theory.stability import circular_equilibrium, mode_eigenvalues
 
 #: Small rings (the shape of tests/test_run.py's SMALL system): fast, circle stable.
 MODEL = ModelParameters(N=24, R0=3.0, J=0.5)

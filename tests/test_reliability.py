@@ -20,16 +20,22 @@ import pytest
 
 from mdwrinkle import cli
 from mdwrinkle.errors import Diverged, FolderLocked, ParameterError
-from mdwrinkle.folder_lock import RUN_LOCK
-from mdwrinkle.outputs import atomic_path, dcd_file
-from mdwrinkle.parameters import (
+from mdwrinkle.util.folder_lock import RUN_LOCK
+from mdwrinkle.runner.files import atomic_path, dcd_file
+from mdwrinkle.config.schema import (
     EventParameters, ModelParameters, NoiseParameters, ProtocolParameters, SystemParameters,
     load_system, system_from_dict,
 )
-from mdwrinkle.run import ShrinkRun, run_shrink
-from mdwrinkle.sanity import check_state, system_warnings
-from mdwrinkle.steppers import make_stepper
-from mdwrinkle.summary import RunSummary
+from mdwrinkle.runner.shrink_run import ShrinkRun, run_shrink
+from mdwrinkle.protocols.registry import get_protocol
+from mdwrinkle.runner.checks import check_state
+
+
+def system_warnings(system):
+    """The warnings of the system's protocol (its contract)."""
+    return get_protocol(system.protocol.kind).warnings(system)
+from mdwrinkle.protocols import make_stepper
+from mdwrinkle.runner.summary import RunSummary
 
 #: A quasi-static run of 10 steps (well under a second).
 TINY = {"model": {"N": 16, "R0": 3.0},
@@ -131,7 +137,7 @@ def test_a_diverging_run_fails_and_is_never_an_event(tmp_path, capsys):
 
 def test_check_state_refuses_non_finite_and_runaway_rings():
     system = system_from_dict(TINY)
-    from mdwrinkle.geometry import initial_positions
+    from mdwrinkle.model.geometry import initial_positions
 
     good = initial_positions(system.model)
     check_state(good, system, 0.0)
@@ -150,8 +156,8 @@ def test_a_temperature_that_swamps_the_model_is_warned_about():
 def test_a_loose_ftol_is_warned_about_and_does_not_relax(tmp_path):
     """Scenario 'paper_cg with ftol = 1: one iteration per step, a residual of 0.02,
     completed': warned; and the warning's reason holds (sanity.FTOL_LOOSE)."""
-    from mdwrinkle.outputs import read_observables
-    from mdwrinkle.sanity import FTOL_LOOSE
+    from mdwrinkle.runner.files import read_observables
+    from mdwrinkle.protocols.paper_cg import FTOL_LOOSE
 
     data = merged(TINY, protocol={"kind": "paper_cg", "ftol": 1.0})
     assert any("ftol = 1 is too loose" in w for w in system_warnings(system_from_dict(data)))
@@ -169,7 +175,7 @@ def test_a_loose_ftol_is_warned_about_and_does_not_relax(tmp_path):
 # ---------------------------------------------------------------- one folder, one run
 HOLD_LOCK = """
 import sys, time
-from mdwrinkle.folder_lock import folder_lock
+from mdwrinkle.util.folder_lock import folder_lock
 with folder_lock(sys.argv[1]):
     print("held", flush=True)
     time.sleep(600)
@@ -308,7 +314,7 @@ def test_a_file_size_limit_ends_in_one_line_naming_the_file(tmp_path):
 
 def test_a_full_disk_midway_is_exit_1_naming_the_file(tmp_path, capsys, monkeypatch):
     """Scenario 'ENOSPC exits 2 (not 1) and names no file'."""
-    import mdwrinkle.atomic_files as atomic_files
+    import mdwrinkle.util.atomic_files as atomic_files
 
     real = atomic_files.os.replace
 

@@ -9,10 +9,10 @@ import pytest
 from mdwrinkle.cli import main
 from runs import kill_after_first_checkpoint
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.outputs import OBSERVABLE_COLUMNS, read_observables
-from mdwrinkle.parameters import system_from_dict
-from mdwrinkle.run import ShrinkRun, run_shrink
-from mdwrinkle.stability import linear_onset
+from mdwrinkle.runner.files import OBSERVABLE_COLUMNS, read_observables
+from mdwrinkle.config.schema import system_from_dict
+from mdwrinkle.runner.shrink_run import ShrinkRun, run_shrink
+from mdwrinkle.theory.stability import linear_onset
 
 #: A small system whose circle is stable up to max_strain: fast, nothing fires.
 SMALL = system_from_dict({
@@ -89,7 +89,7 @@ def test_resume_refuses_other_parameters(tmp_path):
 
 
 def test_nan_stops_the_run_and_keeps_what_was_written(tmp_path, monkeypatch):
-    from mdwrinkle import relaxation
+    from mdwrinkle.protocols.quasistatic import relaxation
 
     run = ShrinkRun(SMALL.replace(protocol={"minimizer": "lbfgs"}), tmp_path)  # poisons its residuals
     original = relaxation.residuals
@@ -159,7 +159,7 @@ def test_relaxation_diverging_through_a_crossing_is_a_breakdown(tmp_path, monkey
     """L-BFGS can run through the crossing into a singular state and fail there:
     that is recorded as the breakdown (and the onset), not as a failed run."""
     from mdwrinkle.errors import RunFailure
-    from mdwrinkle.events import chains_cross
+    from mdwrinkle.detect.events import chains_cross
 
     run = ShrinkRun(SMALL, tmp_path)
     relaxer = run.stepper.relaxer
@@ -189,7 +189,7 @@ def test_rows_and_spectra_computed_in_blocks_are_those_of_each_report(tmp_path, 
     """observables.csv and spectra.npz are the same byte for byte whether each report's row
     is computed at once or in blocks of 16 (the engine is left at the rest length the
     stepper set: L-BFGS reads it back), and the file never lags more than a block."""
-    from mdwrinkle.reporters import ObservablesReporter, SpectraReporter
+    from mdwrinkle.runner.reporters import ObservablesReporter, SpectraReporter
 
     system = SMALL.replace(protocol={"kind": kind, "report_every": 1, "checkpoint_every": 1000,
                                      "rate": 2e-3})

@@ -8,9 +8,9 @@ import pytest
 
 from mdwrinkle.cli import main
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.outputs import OBSERVABLE_COLUMNS
-from mdwrinkle.parameters import system_from_dict
-from mdwrinkle.run import ShrinkRun, number_of_steps, run_shrink
+from mdwrinkle.runner.files import OBSERVABLE_COLUMNS
+from mdwrinkle.config.schema import system_from_dict
+from mdwrinkle.runner.shrink_run import ShrinkRun, number_of_steps, run_shrink
 
 SMALL = system_from_dict({
     "model": {"N": 24, "R0": 3.0, "J": 0.5},
@@ -123,7 +123,7 @@ def test_a_run_up_to_nearly_full_strain_keeps_its_results(tmp_path):
 def test_stop_at_breakdown_false_runs_past_a_crossing(tmp_path, monkeypatch):
     """With stop_at_breakdown = false a crossing that the relaxation survives is recorded
     and the run goes on to max_strain."""
-    from mdwrinkle import events as events_module
+    from mdwrinkle.detect import events as events_module
 
     calls = {"n": 0}
     real = events_module.broken

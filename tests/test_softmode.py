@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from mdwrinkle import reference
-from mdwrinkle.geometry import ring
-from mdwrinkle.engine import OpenMMEngine
-from mdwrinkle.parameters import ModelParameters
-from mdwrinkle.softmode import _column_groups, sparse_hessian, unstable_mode
-from mdwrinkle.stability import circular_equilibrium, dispersion, linear_onset
+from mdwrinkle.model import reference
+from mdwrinkle.model.geometry import ring
+from mdwrinkle.model.engine import OpenMMEngine
+from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.protocols.quasistatic.softmode import _column_groups, sparse_hessian, unstable_mode
+from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset
 
 
 def circle(model, strain):

@@ -4,7 +4,7 @@ the transform made only when read, and the same numbers as NumPy's FFT of the ra
 import numpy as np
 import pytest
 
-from mdwrinkle.spectra import ChainSpectrum, StateSpectra, mode_amplitudes, radial_displacement
+from mdwrinkle.detect.spectra import ChainSpectrum, StateSpectra, mode_amplitudes, radial_displacement
 
 N = 64
 ANGLE = 2 * np.pi * np.arange(N) / N
@@ -51,12 +51,12 @@ def test_state_spectra_share_one_analysis_per_chain():
 
 
 def test_the_detector_transforms_nothing_below_the_threshold():
-    from mdwrinkle.events import EventDetector
-    from mdwrinkle.parameters import default_system
+    from mdwrinkle.detect.events import EventDetector
+    from mdwrinkle.config.schema import default_system
 
     system = default_system()
     detector = EventDetector(system)
-    from mdwrinkle.geometry import initial_positions
+    from mdwrinkle.model.geometry import initial_positions
 
     positions = initial_positions(system.model)
     outer = StateSpectra(positions).analysis("outer")
@@ -65,7 +65,7 @@ def test_the_detector_transforms_nothing_below_the_threshold():
 
 
 def test_analyses_made_together_equal_those_made_one_by_one():
-    from mdwrinkle.spectra import defect_measures, transform_together
+    from mdwrinkle.detect.spectra import defect_measures, transform_together
 
     rng = np.random.default_rng(5)
     chains = [chain(0.01 * np.cos(m * ANGLE + 0.3 * np.sin(3 * ANGLE)) + 1e-3 * rng.normal(size=N))

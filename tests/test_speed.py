@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from mdwrinkle.cli import SUBCOMMANDS, main, requested_subcommands
-from mdwrinkle.parameters import system_from_dict
-from mdwrinkle.spectra import analytic_signal
+from mdwrinkle.config.schema import system_from_dict
+from mdwrinkle.detect.spectra import analytic_signal
 from runs import run_script, write_system
 
 #: Libraries that take 0.2-3 s each to import on a 2-core machine.
@@ -41,8 +41,8 @@ def test_version_imports_no_library():
 
 
 def test_the_run_module_imports_no_plotting_no_signal_and_no_optimizer():
-    # scipy.optimize comes with mdwrinkle.stability, imported when the run predicts
-    assert imported_after("import mdwrinkle.run") & {"matplotlib", "scipy.signal", "scipy.optimize"} == set()
+    # scipy.optimize comes with mdwrinkle.theory.stability, imported when the run predicts
+    assert imported_after("import mdwrinkle.runner.shrink_run") & {"matplotlib", "scipy.signal", "scipy.optimize"} == set()
 
 
 def test_run_command_parser_loads_only_its_own_module():
@@ -94,17 +94,17 @@ def finite_rate(**protocol):
 
 
 def test_each_protocol_has_its_default_delta():
-    from mdwrinkle.parameters import DEFAULT_DELTA
+    from mdwrinkle.protocols.registry import get_protocol
 
-    assert system_from_dict({}).protocol.delta == DEFAULT_DELTA["quasistatic"] == 1e-5
-    assert finite_rate().protocol.delta == DEFAULT_DELTA["finite_rate"]
+    assert system_from_dict({}).protocol.delta == get_protocol("quasistatic").default_delta == 1e-5
+    assert finite_rate().protocol.delta == get_protocol("finite_rate").default_delta
     assert finite_rate(delta=1e-5).protocol.delta == 1e-5
 
 
 def looked_at(system, strains):
     """The stepper of ``system`` after looking at each of ``strains`` in turn."""
-    from mdwrinkle.geometry import initial_positions, seeded_noise
-    from mdwrinkle.steppers import make_stepper
+    from mdwrinkle.model.geometry import initial_positions, seeded_noise
+    from mdwrinkle.protocols import make_stepper
 
     start = initial_positions(system.model) + seeded_noise(2 * system.model.N, 1e-6, 0, draw=0)
     stepper = make_stepper(system, start)
@@ -144,7 +144,7 @@ def test_a_look_between_steps_interpolates_the_two_steps_around_it():
 def test_the_implicit_scheme_evaluates_the_forces_once_per_step(monkeypatch, engine):
     """Every force evaluation of the run's engine is counted (both engine classes, both
     ways of asking: forces alone, or with the energy)."""
-    from mdwrinkle import engine as engines
+    from mdwrinkle.model import engine as engines
 
     calls = []
     for cls in engines.ENGINE_CLASSES.values():
@@ -160,8 +160,8 @@ def test_the_implicit_scheme_evaluates_the_forces_once_per_step(monkeypatch, eng
 def test_events_do_not_move_with_how_often_the_run_looks(tmp_path):
     """The default system at its automatic dt, looked at every 5e-4 and every 2e-4 of
     strain: the same trajectory, so its events agree within the coarser look (5e-4)."""
-    from mdwrinkle.parameters import default_system
-    from mdwrinkle.run import run_shrink
+    from mdwrinkle.config.schema import default_system
+    from mdwrinkle.runner.shrink_run import run_shrink
 
     events = {}
     for delta in (5e-4, 2e-4):

@@ -1,7 +1,7 @@
-"""Checks of the mode-by-mode linear stability of Eq. (sim) (mdwrinkle.stability).
+"""Checks of the mode-by-mode linear stability of Eq. (sim) (mdwrinkle.theory.stability).
 
 The independent references are NumPy finite differences of
-:func:`mdwrinkle.reference.forces` (itself validated against finite
+:func:`mdwrinkle.model.reference.forces` (itself validated against finite
 differences of the energy): the full ``4N x 4N`` Cartesian Hessian for small N
 and the 4x4 coupling blocks of one cell for N = 200.  Central differences with
 a step of ``1e-6 R0`` carry an error of about 1e-10 of the largest eigenvalue
@@ -17,10 +17,14 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from mdwrinkle import cli, reference, stability
+from mdwrinkle import cli
+
+from mdwrinkle.model import reference
+
+from mdwrinkle.theory import stability
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.geometry import ring
-from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.model.geometry import ring
+from mdwrinkle.config.schema import ModelParameters
 
 BENDINGS = ("neighbor", "bond")
 FD_STEP = 1e-6  # relative to R0
@@ -365,7 +369,7 @@ def test_cli_plot_into_a_missing_folder(tmp_path, capsys):
 
 def test_plots_live_apart_from_the_theory():
     """stability and metrology compute; their figures and commands live in plots/ and cli/."""
-    import mdwrinkle.metrology as metrology
+    import mdwrinkle.theory.metrology as metrology
     from mdwrinkle.plots import metrology as metrology_plots
     from mdwrinkle.plots import stability as stability_plots
 

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from mdwrinkle import sweep
-from mdwrinkle.configuration import parse_assignment
+from mdwrinkle.config.overrides import parse_assignment
 from mdwrinkle.cli import main
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.parameters import system_from_dict
+from mdwrinkle.config.schema import system_from_dict
 
 #: N = 24, soft rungs, literal bending: the zigzag goes unstable at s_c = 0.0152
 #: (linear stability), so a shrink to 0.025 records a first generation in ~1 s.
@@ -98,7 +98,7 @@ def test_sweep_table_and_restart(base, tmp_path):
 
 
 def test_unfinished_point_resumes(base, tmp_path):
-    from mdwrinkle.run import run_shrink
+    from mdwrinkle.runner.shrink_run import run_shrink
 
     system = sweep.point_system(base, {"model.J": 0.01})
     folder = tmp_path / sweep.point_name({"model.J": 0.01})

@@ -37,7 +37,7 @@ PERFECT_RING_BENDING_RTOL = 1e-12
 #: for R0 = 150, times the few terms per particle, i.e. ~1e-11 at N = 1000.
 PERFECT_RING_FORCE_ATOL = 1e-9
 
-#: paper_cg's frprmn (mdwrinkle.numerical_recipes) against the book's routines
+#: paper_cg's frprmn (mdwrinkle.protocols.paper_cg.numerical_recipes) against the book's routines
 #: transcribed in tests/test_numerical_recipes.py: the same arithmetic on the
 #: same energy and gradient callables, so the same positions bit for bit
 #: (seen: 0); any change of an operation's order shows up at ~1e-16 and, since
@@ -45,7 +45,7 @@ PERFECT_RING_FORCE_ATOL = 1e-9
 #: grows to ~TOL * step ~ 1e-8 within a few steps, far above this bound.
 NR_TRANSCRIPTION_ATOL = 1e-12
 
-#: The energy along a line in closed form (mdwrinkle.ring_line) vs the engines'
+#: The energy along a line in closed form (mdwrinkle.model.line_energy) vs the engines'
 #: energy at p + alpha xi, relative to sum |term| + N as ENERGY_RTOL: the same
 #: sums in another order.  Seen: <= 3e-16 relative.
 LINE_ENERGY_RTOL = 1e-12

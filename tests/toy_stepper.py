@@ -8,10 +8,10 @@ passes ``onset_fraction * a3``.
 
 import numpy as np
 
-from mdwrinkle import reference
-from mdwrinkle.geometry import ring
-from mdwrinkle.stability import circular_equilibrium
-from mdwrinkle.steppers.base import StepReport, Stepper
+from mdwrinkle.model import reference
+from mdwrinkle.model.geometry import ring
+from mdwrinkle.theory.stability import circular_equilibrium
+from mdwrinkle.protocols.stepper import StepReport, Stepper
 
 MODE = 7
 ONSET = 0.0045  # amplitude 0.0025 at step 7, 0.0035 at step 8: threshold 0.003 between

@@ -43,7 +43,7 @@ import threading
 #: that names one imports only its module (a fast start: ``mdwrinkle run``
 #: never loads the stability plots, ``mdwrinkle --version`` loads none).
 SUBCOMMANDS = {
-    "run": "mdwrinkle.run_command",
+    "run": "mdwrinkle.cli.run",
     "stability": "mdwrinkle.cli.stability",
     "metrology": "mdwrinkle.cli.metrology",
     "sweep": "mdwrinkle.cli.sweep",

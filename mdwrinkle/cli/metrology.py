@@ -1,7 +1,7 @@
 """``mdwrinkle metrology data.csv``: a strip's Young's modulus from wrinkle wavelengths (Fig. 2).
 
-Reads balloon measurements (:func:`mdwrinkle.metrology.read_csv`), fits
-Eq. (lambda) (:func:`mdwrinkle.metrology.fit_metrology`), prints the report
+Reads balloon measurements (:func:`mdwrinkle.theory.metrology.read_csv`), fits
+Eq. (lambda) (:func:`mdwrinkle.theory.metrology.fit_metrology`), prints the report
 and optionally draws Fig. 2 (:func:`mdwrinkle.plots.metrology.plot_fit`).
 ``--synthetic N`` first writes N balloons drawn with the paper's numbers.
 """
@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.metrology import (
+from mdwrinkle.theory.metrology import (
     OPTIONAL_COLUMNS,
     PAPER,
     REQUIRED_COLUMNS,

@@ -28,7 +28,7 @@ def first_difference(recorded: dict, wanted: dict) -> str | None:
 
 def run_folder(args: argparse.Namespace) -> Path:
     """The run folder the arguments name (see the module docstring)."""
-    from mdwrinkle.summary import RunSummary
+    from mdwrinkle.runner.summary import RunSummary
 
     target = args.target
     if target is not None and not target.endswith(".toml"):
@@ -50,10 +50,10 @@ def plot_main(args: argparse.Namespace) -> int:
     """Draw every figure of the run into its ``plots/``; print what was written."""
     folder = run_folder(args)
     from mdwrinkle.errors import RunFailure, describe_os_error
-    from mdwrinkle.folder_lock import RUN_LOCK, folder_lock
+    from mdwrinkle.util.folder_lock import RUN_LOCK, folder_lock
     from mdwrinkle.plots import plot_run
     from mdwrinkle.plots.run import read_summary
-    from mdwrinkle.summary import record_plots
+    from mdwrinkle.runner.summary import record_plots
 
     if not folder.is_dir():
         read_summary(folder)  # ParameterError naming the folder: it holds no run

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 
 from mdwrinkle.cli.system_options import add_system_arguments, system_from_args
-from mdwrinkle.configuration import system_toml
+from mdwrinkle.config.overrides import system_toml
 
 
 def show_main(args: argparse.Namespace) -> int:

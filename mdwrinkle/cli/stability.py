@@ -1,13 +1,13 @@
 """``mdwrinkle stability [SYSTEM.toml]``: the linear prediction of the onset (Eq. sim).
 
 Prints the onset strain ``s_c`` and mode ``n_c`` of the circular state
-(:func:`mdwrinkle.stability.linear_onset`), searched up to the system's
+(:func:`mdwrinkle.theory.stability.linear_onset`), searched up to the system's
 ``protocol.max_strain`` (or ``--max-strain``, as ``mdwrinkle run`` takes it);
 optionally for a list of bending constants and with figures
 (:mod:`mdwrinkle.plots.stability`).
 
 Bounded time: the system passes the size limit of
-:func:`mdwrinkle.parameters.check_memory` before any work, and the scan costs
+:func:`mdwrinkle.config.schema.check_memory` before any work, and the scan costs
 ``N`` times about 75 mode-spectrum evaluations (about 2.3 s each at
 ``N = 10^6`` on one core).
 """
@@ -21,8 +21,8 @@ import sys
 
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.cli.system_options import add_system_arguments, system_from_args
-from mdwrinkle.parameters import SystemParameters
-from mdwrinkle.stability import OnsetPrediction, dispersion_strains, linear_onset, onset_map
+from mdwrinkle.config.schema import SystemParameters
+from mdwrinkle.theory.stability import OnsetPrediction, dispersion_strains, linear_onset, onset_map
 
 __all__ = ["add_cli", "describe", "parse_J_values", "run_cli"]
 

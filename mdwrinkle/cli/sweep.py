@@ -16,7 +16,7 @@ from pathlib import Path
 
 from mdwrinkle.cli.system_options import parse_sweep_set
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.parameters import load_system
+from mdwrinkle.config.schema import load_system
 from mdwrinkle.sweep import (
     LOCKED,
     check_out_folder,

@@ -3,7 +3,7 @@
 ``run``, ``stability`` and ``show`` take them from :func:`add_system_arguments`;
 ``plot`` takes the same to find the run they name (:func:`folder_name`, the
 folder ``run`` writes by default); ``sweep`` takes lists (``--set KEY=V1,V2``).  Every ``--set`` text is read by
-:func:`mdwrinkle.configuration.parse_assignment`, one parser for all.
+:func:`mdwrinkle.config.overrides.parse_assignment`, one parser for all.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import argparse
 from pathlib import Path
 from typing import Any, Callable, TypeVar
 
-from mdwrinkle.configuration import apply_overrides, parse_assignment, parse_override, point_name
+from mdwrinkle.config.overrides import apply_overrides, parse_assignment, parse_override, point_name
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.parameters import DEFAULT_SYSTEM, SystemParameters, default_system, load_system
+from mdwrinkle.config.schema import DEFAULT_SYSTEM, SystemParameters, default_system, load_system
 
 __all__ = ["SET_HELP", "add_set_option", "add_system_arguments", "folder_name", "parse_set",
            "system_from_args"]

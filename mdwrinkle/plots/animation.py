@@ -20,7 +20,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from mdwrinkle.spectra import radial_displacement
+from mdwrinkle.detect.spectra import radial_displacement
 
 #: Most frames a GIF holds (the run's frames are subsampled evenly beyond).
 MAX_FRAMES = 120

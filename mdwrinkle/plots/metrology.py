@@ -1,8 +1,8 @@
-"""Fig. 2 of the paper from balloon measurements (:mod:`mdwrinkle.metrology`).
+"""Fig. 2 of the paper from balloon measurements (:mod:`mdwrinkle.theory.metrology`).
 
 :func:`plot_fit` draws (a) the power law on log-log axes and (b) the linear
 fit of ``lambda`` against ``X = (R_f^2 h^3/(R^3 P_f))^{1/3}`` (Eq. lambda).
-The fits come from :func:`mdwrinkle.metrology.fit_metrology`; this module only
+The fits come from :func:`mdwrinkle.theory.metrology.fit_metrology`; this module only
 draws.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mdwrinkle.metrology import BalloonData, MetrologyResult, format_uncertain
+from mdwrinkle.theory.metrology import BalloonData, MetrologyResult, format_uncertain
 from mdwrinkle.plots.figure import image_path, new_figure, save
 
 __all__ = ["image_path", "plot_fit"]
@@ -25,7 +25,7 @@ def plot_fit(data: BalloonData, result: MetrologyResult, path=None):
     ----------
     data : BalloonData
     result : MetrologyResult
-        The fit of ``data`` (:func:`mdwrinkle.metrology.fit_metrology`).
+        The fit of ``data`` (:func:`mdwrinkle.theory.metrology.fit_metrology`).
     path : path, optional
         Image file to write (without a suffix ``.png`` is appended; its folder is
         created); :func:`mdwrinkle.plots.figure.save` returns the name used.

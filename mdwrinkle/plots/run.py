@@ -27,15 +27,15 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from mdwrinkle.errors import ParameterError  # noqa: E402
-from mdwrinkle.summary import RunSummary  # noqa: E402
-from mdwrinkle.geometry import split_chains  # noqa: E402
-from mdwrinkle.outputs import atomic_path, dcd_file, read_observables  # noqa: E402
+from mdwrinkle.runner.summary import RunSummary  # noqa: E402
+from mdwrinkle.model.geometry import split_chains  # noqa: E402
+from mdwrinkle.runner.files import atomic_path, dcd_file, read_observables  # noqa: E402
 from mdwrinkle.plots.animation import (  # noqa: E402
     MAX_FRAMES, FrameSpectra, animate_rings, choose_frames, common_magnification, magnified,
 )
 from mdwrinkle.plots.figure import new_figure, save  # noqa: E402
 from mdwrinkle.plots.spectrogram import colour_limits, plot_spectrogram, spectrogram_array  # noqa: E402
-from mdwrinkle.spectra import FIRST_SHAPE_MODE, radial_displacement  # noqa: E402
+from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE, radial_displacement  # noqa: E402
 
 __all__ = ["draw_rings", "frame_strains", "magnified", "magnification", "plot_run", "read_events",
            "read_frames", "read_summary"]
@@ -67,7 +67,7 @@ def draw_rings(ax, positions: np.ndarray, title: str, factor: float | None = Non
 
 
 def read_summary(folder: str | Path) -> dict:
-    """``summary.json`` of a run folder (through :class:`~mdwrinkle.summary.RunSummary`);
+    """``summary.json`` of a run folder (through :class:`~mdwrinkle.runner.summary.RunSummary`);
     a :class:`ParameterError` naming the folder if absent."""
     return RunSummary.read(folder).to_json()
 
@@ -99,7 +99,7 @@ def frame_strains(folder: str | Path, n_frames: int | None = None) -> np.ndarray
 
     The one place that knows which step a frame was taken at.  If the run
     folder holds :data:`FRAME_STRAIN_FILE`, that is read.  Otherwise the
-    frames are those the run loop (``mdwrinkle.run``) writes: the
+    frames are those the run loop (``mdwrinkle.runner.shrink_run``) writes: the
     start (step 0), every ``protocol.trajectory_every`` steps, and each step at
     which an event fired; not the last step if its relaxation failed or
     diverged (no state was kept).  The strain of step k is read from
@@ -160,18 +160,11 @@ def protocol_title(summary: dict) -> str:
     """One line naming the protocol of a run and its rate or step (for figure titles)."""
     p = summary.get("parameters", {}).get("protocol", {})
     kind = p.get("kind")
-    if kind == "finite_rate":
-        dt = p.get("dt")
-        text = (f"finite rate {p.get('rate'):g} (strain per unit time), scheme {p.get('scheme')}, "
-                + (f"dt = {dt:g}" if dt else "dt automatic"))
-    elif kind == "quasistatic":
-        text = f"quasi-static (minimizer {p.get('minimizer')})"
-    elif kind == "paper_cg":
-        text = f"the paper's conjugate gradient (ftol = {p.get('ftol'):g})"
-    elif kind:
-        text = str(kind)
-    else:
+    if not kind:
         return ""
+    from mdwrinkle.protocols.registry import get_protocol, protocol_kinds
+
+    text = get_protocol(kind).title(p) if kind in protocol_kinds() else str(kind)
     return text + (f", step delta = {p['delta']:g}" if p.get("delta") is not None else "")
 
 
@@ -190,7 +183,7 @@ def onset_threshold(summary: dict) -> float:
 
 def threshold_log_power(amplitude: float) -> float:
     """log10 of the power of a mode of ``amplitude`` A: power = (A/2)^2
-    (:func:`mdwrinkle.spectra.power_spectrum`, 0 < n < N/2)."""
+    (:func:`mdwrinkle.detect.spectra.power_spectrum`, 0 < n < N/2)."""
     return 2.0 * float(np.log10(0.5 * amplitude))
 
 
@@ -300,7 +293,7 @@ def plot_spectra(folder: str | Path, out: str | Path | None = None) -> Figure:
     (cf. the inset of Fig. 5), with the detected mode and the onset threshold marked.
 
     Power of mode n: ``P_n = |(1/N) sum_i u_i exp(-2 pi i n i/N)|^2`` of the
-    outer chain's radial displacement ``u_i`` (:func:`mdwrinkle.spectra.power_spectrum`),
+    outer chain's radial displacement ``u_i`` (:func:`mdwrinkle.detect.spectra.power_spectrum`),
     so that a wrinkle ``u_i = A cos(2 pi n i/N)`` has ``P_n = A^2/4``.
     """
     folder = Path(folder)

@@ -8,7 +8,7 @@ is a bright band at large n that switches on suddenly and a second generation
 a bright band at smaller n that takes over later: both are seen at a glance.
 
 This module only draws arrays; :mod:`mdwrinkle.plots.run` reads them from the
-run folder (``spectra.npz``, written by :mod:`mdwrinkle.run`).
+run folder (``spectra.npz``, written by :mod:`mdwrinkle.runner.shrink_run`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
-from mdwrinkle.spectra import FIRST_SHAPE_MODE
+from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE
 
 #: Colormap of the spectrogram (perceptually uniform, readable in grey scale).
 COLORMAP = "magma"
@@ -58,10 +58,10 @@ class Spectrogram:
     strain : (rows,) array
         Strain s = 1 - a2/a2_0 of each spectrum, as recorded.
     mode : (modes,) array
-        Shape mode numbers n >= 2 (:data:`mdwrinkle.spectra.FIRST_SHAPE_MODE`).
+        Shape mode numbers n >= 2 (:data:`mdwrinkle.detect.spectra.FIRST_SHAPE_MODE`).
     log_power : (modes, rows) array
         log10 of the power of the outer chain's radial displacement per mode
-        (``mdwrinkle.spectra.power_spectrum``), clipped below at ``floor``.
+        (``mdwrinkle.detect.spectra.power_spectrum``), clipped below at ``floor``.
     floor : float
         The power below which values are clipped.
     """

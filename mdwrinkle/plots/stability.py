@@ -1,11 +1,11 @@
-"""Figures of the linear stability of the circular state (:mod:`mdwrinkle.stability`).
+"""Figures of the linear stability of the circular state (:mod:`mdwrinkle.theory.stability`).
 
 * :func:`plot_dispersion`: the lowest eigenvalue of the mode Hessian ``H(n)``
   of Eq. (sim) against the mode ``n`` at a few strains;
 * :func:`plot_onset_map`: onset strain ``s_c`` and mode ``n_c`` against the
   bending constant J.
 
-The numbers come from :mod:`mdwrinkle.stability`; this module only draws.
+The numbers come from :mod:`mdwrinkle.theory.stability`; this module only draws.
 Each function returns its Figure; output folders are created if missing.
 """
 
@@ -17,9 +17,9 @@ from typing import Sequence
 import numpy as np
 from matplotlib.ticker import FuncFormatter
 
-from mdwrinkle.parameters import ModelParameters
+from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.plots.figure import axes_or_new, new_figure, save
-from mdwrinkle.stability import OnsetPrediction, dispersion
+from mdwrinkle.theory.stability import OnsetPrediction, dispersion
 
 __all__ = ["plot_dispersion", "plot_onset_map"]
 
@@ -55,7 +55,7 @@ def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str 
     ----------
     model : ModelParameters
     strains : sequence of float
-        Strains ``s = 1 - a2/a2_0`` (e.g. :func:`mdwrinkle.stability.dispersion_strains`).
+        Strains ``s = 1 - a2/a2_0`` (e.g. :func:`mdwrinkle.theory.stability.dispersion_strains`).
     path : path, optional
         Image file to write (its folder is created).
     ax : matplotlib Axes, optional
@@ -98,7 +98,7 @@ def plot_onset_map(predictions: Sequence[OnsetPrediction], path: str | Path | No
     Parameters
     ----------
     predictions : sequence of OnsetPrediction
-        E.g. from :func:`mdwrinkle.stability.onset_map`; those without an
+        E.g. from :func:`mdwrinkle.theory.stability.onset_map`; those without an
         onset are left out.
     path : path, optional
         Image file to write (its folder is created).

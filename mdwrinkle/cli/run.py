@@ -1,0 +1,137 @@
+"""``mdwrinkle run [SYSTEM.toml] [--out DIR]``: a shrink run (any protocol) as a command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from mdwrinkle.cli.system_options import add_system_arguments, folder_name, system_from_args
+from mdwrinkle.errors import ParameterError, RunFailure, describe_os_error
+from mdwrinkle.runner.summary import RunSummary, record_plots
+
+
+def format_summary(summary: RunSummary) -> str:
+    """The short end-of-run summary: events, modes, and the linear-stability prediction."""
+    lines = [f"status: {summary.status} after {summary.steps} steps "
+             f"(strain {summary.final_strain:.5f})"]
+    if summary.message:
+        lines.append(f"  {summary.message}")
+    for name in ("first_generation", "second_generation"):
+        event = summary.event(name)
+        text = "not seen" if event is None else (
+            f"strain {event.strain:.5f}, mode n = {event.mode}, amplitude {event.amplitude:.3g}"
+            if event.amplitude is not None else f"strain {event.strain:.5f}, mode n = {event.mode}")
+        if event is not None and event.growing_mode != event.mode:
+            text += f" (mode that grew first: n = {event.growing_mode})"
+        lines.append(f"{name.replace('_', ' ') + ':':<19} {text}")
+    if summary.first_generation_life is not None:
+        lines.append(f"{'first gen. life:':<19} {summary.first_generation_life:.5f} of strain")
+    breakdown = summary.breakdown
+    text = "not seen" if breakdown is None else f"strain {breakdown.strain:.5f}"
+    lines.append(f"{'breakdown:':<19} {text}")
+    prediction = summary.linear_stability
+    if prediction is not None:
+        if prediction["onset_strain"] is None:
+            lines.append("linear stability:  the circular state stays stable up to max_strain")
+        else:
+            lines.append(f"linear stability:  onset at strain {prediction['onset_strain']:.5f}, "
+                         f"mode n = {prediction['mode']}")
+    conventions = summary.conventions
+    lines.append(f"conventions: protocol = {conventions['protocol']}, bending = "
+                 f"{conventions['bending']}, V pairing = equation's, symmetry breaking = "
+                 f"{conventions['symmetry_breaking']}")
+    for note in summary.resume_notes:
+        lines.append(f"resumed: {note}")
+    return "\n".join(lines)
+
+
+def engine_words(engine) -> str:
+    """Where the run's energies and forces are computed, for its header line."""
+    if engine.name == "openmm":
+        return f"engine = OpenMM, platform = {engine.platform}"
+    return "engine = NumPy reference"
+
+
+def describe_step(run) -> str:
+    """The header's step, in the protocol's words
+    (:meth:`mdwrinkle.protocols.protocol.Protocol.describe_step`)."""
+    from mdwrinkle.protocols.registry import get_protocol
+
+    return get_protocol(run.system.protocol.kind).describe_step(run.system, run.stepper.describe())
+
+
+def draw_plots(out: Path, gif: bool) -> None:
+    """Draw the run's figures and note them in summary.json; an I/O error there is a
+    failure of the work (exit 1)."""
+    from mdwrinkle.plots import plot_run
+
+    try:
+        record_plots(out, plot_run(out, gif=gif))
+    except OSError as exc:
+        raise RunFailure(f"plots: {describe_os_error(exc)}") from exc
+
+
+def run_main(args: argparse.Namespace) -> int:
+    """Run (or resume) the shrink, then draw: ``summary.json`` and ``final_state.npz`` are
+    written by the run before any figure, and the plotting libraries are imported only
+    after it."""
+    from mdwrinkle.runner.shrink_run import ShrinkRun
+    from mdwrinkle.runner.folder import RunFolder
+
+    system, name = system_from_args(args, **{"protocol.max_strain": args.max_strain,
+                                             "protocol.platform": args.platform})
+    out = Path(args.out) if args.out else Path("runs") / folder_name(args)
+    if args.resume and not (out / "checkpoint.npz").exists():
+        raise ParameterError(f"--resume: {out} holds no checkpoint to resume from")
+    with RunFolder(out).lock():  # one run per folder: a second is refused, naming this one
+        run = ShrinkRun(system, out, overwrite=args.overwrite, progress=not args.quiet)
+        p = system.protocol
+        print(f"mdwrinkle run: {name} -> {out} ({p.kind}, N = {system.model.N}, J = "
+              f"{system.model.J}, bending = {system.model.bending}, {describe_step(run)}, "
+              f"{engine_words(run.stepper.engine)})")
+        print_warnings(run.warnings)
+        started = time.perf_counter()
+        try:
+            run.run()
+        finally:
+            if not args.no_plots:
+                draw_plots(out, gif=not args.no_gif)
+    summary = RunSummary.read(out)
+    print(format_summary(summary))
+    print_warnings(summary.warnings[len(run.warnings):])
+    print(f"wall time {time.perf_counter() - started:.1f} s")
+    print(f"outputs in {out}/ (summary.json, observables.csv, spectra.npz, trajectory.dcd, "
+          f"final_state.npz{', plots/' if summary.plots else ''})")
+    return 0
+
+
+def print_warnings(warnings: list[str]) -> None:
+    """Each warning as one line on stderr."""
+    for warning in warnings:
+        print(f"mdwrinkle run: warning: {warning}", file=sys.stderr, flush=True)
+
+
+def add_cli(subparsers) -> None:
+    from mdwrinkle.protocols.registry import protocol_kinds
+
+    parser = subparsers.add_parser(
+        "run", help="shrink the inner chain (any protocol) and record the wrinkling",
+        description="Shrink of the inner chain (section 'Second Generation Wrinkling') under "
+                    f"the system's protocol.kind: {', '.join(protocol_kinds())}. "
+                    "Rerunning into the same --out folder resumes from its last checkpoint.",
+    )
+    add_system_arguments(parser)
+    parser.add_argument("--out", help="run folder (default: runs/<system name>, then the --set "
+                                      "keys: runs/default__model.J_0.05)")
+    parser.add_argument("--resume", action="store_true",
+                        help="require a checkpoint in --out and continue from it")
+    parser.add_argument("--overwrite", action="store_true", help="start afresh in --out")
+    parser.add_argument("--max-strain", type=float, help="override protocol.max_strain")
+    parser.add_argument("--platform", help="override protocol.platform (e.g. Reference, CPU, CUDA)")
+    parser.add_argument("--no-plots", action="store_true", help="do not draw plots/")
+    parser.add_argument("--no-gif", action="store_true",
+                        help="draw plots/ without the animation rings.gif (the other figures are kept)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run_main)

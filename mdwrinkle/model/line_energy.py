@@ -1,0 +1,114 @@
+"""The energy of Eq. (sim) along a line ``x + alpha xi``, in closed form in ``alpha``.
+
+Numerical Recipes' ``linmin`` evaluates ``f1dim(alpha) = F(p + alpha xi)``
+some 10-25 times per line minimization, with ``p`` and ``xi`` fixed.  Every
+term of Eq. (sim) is a function of a few vectors that are linear in alpha:
+a spring's vector ``d + alpha w``, a bending chord's ``c + alpha v``.  So the
+squared lengths and the dot products of consecutive chords are quadratics in
+alpha whose coefficients are computed once per line (:class:`RingLine`):
+
+.. math::
+
+    |d + \\alpha w|^2 = |d|^2 + \\alpha (2 d\\cdot w + \\alpha |w|^2),
+
+    F(\\alpha) = \\sum_{\\rm springs} V (|d + \\alpha w| - a)^2
+        - J \\sum_i \\frac{(c_i + \\alpha v_i)\\cdot(c_{i+1} + \\alpha v_{i+1})}
+                           {|c_i + \\alpha v_i|\\,|c_{i+1} + \\alpha v_{i+1}|},
+
+with the chords of ``model.bending`` (:data:`mdwrinkle.model.reference.CHORD_OFFSETS`).
+Each evaluation is then a handful of NumPy operations on arrays of length
+``3N`` and ``N``, not a rebuild of every vector.  It is the same function of
+alpha as the engine's energy at ``p + alpha xi``, up to round-off
+(tests/test_numerical_recipes.py checks it against the NumPy reference and
+the OpenMM engine, tolerance ``LINE_ENERGY_RTOL`` of tests/tolerances.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.model.reference import CHORD_OFFSETS
+
+
+def _chords(chain: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    return np.roll(chain, -hi, axis=0) - np.roll(chain, -lo, axis=0)
+
+
+def _quadratic(d: np.ndarray, w: np.ndarray, e: np.ndarray, v: np.ndarray):
+    """Coefficients of ``(d + alpha w) . (e + alpha v)``: ``(d.e, d.v + w.e, w.v)``, row by row."""
+    return (np.einsum("ij,ij->i", d, e), np.einsum("ij,ij->i", d, v) + np.einsum("ij,ij->i", w, e),
+            np.einsum("ij,ij->i", w, v))
+
+
+class RingLine:
+    """Eq. (sim) at inner rest length ``a2``, restricted to lines (see module docstring).
+
+    Parameters
+    ----------
+    model : ModelParameters
+    a2 : float
+        Inner rest length.
+    """
+
+    def __init__(self, model: ModelParameters, a2: float):
+        n = model.N
+        self.n = n
+        self.rest = np.concatenate([np.full(n, model.a1), np.full(n, float(a2)), np.full(n, model.a3)])
+        self.stiffness = np.concatenate([np.full(n, model.V1), np.full(n, model.V2), np.full(n, model.V3)])
+        self.J = model.J
+        index = np.arange(n)
+        self.next = np.roll(index, -1)
+        lo, hi = CHORD_OFFSETS[model.bending]
+        #: bond bending: the chords are the outer springs, whose squared lengths are shared
+        self.chords_are_bonds = (lo, hi) == (0, 1)
+        self.chord_ends = ((index + hi) % n, (index + lo) % n)
+
+    def _vectors(self, x: np.ndarray):
+        """Spring vectors (outer bonds, inner bonds, rungs) and bending chords of ``x``."""
+        n, nxt = self.n, self.next
+        outer, inner = x[:n], x[n:]
+        springs = np.concatenate([outer[nxt] - outer, inner[nxt] - inner, outer - inner])
+        end, start = self.chord_ends
+        return springs, springs[:n] if self.chords_are_bonds else outer[end] - outer[start]
+
+    def along(self, p: np.ndarray, xi: np.ndarray):
+        """``f1dim(alpha) = F(p + alpha xi)`` for fixed ``p`` and ``xi`` ((2N, 2) arrays).
+
+        One stacked quadratic holds the squared spring lengths (3N), the dot
+        products of consecutive chords (N) and, for the "neighbor" chords,
+        their squared lengths (N); the spring energy is ``|sqrt(V) L - sqrt(V) a|^2``.
+        """
+        d, c = self._vectors(p)
+        w, v = self._vectors(xi)
+        nxt, n = self.next, self.n
+        parts = [_quadratic(d, w, d, w), _quadratic(c, v, c[nxt], v[nxt])]
+        if not self.chords_are_bonds:
+            parts.append(_quadratic(c, v, c, v))
+        c0, c1, c2 = (np.concatenate(coefficient) for coefficient in zip(*parts))
+        springs, chords = slice(0, 3 * n), (slice(0, n) if self.chords_are_bonds else slice(4 * n, 5 * n))
+        dots = slice(3 * n, 4 * n)
+        root_stiffness = np.sqrt(self.stiffness)
+        scaled_rest = root_stiffness * self.rest
+        J = self.J
+
+        def f1dim(alpha: float) -> float:
+            values = c0 + alpha * (c1 + alpha * c2)
+            stretch = root_stiffness * np.sqrt(values[springs]) - scaled_rest
+            chord_sq = values[chords]
+            inverse = 1.0 / np.sqrt(chord_sq * chord_sq[nxt])
+            return float(np.dot(stretch, stretch)) - J * float(np.dot(values[dots], inverse))
+
+        return f1dim
+
+    def line(self, dfunc):
+        """A ``line`` for :func:`mdwrinkle.protocols.paper_cg.numerical_recipes.frprmn`: this ``f1dim``, and the
+        book's ``df1dim`` from the gradient ``dfunc``."""
+
+        def make(p: np.ndarray, xi: np.ndarray):
+            def df1dim(alpha: float) -> float:
+                return float(np.vdot(dfunc(p + alpha * xi), xi))
+
+            return self.along(p, xi), df1dim
+
+        return make

@@ -1,0 +1,570 @@
+"""Stiffness-aware finite-rate stepping: linearly implicit Euler on Eq. (sim).
+
+The finite-rate shrink (issue 9) is the overdamped Langevin flow of the
+energy F of Eq. (sim) (section "Second Generation Wrinkling" of the paper),
+
+.. math::
+
+    \\dot x = -\\nabla F(x; a_2(t)) + \\sqrt{2 k T}\\, \\xi(t), \\qquad
+    a_2(t) = a_{2,0} (1 - r t),
+
+mobility 1.  Explicit Euler is stable only for ``dt < 2 / lambda_max`` with
+``lambda_max ~ 4 V1 + ...`` the stiffest spring's Hessian eigenvalue (about
+400 with V1 = 50, so ``dt < 0.005``), while the wrinkles grow at rates
+``-lambda(n) ~ 1e-3 .. 1``.  The linearly implicit (Rosenbrock, or
+semi-implicit) Euler step
+
+.. math::
+
+    (I + \\Delta t\\, H(x_k))\\, \\Delta x = \\Delta t\\, F(x_k; a_{2,k})
+        + \\sqrt{2 k T \\Delta t}\\, \\xi_k
+
+with ``H`` the analytic Hessian of Eq. (sim) (:func:`hessian`) is stable for
+every stable mode whatever ``dt`` (the amplification of a mode of eigenvalue
+``lambda >= 0`` is ``1 / (1 + dt lambda)``), exact to first order for the
+slow ones, and grows an unstable mode by ``1 / (1 - dt sigma)`` per step,
+``sigma = -lambda``: the relative error of the growth rate is about
+``dt sigma / 2``.  The step must keep ``I + dt H`` positive definite
+(``dt sigma < 1`` for every unstable mode; beyond it the scheme would damp or
+flip the fastest-growing mode), which :class:`LinearlyImplicitStepper`
+checks at every factorization.
+
+Cost.  The rings couple only neighbouring cells (the bending term reaches
+``i .. i+2`` for ``"bond"`` and ``i-1 .. i+2`` for ``"neighbor"``), so ``H``
+is cyclic banded.  Ordering the cells ``0, N-1, 1, N-2, 2, ...`` folds the
+ring into a plain band (a neighbour at cell distance ``m`` lands within
+``2 m`` places), of half-width 19 (``"bond"``) or 27 (``"neighbor"``)
+degrees of freedom; ``I + dt H`` is then factored by LAPACK's banded
+Cholesky (``pbtrf``) in ``O(N)`` per step, with no fill outside the band and
+no wrap-around correction.  See analysis/BENCHMARK.md for the measured
+choice against :func:`scipy.sparse.linalg.splu`.
+
+Forces: from the run's engine (:mod:`mdwrinkle.model.engine`, one OpenMM context or
+the NumPy reference), one evaluation per step; the Hessian of ``I + dt H`` is
+the analytic NumPy one whatever the engine.
+
+Noise: a :class:`numpy.random.Generator` on ``PCG64(seed)``, one
+``standard_normal((2N, 2))`` draw per step; the same seed gives
+bit-identical runs, and :meth:`LinearlyImplicitStepper.state` /
+:meth:`~LinearlyImplicitStepper.restore` continue bit for bit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse
+
+from mdwrinkle.errors import ParameterError, RunFailure
+from mdwrinkle.model.extra_terms import extra_terms
+from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.model.reference import CHORD_OFFSETS
+
+try:  # optional: LAPACK's banded Cholesky is sequential, BLAS threads only spin
+    from threadpoolctl import ThreadpoolController
+except ImportError:  # pragma: no cover - depends on the environment
+    ThreadpoolController = None
+
+#: Name of the scheme, stored in :meth:`LinearlyImplicitStepper.state`.
+SCHEME = "linearly_implicit_euler"
+
+#: Automatic step: ``dt sigma_max = ACCURACY`` (relative growth-rate error of the fastest
+#: mode about ``ACCURACY / 2``); see :func:`automatic_time_step`.  0.3 gives dt = 0.30 for
+#: issue 9's system, where dt = 0.3 and 0.5 both kept explicit Euler's events (BENCHMARK.md).
+ACCURACY = 0.3
+
+#: Automatic step: at most this strain per step (a tenth of the events' 1e-3 resolution).
+MAX_STRAIN_PER_STEP = 1e-4
+
+_CONTROLLER = []
+
+
+def _one_blas_thread():
+    """Context limiting BLAS to one thread (threadpoolctl), or a no-op without it.
+
+    ``pbtrf`` on a band of half-width ~20 is a sequence of tiny BLAS-2 calls;
+    on a loaded 2-core machine OpenBLAS's threads made it 8x slower
+    (analysis/BENCHMARK.md).
+    """
+    if ThreadpoolController is None:
+        return contextlib.nullcontext()
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1, user_api="blas")
+
+
+# ------------------------------------------------------------ term Hessians
+def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[:, :, None] * b[:, None, :]
+
+
+def spring_blocks(d: np.ndarray, V: float, rest: float) -> np.ndarray:
+    """Hessians ``(M, 2, 2)`` of the springs ``V (|d| - rest)^2`` of Eq. (sim) w.r.t. ``d``.
+
+    ``2 V [t t^T + (1 - rest/|d|) (I - t t^T)]``, ``t = d / |d|``: the
+    vectorized form of :func:`mdwrinkle.theory.stability.spring_hessian`.
+    """
+    length = np.linalg.norm(d, axis=1)
+    t = d / length[:, None]
+    axial = _outer(t, t)
+    transverse = (1.0 - rest / length)[:, None, None] * (np.eye(2) - axial)
+    return 2.0 * V * (axial + transverse)
+
+
+def bending_blocks(u: np.ndarray, w: np.ndarray, J: float) -> np.ndarray:
+    """Hessians ``(M, 4, 4)`` of the bending terms ``-J t . s`` of Eq. (sim).
+
+    ``t = u/|u|`` and ``s = w/|w|`` are the tangents ``t_i``, ``t_{i+1}``
+    (``n_{i+1} . n_i = t_{i+1} . t_i``); rows/columns ``(u_x, u_y, w_x, w_y)``.
+    The vectorized form of :func:`mdwrinkle.theory.stability.bending_hessian`:
+    with ``q = t . s``, ``P_t = I - t t^T``, ``P_s = I - s s^T``,
+    ``d2/du2 = J [t (P_t s)^T + (P_t s) t^T + q P_t] / |u|^2`` (and
+    ``u <-> w``), ``d2/du dw = -J P_t P_s / (|u| |w|)``.
+    """
+    lu, lw = np.linalg.norm(u, axis=1), np.linalg.norm(w, axis=1)
+    t, s = u / lu[:, None], w / lw[:, None]
+    q = np.einsum("ij,ij->i", t, s)
+    eye = np.eye(2)
+    p_t, p_s = eye - _outer(t, t), eye - _outer(s, s)
+    ts = s - q[:, None] * t  # P_t s
+    st = t - q[:, None] * s  # P_s t
+    q3 = q[:, None, None]
+    huu = J * (_outer(t, ts) + _outer(ts, t) + q3 * p_t) / (lu * lu)[:, None, None]
+    hww = J * (_outer(s, st) + _outer(st, s) + q3 * p_s) / (lw * lw)[:, None, None]
+    huw = -J * np.matmul(p_t, p_s) / (lu * lw)[:, None, None]
+    out = np.empty((len(u), 4, 4))
+    out[:, :2, :2], out[:, 2:, 2:] = huu, hww
+    out[:, :2, 2:], out[:, 2:, :2] = huw, np.swapaxes(huw, 1, 2)
+    return out
+
+
+# ------------------------------------------------------------ the assembly
+class RingHessian:
+    """The analytic Hessian of Eq. (sim) for one model, as a fixed sparse pattern.
+
+    Every term contributes 2x2 blocks between particles ``(p, q)``; the
+    pattern (which particles) is fixed by the model, the values change with
+    the positions.  :meth:`values` gives them in the pattern's order,
+    :meth:`matrix` the sparse matrix in the natural order of the degrees of
+    freedom (``2 * particle + axis``, particles as in the ``(2N, 2)``
+    positions), :meth:`banded` the upper band of ``I + dt H`` in the folded
+    cell order (module docstring) for :func:`scipy.linalg.cholesky_banded`.
+
+    Parameters
+    ----------
+    model : ModelParameters
+    """
+
+    def __init__(self, model: ModelParameters):
+        self.model = model
+        n = model.N
+        lo, hi = CHORD_OFFSETS[model.bending]
+        self._lo, self._hi = lo, hi
+        cells = np.arange(n)
+        outer, inner = cells, cells + n
+        # the term blocks of :meth:`term_blocks`, raveled one after the other
+        offset = {"outer": 0, "inner": 4 * n, "rungs": 8 * n, "bending": 12 * n}
+        self._source_size = 28 * n
+        a = np.arange(2)[None, :, None]
+        b = np.arange(2)[None, None, :]
+        rows, cols, sources, signs = [], [], [], []
+
+        def add(p, q, sign, source):
+            rows.append((2 * p[:, None, None] + a + 0 * b).ravel())
+            cols.append((2 * q[:, None, None] + 0 * a + b).ravel())
+            sources.append(source.ravel())
+            signs.append(np.full(source.size, sign))
+
+        # a spring between particles p, q with bond-vector Hessian K: [[K, -K], [-K, K]]
+        for term, (p, q) in (("outer", (outer, np.roll(outer, -1))),
+                             ("inner", (inner, np.roll(inner, -1))),
+                             ("rungs", (outer, inner))):
+            source = offset[term] + 4 * cells[:, None, None] + 2 * a + b
+            for r, c, sign in ((p, p, 1.0), (q, q, 1.0), (p, q, -1.0), (q, p, -1.0)):
+                add(r, c, sign, source)
+        # bending term anchored at i: u = r_{i+hi} - r_{i+lo}, w = r_{i+1+hi} - r_{i+1+lo}
+        slots = [((cells + hi) % n, 1.0, 0), ((cells + lo) % n, -1.0, 0),
+                 ((cells + 1 + hi) % n, 1.0, 1), ((cells + 1 + lo) % n, -1.0, 1)]
+        for p, cp, vp in slots:
+            for q, cq, vq in slots:
+                source = (offset["bending"] + 16 * cells[:, None, None]
+                          + 4 * (2 * vp + a) + (2 * vq + b))
+                add(p, q, cp * cq, source)
+        # each compound term of [model.extra]: a (2k, 2k) block over its k particles
+        self._extras = extra_terms(model)
+        start = self._source_size
+        for term in self._extras:
+            m, k = term.particles.shape
+            index = np.arange(m)[:, None, None]
+            for vp in range(k):
+                for vq in range(k):
+                    source = start + 4 * k * k * index + 2 * k * (2 * vp + a) + (2 * vq + b)
+                    add(term.particles[:, vp], term.particles[:, vq], 1.0, source)
+            start += 4 * k * k * m
+        self._source_size = start
+        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+        self._sources, self._signs = np.concatenate(sources), np.concatenate(signs)
+        self.size = 4 * n
+        # folded cell order: cell c sits at place fold[c]
+        half = (n + 1) // 2
+        fold = np.where(cells < half, 2 * cells, 2 * (n - 1 - cells) + 1)
+        particle = np.concatenate((cells, cells))
+        chain = np.repeat([0, 1], n)
+        place = 4 * fold[particle] + 2 * chain  # first folded dof of each particle
+        folded_of_natural = (place[:, None] + np.arange(2)[None, :]).ravel()
+        #: ``order[k]``: natural dof at folded place k
+        self.order = np.argsort(folded_of_natural)
+        pr, pc = folded_of_natural[self.rows], folded_of_natural[self.cols]
+        upper = pr <= pc
+        #: half-bandwidth of the folded matrix, in degrees of freedom
+        self.bandwidth = kd = int(np.max(pc[upper] - pr[upper]))
+        band_index = (kd + pr[upper] - pc[upper]) * self.size + pc[upper]
+        # one sparse product gathers and sums the term blocks into the band
+        self._to_band = scipy.sparse.csr_matrix(
+            (self._signs[upper], (band_index, self._sources[upper])),
+            shape=((kd + 1) * self.size, self._source_size))
+
+    def term_blocks(self, positions: np.ndarray, a2: float) -> np.ndarray:
+        """Hessians of every term of Eq. (sim) w.r.t. its own vectors, raveled.
+
+        Outer springs, inner springs, rungs (``(N, 2, 2)`` each, bond vectors
+        ``r_{i+1} - r_i`` and ``r_{1,i} - r_{2,i}``), then bending ``(N, 4, 4)``
+        (chords ``u_i``, ``u_{i+1}`` of :data:`mdwrinkle.model.reference.CHORD_OFFSETS`),
+        then each term of ``[model.extra]``, ``(M, 2k, 2k)`` w.r.t. its ``k``
+        particles' positions (:meth:`mdwrinkle.model.extra_terms.ExtraTerm.hessian_blocks`).
+        """
+        m = self.model
+        x = np.asarray(positions, dtype=float)
+        outer, inner = x[: m.N], x[m.N:]
+        chord = np.roll(outer, -self._hi, axis=0) - np.roll(outer, -self._lo, axis=0)
+        return np.concatenate((
+            spring_blocks(np.roll(outer, -1, axis=0) - outer, m.V1, m.a1).ravel(),
+            spring_blocks(np.roll(inner, -1, axis=0) - inner, m.V2, a2).ravel(),
+            spring_blocks(outer - inner, m.V3, m.a3).ravel(),
+            bending_blocks(chord, np.roll(chord, -1, axis=0), m.J).ravel(),
+            *(term.hessian_blocks(x[term.particles]).ravel() for term in self._extras),
+        ))
+
+    def values(self, positions: np.ndarray, a2: float) -> np.ndarray:
+        """Entries of the Hessian at ``positions``, in the order of ``rows``/``cols`` (duplicates sum)."""
+        return self._signs * self.term_blocks(positions, a2)[self._sources]
+
+    def matrix(self, positions: np.ndarray, a2: float) -> scipy.sparse.csr_matrix:
+        """The Hessian ``(4N, 4N)`` of Eq. (sim), natural dof order ``2 * particle + axis``."""
+        h = scipy.sparse.coo_matrix((self.values(positions, a2), (self.rows, self.cols)),
+                                    shape=(self.size, self.size))
+        return h.tocsr()
+
+    def banded(self, positions: np.ndarray, a2: float, dt: float) -> np.ndarray:
+        """Upper band ``(bandwidth + 1, 4N)`` of ``I + dt H``, folded order (LAPACK storage)."""
+        band = self._to_band @ self.term_blocks(positions, a2)
+        band = (dt * band).reshape(self.bandwidth + 1, self.size)
+        band[self.bandwidth] += 1.0
+        return band
+
+
+def hessian(positions: np.ndarray, model: ModelParameters, a2: float) -> scipy.sparse.csr_matrix:
+    """The analytic Hessian of Eq. (sim) at ``positions``, sparse ``(4N, 4N)``.
+
+    Degrees of freedom in the natural order of the ``(2N, 2)`` positions,
+    ``2 * particle + axis``.  The tests check it against central differences
+    of :func:`mdwrinkle.model.reference.forces`.
+    """
+    return RingHessian(model).matrix(positions, a2)
+
+
+def automatic_time_step(model: ModelParameters, rate: float, max_strain: float,
+                        accuracy: float = ACCURACY) -> float:
+    """The linearly implicit step that the accuracy, not the springs, sets (issue 12).
+
+    ``dt = accuracy / sigma_max``, ``sigma_max`` the fastest growth rate of
+    the circular state at ``max_strain`` (minus the lowest eigenvalue of
+    :func:`mdwrinkle.theory.stability.dispersion`, which grows with the strain, so
+    it bounds the rates met before), and at most
+    ``MAX_STRAIN_PER_STEP / rate``.  A mode growing at ``sigma`` then has its
+    rate off by about ``dt sigma / 2 <= accuracy / 2`` and ``I + dt H``
+    stays positive definite on the circle (``dt sigma < 1``).  For issue 9's
+    system (rate 2e-4, ``max_strain = 0.2``: ``sigma_max = 0.99``) this is
+    dt = 0.30; analysis/BENCHMARK.md shows events equal to explicit Euler's
+    (dt = 0.003) up to dt = 0.5 there, and a first bias at dt = 1.
+
+    Raises
+    ------
+    ParameterError
+        If ``rate <= 0``, ``accuracy <= 0`` or ``max_strain`` is not in (0, 1).
+    """
+    from mdwrinkle.theory.stability import dispersion
+
+    rate = _positive("protocol.rate", rate)
+    accuracy = _positive("accuracy", accuracy)
+    if not (0.0 < max_strain < 1.0):
+        raise ParameterError(f"protocol.max_strain: got {max_strain!r}; accepted: 0 < max_strain < 1")
+    sigma = -float(np.nanmin(dispersion(model, max_strain)))
+    limit = MAX_STRAIN_PER_STEP / rate
+    return min(limit, accuracy / sigma) if sigma > 0 else limit
+
+
+# ------------------------------------------------------------ the stepper
+def _positive(name: str, value, allow_zero: bool = False) -> float:
+    value = float(value)
+    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ParameterError(f"{name}: got {value!r}; accepted: a finite number {bound}")
+    return value
+
+
+class LinearlyImplicitStepper:
+    """Finite-rate shrink of Eq. (sim) by linearly implicit Euler steps (module docstring).
+
+    Step ``k -> k + 1`` (strain ``s_k = (rate dt) k``, ``a2_k = a2_0 (1 - s_k)``)::
+
+        (I + dt H(x_k; a2_k)) dx = dt F(x_k; a2_k) + sqrt(2 kT dt) xi_k,   x_{k+1} = x_k + dx
+
+    Parameters
+    ----------
+    model : ModelParameters
+    positions : (2N, 2) array
+        State at step ``step`` (copied).
+    rate : float
+        Strain per unit time, ``>= 0`` (``protocol.rate``; 0 holds the strain).
+    dt : float
+        Time step, ``> 0``; set by the physics, not by the springs (see
+        analysis/BENCHMARK.md for the accuracy against explicit Euler).
+    temperature : float
+        ``kT``, ``>= 0`` (``noise.temperature``).
+    seed : int
+        Seed of the ``PCG64`` noise stream.
+    step : int
+        Steps already taken since strain 0.
+    jacobian_every : int
+        Refactor ``I + dt H`` every this many steps (1: every step, the
+        Rosenbrock-Euler method; larger: a W-method with a lagged Hessian,
+        still first order, stable as long as the stiff springs' Hessian
+        changes little in between).
+    strain_offset : float
+        Strain at step 0 (default 0): ``s = strain_offset + (rate dt) step``;
+        with ``rate = 0`` it holds the rings at a fixed strain (the growth-rate
+        test of issue 9).
+    engine : mdwrinkle.model.engine.Engine, optional
+        Where the forces come from (the run's engine); by default the NumPy reference.
+    max_displacement : float, optional
+        A step that moves a particle by more than this raises
+        :class:`~mdwrinkle.errors.RunFailure` (the state is kept), so that the
+        caller retries with a smaller ``dt``: a contact term (the excluded
+        volume of ``[model.extra]``) must be resolved, not jumped through.
+
+    Raises
+    ------
+    ParameterError
+        Bad ``positions``, ``rate``, ``dt``, ``temperature``, ``step`` or ``jacobian_every``.
+    RunFailure
+        From :meth:`advance`, if ``I + dt H`` is not positive definite
+        (``dt`` times the fastest growth rate reached 1: lower ``dt``) or the
+        positions stop being finite.
+    """
+
+    def __init__(self, model: ModelParameters, positions: np.ndarray, *, rate: float,
+                 dt: float, temperature: float, seed: int, step: int = 0,
+                 jacobian_every: int = 1, strain_offset: float = 0.0, engine=None,
+                 max_displacement: float | None = None):
+        x = np.array(positions, dtype=np.float64)
+        if x.shape != (2 * model.N, 2) or not np.all(np.isfinite(x)):
+            raise ParameterError(f"positions: got shape {x.shape}; accepted: finite (2N, 2) = "
+                                 f"({2 * model.N}, 2) array")
+        self.model = model
+        if engine is None:
+            from mdwrinkle.model.engine import ReferenceEngine
+
+            engine = ReferenceEngine(model)
+        self.engine = engine
+        self.max_displacement = max_displacement
+        self.rate = _positive("protocol.rate", rate, allow_zero=True)
+        self.dt = _positive("protocol.dt", dt)
+        self.temperature = _positive("noise.temperature", temperature, allow_zero=True)
+        if int(step) != step or step < 0:
+            raise ParameterError(f"step: got {step!r}; accepted: an integer >= 0")
+        if int(jacobian_every) != jacobian_every or jacobian_every < 1:
+            raise ParameterError(f"jacobian_every: got {jacobian_every!r}; accepted: an integer >= 1")
+        self.seed = int(seed)
+        self.strain_offset = float(strain_offset)
+        if not (math.isfinite(self.strain_offset) and self.strain_offset < 1.0):
+            raise ParameterError(f"strain_offset: got {strain_offset!r}; accepted: a finite number < 1")
+        self.jacobian_every = int(jacobian_every)
+        self._x = x
+        self._step = int(step)
+        self._rate_dt = self.rate * self.dt
+        self._noise = math.sqrt(2.0 * self.temperature * self.dt)
+        self._rng = np.random.Generator(np.random.PCG64(self.seed))
+        self._hessian = RingHessian(model)
+        self._factor = None
+        self._factor_step = -1
+        self._factor_positions = None
+        self._forces = None  # forces at (self._x, step), once computed
+
+    # -------------------------------------------------------------- state
+    @property
+    def positions(self) -> np.ndarray:
+        """Current positions ``(2N, 2)`` (a copy)."""
+        return self._x.copy()
+
+    @property
+    def step(self) -> int:
+        """Steps taken since strain 0."""
+        return self._step
+
+    def forces(self) -> np.ndarray:
+        """Forces of Eq. (sim) at the current state (do not modify): evaluated once, and
+        that evaluation is the right-hand side of the next step."""
+        if self._forces is None:
+            self._forces = self.engine.forces(self._x, self.a2)
+        return self._forces
+
+    @property
+    def strain(self) -> float:
+        """``s = strain_offset + (rate dt) step`` at the current step."""
+        return self._strain_at(self._step)
+
+    def _strain_at(self, step: int) -> float:
+        return self.strain_offset + self._rate_dt * step
+
+    @property
+    def a2(self) -> float:
+        """Inner rest length ``a2_0 (1 - s)`` at the current step."""
+        return self.model.a2_0 * (1.0 - self._strain_at(self._step))
+
+    @property
+    def bandwidth(self) -> int:
+        """Half-bandwidth of the folded ``I + dt H`` (degrees of freedom)."""
+        return self._hessian.bandwidth
+
+    def _parameters(self) -> dict:
+        return {"dt": self.dt, "rate": self.rate, "temperature": self.temperature,
+                "seed": self.seed, "jacobian_every": self.jacobian_every,
+                "strain_offset": self.strain_offset}
+
+    def state(self) -> dict:
+        """Everything needed to continue bit for bit: NumPy arrays and strings only.
+
+        Keys: ``scheme``, ``positions``, ``step``, ``rng_state`` (JSON of the
+        PCG64 state), ``parameters`` (JSON of dt, rate, temperature, seed,
+        jacobian_every), and for ``jacobian_every > 1`` the positions and step
+        of the last factorization.
+        """
+        out = {
+            "scheme": np.array(SCHEME),
+            "positions": self._x.copy(),
+            "step": np.array(self._step, dtype=np.int64),
+            "rng_state": np.array(json.dumps(self._rng.bit_generator.state)),
+            "parameters": np.array(json.dumps(self._parameters(), sort_keys=True)),
+        }
+        if self._factor_positions is not None:
+            out["factor_positions"] = self._factor_positions.copy()
+            out["factor_step"] = np.array(self._factor_step, dtype=np.int64)
+        return out
+
+    def restore(self, state: dict) -> None:
+        """Continue from a :meth:`state` of a stepper with the same model and parameters.
+
+        Raises
+        ------
+        ParameterError
+            If the state is of another scheme or other ``dt``, ``rate``,
+            ``temperature``, ``seed`` or ``jacobian_every``.
+        """
+        scheme = str(state["scheme"])
+        if scheme != SCHEME:
+            raise ParameterError(f"state.scheme: got {scheme!r}; accepted: {SCHEME!r}")
+        saved = json.loads(str(state["parameters"]))
+        for key, value in self._parameters().items():
+            if saved.get(key) != value:
+                raise ParameterError(f"protocol.{key}: the state has {saved.get(key)!r}, "
+                                     f"this stepper {value!r}; accepted: the same value")
+        x = np.array(state["positions"], dtype=np.float64)
+        if x.shape != self._x.shape:
+            raise ParameterError(f"state.positions: got shape {x.shape}; accepted: {self._x.shape}")
+        self._x = x
+        self._step, self._forces = int(state["step"]), None
+        self._rng.bit_generator.state = json.loads(str(state["rng_state"]))
+        self._factor, self._factor_positions, self._factor_step = None, None, -1
+        if "factor_positions" in state:
+            self._factorize(np.array(state["factor_positions"], dtype=np.float64),
+                            int(state["factor_step"]))
+
+    # -------------------------------------------------------------- stepping
+    def _factorize(self, x: np.ndarray, step: int) -> None:
+        a2 = self.model.a2_0 * (1.0 - self._strain_at(step))
+        band = self._hessian.banded(x, a2, self.dt)
+        try:
+            self._factor = scipy.linalg.cholesky_banded(band, lower=False, check_finite=False)
+        except np.linalg.LinAlgError:
+            raise RunFailure(
+                f"protocol.dt: I + dt H is not positive definite at strain "
+                f"{self._strain_at(step):.6g} (dt = {self.dt!r} times the fastest growth rate "
+                f"reached 1); accepted: a smaller dt") from None
+        self._factor_step = step
+        self._factor_positions = x.copy() if self.jacobian_every > 1 else None
+
+    def advance(self, n_steps: int) -> None:
+        """Take ``n_steps`` steps of size ``dt``."""
+        if int(n_steps) != n_steps or n_steps < 0:
+            raise ParameterError(f"n_steps: got {n_steps!r}; accepted: an integer >= 0")
+        model, order = self.model, self._hessian.order
+        shape = self._x.shape
+        with _one_blas_thread():
+            self._advance(int(n_steps), model, order, shape)
+
+    def _advance(self, n_steps: int, model: ModelParameters, order: np.ndarray, shape) -> None:
+        for _ in range(n_steps):
+            x, k = self._x, self._step
+            if self._factor is None or k - self._factor_step >= self.jacobian_every:
+                self._factorize(x, k)
+            rhs = self.dt * self.forces()
+            rhs += self._noise * self._rng.standard_normal(shape)
+            folded = scipy.linalg.cho_solve_banded((self._factor, False), rhs.reshape(-1)[order],
+                                                   check_finite=False)
+            dx = np.empty(self._x.size)
+            dx[order] = folded
+            dx = dx.reshape(shape)
+            if self.max_displacement is not None:
+                largest = float(np.sqrt(np.max(np.einsum("ij,ij->i", dx, dx))))
+                if not largest <= self.max_displacement:
+                    raise RunFailure(f"protocol.dt: a step at strain {self._strain_at(k):.6g} moves "
+                                     f"a particle by {largest:.3g} > {self.max_displacement:.3g} "
+                                     f"(dt = {self.dt!r}); accepted: a smaller dt")
+            self._x = x + dx
+            self._step, self._forces = k + 1, None
+            if not np.all(np.isfinite(self._x)):
+                raise RunFailure(f"positions: not finite after step {self._step}; "
+                                 f"accepted: a smaller protocol.dt")
+
+
+class ExplicitEulerStepper(LinearlyImplicitStepper):
+    """The reference trajectory: explicit Euler ``x += dt F + sqrt(2 kT dt) xi`` in NumPy.
+
+    Same interface, noise stream and strain schedule as
+    :class:`LinearlyImplicitStepper` (the same seed draws the same ``xi_k``),
+    so the two schemes can be compared step for step; stable for
+    ``dt < 2 / lambda_max`` only.  The OpenMM ``CustomIntegrator`` of the
+    run is the fast form of the same scheme.
+    """
+
+    def _parameters(self) -> dict:
+        return {**super()._parameters(), "scheme": "explicit_euler"}
+
+    def advance(self, n_steps: int) -> None:
+        """Take ``n_steps`` explicit Euler steps of size ``dt``."""
+        if int(n_steps) != n_steps or n_steps < 0:
+            raise ParameterError(f"n_steps: got {n_steps!r}; accepted: an integer >= 0")
+        shape = self._x.shape
+        for _ in range(int(n_steps)):
+            x = self._x + self.dt * self.forces()
+            self._x = x + self._noise * self._rng.standard_normal(shape)
+            self._step, self._forces = self._step + 1, None
+        if not np.all(np.isfinite(self._x)):
+            raise RunFailure(f"positions: not finite after step {self._step}; "
+                             f"accepted: protocol.dt < 2 / lambda_max")

@@ -1,0 +1,139 @@
+"""The run folder: where it is, what parameters it holds, its checkpoint.
+
+Every check that can refuse a run happens here, before any work: ``--out``
+that is a file or not writable, a ``parameters.json`` that is damaged or of
+other parameters, a ``checkpoint.npz`` that is damaged.  Each refusal is one
+line (:class:`~mdwrinkle.errors.ParameterError`) naming the file.
+
+One run per folder: ``mdwrinkle run`` and ``mdwrinkle plot`` hold the
+folder's lock (:meth:`RunFolder.lock`, ``run.lock``) while they work; a
+second one is refused in one line naming the holder's PID.  A run that
+starts afresh (``--overwrite``, or a folder without a checkpoint) first
+removes the outputs of any earlier run (:meth:`RunFolder.clear_outputs`,
+the checkpoint first), so old and new files never mix, and a start killed
+midway is simply started again.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mdwrinkle.errors import ParameterError
+from mdwrinkle.util.folder_lock import RUN_LOCK, FolderLock, folder_lock
+from mdwrinkle.runner.files import save_npz, write_json
+from mdwrinkle.config.schema import SystemParameters
+
+#: The files a run writes into its folder (README "Outputs"), in the order a fresh
+#: start removes them: the checkpoint first, so that a start killed while
+#: clearing leaves no checkpoint to resume from, only leftovers to clear again.
+RUN_OUTPUTS = ("checkpoint.npz", "summary.json", "parameters.json", "observables.csv",
+               "spectra.npz", "trajectory.dcd", "topology.pdb", "trajectory_strain.npy",
+               "final_state.npz")
+
+#: The figures' folder (all of it is the run's).
+PLOTS = "plots"
+
+#: Advice at the end of every refusal to resume.
+START_AFRESH = "use another run folder, or start afresh (overwrite=True)"
+
+
+class RunFolder:
+    """A run's folder (created if missing).
+
+    Parameters
+    ----------
+    path : path
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        if self.path.exists() and not self.path.is_dir():
+            raise ParameterError(f"{self.path}: is a file, not a folder; accepted: a run folder")
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ParameterError(f"{self.path}: cannot create the run folder ({exc.strerror})") from None
+        if not os.access(self.path, os.W_OK | os.X_OK):
+            raise ParameterError(f"{self.path}: the run folder is not writable")
+        self.parameters_path = self.path / "parameters.json"
+        self.checkpoint_path = self.path / "checkpoint.npz"
+
+    def __truediv__(self, name: str) -> Path:
+        return self.path / name
+
+    def lock(self) -> FolderLock:
+        """The folder's lock (:class:`mdwrinkle.util.folder_lock.FolderLock`: ``with``, or
+        ``acquire``/``release``); FolderLocked, naming the holder, if another
+        process holds it."""
+        return folder_lock(self.path, RUN_LOCK,
+                           advice="one run per folder: wait until it has ended, or use another run folder",
+                           reentrant=True)
+
+    def clear_outputs(self) -> None:
+        """Remove every output of an earlier run (:data:`RUN_OUTPUTS`, ``plots/`` and
+        temporary files left by a killed writer); other files are not touched."""
+        for name in RUN_OUTPUTS:
+            (self.path / name).unlink(missing_ok=True)
+        if (self.path / PLOTS).is_dir():
+            shutil.rmtree(self.path / PLOTS)
+        for name in RUN_OUTPUTS:
+            for leftover in self.path.glob(f".{name}.*.tmp*"):
+                leftover.unlink(missing_ok=True)
+
+    # ------------------------------------------------------------ parameters
+    def write_parameters(self, system: SystemParameters, versions: dict[str, str]) -> None:
+        write_json(self.parameters_path, {"parameters": system.to_dict(), "versions": versions})
+
+    def saved_parameters(self) -> dict[str, dict[str, Any]]:
+        """The parameters of the run in the folder (``parameters.json``)."""
+        try:
+            data = json.loads(self.parameters_path.read_text())
+        except FileNotFoundError:
+            raise ParameterError(f"{self.parameters_path}: missing next to a checkpoint; "
+                                 f"{START_AFRESH}") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ParameterError(f"{self.parameters_path}: damaged ({exc}); {START_AFRESH}") from None
+        saved = data.get("parameters") if isinstance(data, dict) else None
+        if not (isinstance(saved, dict) and all(isinstance(v, dict) for v in saved.values())):
+            raise ParameterError(f"{self.parameters_path}: not a parameters file of mdwrinkle; "
+                                 f"{START_AFRESH}")
+        return saved
+
+    def check_parameters(self, system: SystemParameters) -> None:
+        """Refuse to resume a run of other parameters (naming each difference)."""
+        saved, wanted = self.saved_parameters(), system.to_dict()
+        if saved != wanted:
+            diffs = [f"{s}.{k}: {saved.get(s, {}).get(k)!r} in the folder, {v!r} now"
+                     for s in wanted for k, v in wanted[s].items() if saved.get(s, {}).get(k) != v]
+            diffs += [f"{s}: in the folder only" for s in saved if s not in wanted]
+            raise ParameterError(f"{self.path}: holds a run with other parameters "
+                                 f"({'; '.join(diffs)}); refusing to resume. {START_AFRESH}.")
+
+    # ------------------------------------------------------------ checkpoint
+    def load_checkpoint(self, system: SystemParameters) -> tuple[dict, dict[str, np.ndarray]] | None:
+        """``(meta, arrays)`` of the folder's checkpoint, None if there is none.
+
+        Refuses (one line) a checkpoint of other parameters, or a damaged one.
+        """
+        if not self.checkpoint_path.exists():
+            return None
+        self.check_parameters(system)
+        try:
+            with np.load(self.checkpoint_path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+            meta = json.loads(str(arrays.pop("meta")))
+            meta["step"], meta["reporters"]  # noqa: B018 - a checkpoint of this version has both
+        except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError, TypeError) as exc:
+            raise ParameterError(f"{self.checkpoint_path}: damaged or of another version "
+                                 f"({type(exc).__name__}: {exc}); {START_AFRESH}") from None
+        return meta, arrays
+
+    def save_checkpoint(self, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        save_npz(self.checkpoint_path, meta=np.array(json.dumps(meta)), **arrays)
