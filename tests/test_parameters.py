@@ -12,11 +12,10 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.config.limits import MEMORY_LIMIT_VARIABLE, estimated_memory_bytes
 from mdwrinkle.config.schema import (
     DEFAULT_SYSTEM,
-    MEMORY_LIMIT_VARIABLE,
     SYSTEMS_DIR,
-    estimated_memory_bytes,
     ModelParameters,
     SystemParameters,
     load_system,

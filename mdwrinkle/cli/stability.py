@@ -7,7 +7,7 @@ optionally for a list of bending constants and with figures
 (:mod:`mdwrinkle.plots.stability`).
 
 Bounded time: the system passes the size limit of
-:func:`mdwrinkle.config.schema.check_memory` before any work, and the scan costs
+:func:`mdwrinkle.config.limits.check_memory` before any work, and the scan costs
 ``N`` times about 75 mode-spectrum evaluations (about 2.3 s each at
 ``N = 10^6`` on one core).
 """

@@ -17,7 +17,6 @@ system (``mdwrinkle/systems/default.toml``).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import re

@@ -38,9 +38,8 @@ from mdwrinkle.protocols.stepper import Stepper
 from mdwrinkle.protocols.finite_rate.explicit_stepper import FiniteRateStepper, OverdampedStepper, requested_time_step
 
 
-#: Refactor ``I + dt H`` every this many steps: measured to move no event by more
-#: than 0.0002 of strain against every step, at about half the cost per step
-#: (analysis/BENCHMARK.md, issue 12).
+#: Refactor ``I + dt H`` every this many steps: chosen to move no event by more
+#: than 0.0002 of strain against refactoring at every step (analysis/BENCHMARK.md).
 JACOBIAN_EVERY = 5
 
 #: Times the step may be halved where ``I + dt H`` loses positive definiteness.

@@ -48,10 +48,8 @@ iterations, or whose shift exceeds :data:`MU_CEILING` times the diagonal
 scale, returns ``converged = False`` with the lowest-energy state it
 reached; the relaxer then falls back to L-BFGS from there.
 
-Measured (analysis/BENCHMARK.md, "Quasi-static whole runs"): a kick costs
-3-4 iterations; past the onset of the finite-mode system the first
-unstable step collapses the rings (about 150 iterations at N = 200), and the
-steps after it cost 1-4 iterations.
+Its iteration counts and costs per step are measured in analysis/BENCHMARK.md
+("Quasi-static whole runs").
 """
 
 from __future__ import annotations

@@ -32,9 +32,8 @@ the analytic banded Hessian of Eq. (sim) (:mod:`mdwrinkle.protocols.quasistatic.
 same NumPy forces and the same convergence rule, that also refuses to stop
 on a saddle (the unstable circle); when it does not converge it hands the
 state it reached to L-BFGS (then the restarts and the failure rule above
-apply).  Measured on the finite-mode system (analysis/BENCHMARK.md, "Quasi-static
-whole runs"): kicks 2.8x / 8.4x / 9.3x faster than L-BFGS at N = 200 / 2000 /
-20000, post-onset steps 20x (N = 200, on L-BFGS's own states).
+apply).  How the two compare in speed is measured in analysis/BENCHMARK.md
+("Quasi-static whole runs").
 
 Where the forces come from.  Every force and energy of a step (the guesses,
 Newton's trial states, the residual) comes from the run's one engine
