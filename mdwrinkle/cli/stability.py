@@ -3,13 +3,14 @@
 Prints the onset strain ``s_c`` and mode ``n_c`` of the circular state
 (:func:`mdwrinkle.theory.stability.linear_onset`), searched up to the system's
 ``protocol.max_strain`` (or ``--max-strain``, as ``mdwrinkle run`` takes it);
-optionally for a list of bending constants and with figures
-(:mod:`mdwrinkle.plots.stability`).
+optionally for a list of bending constants, with figures
+(:mod:`mdwrinkle.plots.stability`), and with ``--nonlinear`` the weakly
+nonlinear expansion of the bifurcation (:mod:`mdwrinkle.theory.bifurcation`:
+its Landau coefficient, sub- or supercritical, the branch's amplitude).
 
 Bounded time: the system passes the size limit of
 :func:`mdwrinkle.config.limits.check_memory` before any work, and the scan costs
-``N`` times about 75 mode-spectrum evaluations (about 2.3 s each at
-``N = 10^6`` on one core).
+``N`` times about 75 mode-spectrum evaluations.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from mdwrinkle.cli.system_options import add_system_arguments, system_from_args
 from mdwrinkle.config.schema import SystemParameters
 from mdwrinkle.theory.stability import OnsetPrediction, dispersion_strains, linear_onset, onset_map
 
-__all__ = ["add_cli", "describe", "parse_J_values", "run_cli"]
+__all__ = ["add_cli", "describe", "describe_nonlinear", "parse_J_values", "run_cli"]
 
 
 def parse_J_values(text: str) -> tuple[float, ...]:
@@ -52,6 +53,35 @@ def describe(prediction: OnsetPrediction) -> str:
             f"{prediction.mode}, wavelength 2 pi R1/n_c = {prediction.wavelength:.6g}")
 
 
+def describe_nonlinear(prediction: OnsetPrediction) -> str:
+    """Lines of the weakly nonlinear expansion at the onset of ``prediction``
+    (:func:`mdwrinkle.theory.bifurcation.landau_expansion`)."""
+    from mdwrinkle.theory.bifurcation import landau_expansion
+
+    if prediction.onset_strain is None or prediction.mode < 2:
+        return "  nonlinear: no wrinkle onset to expand"
+    e = landau_expansion(prediction.model, onset=(prediction.onset_strain, prediction.mode))
+    lines = [f"  nonlinear: {e.kind} (Landau coefficient C4 = {e.quartic:.6g} +- "
+             f"{e.quartic_uncertainty:.2g}; E - E_circle = q'(s_c) (s - s_c) a^2 + C4 a^4 with "
+             f"q'(s_c) = {e.quadratic_slope:.6g})"]
+    if e.amplitude_prefactor is not None:
+        lines.append(f"  branch: a(s) = {e.amplitude_prefactor:.6g} sqrt(s - s_c)")
+    elif e.kind == "subcritical":
+        lines.append("  branch: none past s_c (it bends back below s_c): the rings leave the "
+                     "circle by a jump")
+    lines.append(f"  convention: {e.convention}")
+    return "\n".join(lines)
+
+
+def _nonlinear_json(prediction: OnsetPrediction) -> dict | None:
+    from mdwrinkle.theory.bifurcation import landau_expansion
+
+    if prediction.onset_strain is None or prediction.mode < 2:
+        return None
+    return landau_expansion(prediction.model,
+                            onset=(prediction.onset_strain, prediction.mode)).as_json()
+
+
 def _system(args: argparse.Namespace) -> SystemParameters:
     return system_from_args(args, **{"protocol.max_strain": args.max_strain})[0]
 
@@ -66,12 +96,20 @@ def run_cli(args: argparse.Namespace) -> int:
     prediction = linear_onset(model, max_strain)
     scan = onset_map(model, J_values, max_strain) if J_values else ()
     if args.json:
-        rows = [dict(J=p.model.J, **p.as_json()) for p in scan]
-        print(json.dumps(rows if scan else prediction.as_json()))
+        def row(p, **extra):
+            data = dict(**extra, **p.as_json())
+            if args.nonlinear:
+                data["nonlinear"] = _nonlinear_json(p)
+            return data
+        print(json.dumps([row(p, J=p.model.J) for p in scan] if scan else row(prediction)))
     else:
         print(describe(prediction))
+        if args.nonlinear:
+            print(describe_nonlinear(prediction))
         for p in scan:
             print("  " + describe(p))
+            if args.nonlinear:
+                print("  " + describe_nonlinear(p).replace("\n", "\n  "))
     if args.plot:
         written = [f"{args.plot}_dispersion.png"]
         plot_dispersion(model, dispersion_strains(prediction), written[0])
@@ -102,4 +140,8 @@ def add_cli(subparsers) -> None:
                         "missing folders are created")
     parser.add_argument("--J-values", dest="J_values", metavar="J1,J2,...", default=None,
                         help="also predict the onset for each of these bending constants")
+    parser.add_argument("--nonlinear", action="store_true",
+                        help="also the weakly nonlinear expansion at the onset: the Landau "
+                        "coefficient C4 of the energy along the critical mode (the other modes "
+                        "relaxed), sub- or supercritical, and the branch a(s) = A sqrt(s - s_c)")
     parser.set_defaults(func=run_cli)
