@@ -62,7 +62,8 @@ def describe_nonlinear(prediction: OnsetPrediction) -> str:
         return "  nonlinear: no wrinkle onset to expand"
     e = landau_expansion(prediction.model, onset=(prediction.onset_strain, prediction.mode))
     lines = [f"  nonlinear: {e.kind} (Landau coefficient C4 = {e.quartic:.6g} +- "
-             f"{e.quartic_uncertainty:.2g}; E - E_circle = q'(s_c) (s - s_c) a^2 + C4 a^4 with "
+             f"{e.quartic_uncertainty:.2g}, of which the slaved modes 0 and 2 n_c "
+             f"{e.slaved_quartic:.6g}; E - E_circle = q'(s_c) (s - s_c) a^2 + C4 a^4 with "
              f"q'(s_c) = {e.quadratic_slope:.6g})"]
     if e.amplitude_prefactor is not None:
         lines.append(f"  branch: a(s) = {e.amplitude_prefactor:.6g} sqrt(s - s_c)")

@@ -163,6 +163,9 @@ class LandauExpansion:
         ``E^(3)[V,V,V] / 6``: zero by symmetry unless ``3 n_c`` is a multiple of N.
     quartic : float
         ``C4`` (energy per length^4).
+    slaved_quartic : float
+        The slaved modes' part of ``C4``, ``r . W / 4 <= 0`` (``C4`` minus the bare
+        ``E^(4) / 24`` along the unrelaxed mode).
     quartic_uncertainty : float
         Change of ``C4`` between the two finite-difference steps.
     kind : str
@@ -179,6 +182,7 @@ class LandauExpansion:
     quadratic_slope: float
     cubic: float
     quartic: float
+    slaved_quartic: float
     quartic_uncertainty: float
     kind: str
     amplitude_prefactor: float | None
@@ -200,13 +204,15 @@ class LandauExpansion:
         """Plain values, for ``mdwrinkle stability --nonlinear --json``."""
         return {"onset_strain": self.onset_strain, "mode": self.mode,
                 "quadratic_slope": self.quadratic_slope, "cubic": self.cubic,
-                "quartic": self.quartic, "quartic_uncertainty": self.quartic_uncertainty,
+                "quartic": self.quartic, "slaved_quartic": self.slaved_quartic,
+                "quartic_uncertainty": self.quartic_uncertainty,
                 "kind": self.kind, "amplitude_prefactor": self.amplitude_prefactor,
                 "convention": self.convention}
 
 
 def _quartic_terms(model: ModelParameters, strain: float, mode: int, step: float):
-    """``(C3, C4)`` with the mode-direction finite differences at ``step`` (a length)."""
+    """``(C3, E4/24, r.W/4)`` with the mode-direction finite differences at ``step`` (a length):
+    the cubic term, the bare quartic term and the slaved modes' contribution."""
     a2 = model.a2_at(strain)
     forces = _forces(model, a2)
     x0 = circular_state(model, strain)
@@ -229,7 +235,7 @@ def _quartic_terms(model: ModelParameters, strain: float, mode: int, step: float
     values, vectors = np.linalg.eigh(restricted)
     keep = np.abs(values) > 1e-9 * np.max(np.abs(values))  # the rigid rotation is exactly 0
     w_sub = -0.5 * vectors[:, keep] @ ((vectors[:, keep].T @ r_sub) / values[keep])
-    return e3 / 6.0, e4 / 24.0 + 0.25 * float(r_sub @ w_sub)
+    return e3 / 6.0, e4 / 24.0, 0.25 * float(r_sub @ w_sub)
 
 
 def _quadratic(model: ModelParameters, strain: float, v: np.ndarray) -> float:
@@ -267,9 +273,11 @@ def landau_expansion(model: ModelParameters, max_strain: float = 0.99,
     if mode < 2:
         raise ParameterError(f"mode {mode}: the first unstable mode is not a wrinkle (n >= 2)")
     step = MODE_STEP * model.a3
-    cubic, coarse = _quartic_terms(model, strain, mode, step)
-    _, fine = _quartic_terms(model, strain, mode, step / 2.0)
+    cubic, bare_coarse, slaved_coarse = _quartic_terms(model, strain, mode, step)
+    _, bare_fine, slaved_fine = _quartic_terms(model, strain, mode, step / 2.0)
+    coarse, fine = bare_coarse + slaved_coarse, bare_fine + slaved_fine
     quartic = fine + (fine - coarse) / 3.0  # Richardson: the error is O(step^2)
+    slaved = slaved_fine + (slaved_fine - slaved_coarse) / 3.0
     uncertainty = abs(fine - coarse)
     v = critical_mode(model, strain, mode)
     ds = STRAIN_STEP * strain
@@ -283,7 +291,8 @@ def landau_expansion(model: ModelParameters, max_strain: float = 0.99,
     prefactor = (math.sqrt(-slope / (2.0 * quartic))
                  if kind == "supercritical" and slope < 0 else None)
     return LandauExpansion(onset_strain=strain, mode=mode, quadratic_slope=slope, cubic=cubic,
-                           quartic=quartic, quartic_uncertainty=uncertainty, kind=kind,
+                           quartic=quartic, slaved_quartic=slaved,
+                           quartic_uncertainty=uncertainty, kind=kind,
                            amplitude_prefactor=prefactor)
 
 
