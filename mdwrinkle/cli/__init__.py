@@ -45,6 +45,7 @@ import threading
 SUBCOMMANDS = {
     "run": "mdwrinkle.cli.run",
     "stability": "mdwrinkle.cli.stability",
+    "branch": "mdwrinkle.cli.branch",
     "metrology": "mdwrinkle.cli.metrology",
     "sweep": "mdwrinkle.cli.sweep",
     "plot": "mdwrinkle.cli.plot",

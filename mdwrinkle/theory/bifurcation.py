@@ -97,9 +97,12 @@ def _field(model: ModelParameters, local: np.ndarray) -> np.ndarray:
     return np.vstack((outer, inner))
 
 
-def critical_mode(model: ModelParameters, strain: float, mode: int) -> np.ndarray:
+def critical_mode(model: ModelParameters, strain: float, mode: int,
+                  quadrature: bool = False) -> np.ndarray:
     """The lowest eigenvector of mode ``mode`` at ``strain`` as a real ``(2N, 2)`` field,
-    scaled so that the outer chain's radial displacement is ``cos(mode phi_j)``.
+    scaled so that the outer chain's radial displacement is ``cos(mode phi_j)`` (with
+    ``quadrature``: its partner, ``sin(mode phi_j)``, the pattern shifted by a quarter
+    wavelength).
 
     Raises
     ------
@@ -111,7 +114,7 @@ def critical_mode(model: ModelParameters, strain: float, mode: int) -> np.ndarra
         raise ParameterError(f"mode {mode}: its eigenvector moves the outer chain only "
                              "tangentially; no wrinkle amplitude to expand in")
     phase = np.exp(1j * 2.0 * np.pi * mode * np.arange(model.N) / model.N)
-    local = (vector[None, :] / vector[0].real * phase[:, None]).real
+    local = (vector[None, :] / vector[0].real * phase[:, None] * (-1j if quadrature else 1.0)).real
     return _field(model, local)
 
 
