@@ -5,8 +5,10 @@ the plane (strain, state) by pseudo-arclength continuation (Keller's method),
 which passes the folds where the strain turns back.  The unknowns are the
 positions ``x`` (2N x 2) and the strain ``s``; the equations are the
 equilibrium of Eq. (sim) (the reference forces, ``[model.extra]`` terms
-included), three gauge conditions that pin the rigid motions (two translations
-and the rotation, each with its Lagrange multiplier), and the arclength
+included), four gauge conditions with their Lagrange multipliers (two
+translations, the rotation, and the pattern's phase: no ``sin(n_c phi)`` in the
+outer radial displacement, which the mirror symmetry of the branch through a
+rung makes exact), and the arclength
 condition ``t . (y - y_prev) = step`` along the secant ``t`` of the last two
 points.  Each point is solved by Newton's method on that bordered system, with
 the Hessian from central differences of the reference forces (dense: meant for
@@ -140,16 +142,22 @@ class Branch:
 class _System:
     """The bordered equilibrium system of one model (see the module docstring)."""
 
-    def __init__(self, model: ModelParameters):
+    def __init__(self, model: ModelParameters, mode: int):
         self.model = model
         n = model.N
         phi = 2.0 * np.pi * np.arange(n) / n
         tangential = np.column_stack((-np.sin(phi), np.cos(phi)))
-        gauge = np.zeros((3, 2 * n, 2))
+        gauge = np.zeros((4, 2 * n, 2))
         gauge[0, :, 0] = 1.0
         gauge[1, :, 1] = 1.0
         gauge[2] = np.vstack((tangential, tangential))
-        self.gauge = gauge.reshape(3, -1) / np.sqrt(2 * n)
+        # the pattern's phase: no sin(n_c phi) in the outer radial displacement.  The branch is
+        # mirror-symmetric (through the rung of particle 0), so its multiplier is zero there;
+        # it keeps Newton off the nearly free phase mode
+        radial = np.column_stack((np.cos(phi), np.sin(phi)))
+        gauge[3, :n] = np.sin(mode * phi)[:, None] * radial
+        gauge = gauge.reshape(4, -1)
+        self.gauge = gauge / np.linalg.norm(gauge, axis=1)[:, None]
         self.h = HESSIAN_STEP * model.a3
 
     def forces(self, x: np.ndarray, strain: float) -> np.ndarray:
@@ -216,7 +224,7 @@ def _solve_point(system: _System, y_guess: np.ndarray, reference_x: np.ndarray,
                 and abs(extra) < 1e-12):
             return y
         hessian = system.hessian(x, s)
-        n3 = 3
+        n3 = len(system.gauge)
         matrix = np.zeros((size + 1 + n3, size + 1 + n3))
         matrix[:size, :size] = hessian
         matrix[:size, size] = system.force_slope(x, s)
@@ -263,8 +271,8 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
     max_amplitude = model.a3 if max_amplitude is None else max_amplitude
     first = model.a3 / 100.0 if first_amplitude is None else first_amplitude
     step = model.a3 / 100.0 if step is None else step
-    system = _System(model)
     s_c, n = expansion.onset_strain, expansion.mode
+    system = _System(model, n)
     v = critical_mode(model, s_c, n)
     phase_field = critical_mode(model, s_c, n, quadrature=True).ravel()
     phi = 2.0 * np.pi * np.arange(model.N) / model.N
@@ -303,14 +311,13 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
                 phase_eigenvalue=phase_value, stable=bool(values[0] > -floor), positions=x)
             if found:
                 previous = found[-1]
-                lost = sum(e < -floor for e in point.eigenvalues) - sum(
-                    e < -floor for e in previous.eigenvalues)
-                if lost != 0:
-                    crossed = [m for e, m in zip(point.eigenvalues, point.modes) if e < -floor][:1]
+                before = sum(e < -floor for e in previous.eigenvalues)
+                now = sum(e < -floor for e in point.eigenvalues)
+                if now != before:  # the eigenvalue that crossed zero, by its place in the order
+                    crossed = point.modes[before] if now > before else previous.modes[now]
                     events.append({"event": "secondary bifurcation", "strain": 0.5 * (s + previous.strain),
                                    "amplitude": 0.5 * (point.amplitude + previous.amplitude),
-                                   "mode": crossed[0] if crossed else point.modes[0],
-                                   "change": int(lost)})
+                                   "mode": crossed, "change": int(now - before)})
                 if len(found) >= 2 and (s - previous.strain) * (previous.strain - found[-2].strain) < 0:
                     events.append({"event": "fold", "strain": previous.strain,
                                    "amplitude": previous.amplitude})
@@ -336,9 +343,14 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
             guess = y + length * tangent / weights
             try:
                 y_next = _solve_point(system, guess, reference_x, tangent, y, length)
-                break
             except (ArithmeticError, np.linalg.LinAlgError):
                 length /= 2.0
+                continue
+            # a point behind, or far from the predictor, is another branch: a smaller step
+            moved = weights * (y_next - y)
+            if moved @ tangent > 0 and np.linalg.norm(moved - length * tangent) < length:
+                break
+            length /= 2.0
         else:
             stopped = "Newton failed (step halved 6 times)"
             break
