@@ -66,6 +66,7 @@ from mdwrinkle.util.atomic_files import atomic_path, write_json
 from mdwrinkle.config.overrides import apply_overrides, format_value, parse_value, point_name
 from mdwrinkle.errors import FolderLocked, MdwrinkleError, ParameterError, RunFailure
 from mdwrinkle.util.folder_lock import folder_lock, lock_holder as folder_lock_holder
+from mdwrinkle.runner.folder import SUMMARY_FILE
 from mdwrinkle.runner.summary import RunSummary
 from mdwrinkle.config.schema import SECTIONS, SystemParameters, system_from_dict
 
@@ -211,7 +212,7 @@ def _run_locked(system: SystemParameters, folder_path: Path, options: dict | Non
         row = summary_row(summary)
     except Exception as exc:  # a failed point must not kill the sweep
         row = {c: None for c in COLUMNS}
-        if (folder_path / "summary.json").exists():
+        if (folder_path / SUMMARY_FILE).exists():
             try:
                 row.update(summary_row(RunSummary.read(folder_path)))
             except MdwrinkleError:

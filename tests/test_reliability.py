@@ -20,7 +20,7 @@ import pytest
 
 from mdwrinkle import cli
 from mdwrinkle.errors import Diverged, FolderLocked, ParameterError
-from mdwrinkle.util.folder_lock import RUN_LOCK
+from mdwrinkle.runner.folder import RUN_LOCK
 from mdwrinkle.runner.files import atomic_path, dcd_file
 from mdwrinkle.config.schema import (
     EventParameters, ModelParameters, NoiseParameters, ProtocolParameters, SystemParameters,
@@ -175,8 +175,9 @@ def test_a_loose_ftol_is_warned_about_and_does_not_relax(tmp_path):
 # ---------------------------------------------------------------- one folder, one run
 HOLD_LOCK = """
 import sys, time
+from mdwrinkle.runner.folder import RUN_LOCK
 from mdwrinkle.util.folder_lock import folder_lock
-with folder_lock(sys.argv[1]):
+with folder_lock(sys.argv[1], RUN_LOCK):
     print("held", flush=True)
     time.sleep(600)
 """

@@ -50,7 +50,8 @@ def plot_main(args: argparse.Namespace) -> int:
     """Draw every figure of the run into its ``plots/``; print what was written."""
     folder = run_folder(args)
     from mdwrinkle.errors import RunFailure, describe_os_error
-    from mdwrinkle.util.folder_lock import RUN_LOCK, folder_lock
+    from mdwrinkle.runner.folder import PLOTS, RUN_LOCK
+    from mdwrinkle.util.folder_lock import folder_lock
     from mdwrinkle.plots import plot_run
     from mdwrinkle.plots.run import read_summary
     from mdwrinkle.runner.summary import record_plots
@@ -65,22 +66,24 @@ def plot_main(args: argparse.Namespace) -> int:
         except OSError as exc:  # disk full, permission: the figures already there are kept
             raise RunFailure(f"plots: {describe_os_error(exc)}") from exc
         record_plots(folder, made)
-    print(f"mdwrinkle plot: {len(made)} figures in {folder / 'plots'} "
+    print(f"mdwrinkle plot: {len(made)} figures in {folder / PLOTS} "
           f"({time.perf_counter() - started:.1f} s): " + ", ".join(path.name for path in made))
     return 0
 
 
 def add_cli(subparsers) -> None:
+    from mdwrinkle.runner.folder import PLOTS, SUMMARY_FILE
+
     parser = subparsers.add_parser(
         "plot", help="draw the figures of an existing run folder",
-        description="Draw the figures of a run (written by `mdwrinkle run`) into its plots/: "
+        description=f"Draw the figures of a run (written by `mdwrinkle run`) into its {PLOTS}/: "
                     "spectrogram.png (log power of the outer chain's modes against strain), "
                     "rings.gif (the rings over the run, displacement magnified), rings.png, "
                     "spectra.png and observables.png. Name the run by its folder, or by the "
                     "system file and --set options it was run with (its default folder).",
     )
     parser.add_argument("target", nargs="?", default=None, metavar="RUN_DIR | SYSTEM.toml",
-                        help="run folder (holds summary.json), or the system file the run used; "
+                        help=f"run folder (holds {SUMMARY_FILE}), or the system file the run used; "
                              "default: the packaged default system")
     add_set_option(parser, help="a key the run was run with, as for mdwrinkle run "
                                 "(repeatable): selects its default folder runs/<name>__<keys>")

@@ -78,12 +78,13 @@ def run_main(args: argparse.Namespace) -> int:
     written by the run before any figure, and the plotting libraries are imported only
     after it."""
     from mdwrinkle.runner.shrink_run import ShrinkRun
-    from mdwrinkle.runner.folder import RunFolder
+    from mdwrinkle.runner.folder import (CHECKPOINT_FILE, FINAL_STATE_FILE, OBSERVABLES_FILE, PLOTS,
+                                         SPECTRA_FILE, SUMMARY_FILE, TRAJECTORY_FILE, RunFolder)
 
     system, name = system_from_args(args, **{"protocol.max_strain": args.max_strain,
                                              "protocol.platform": args.platform})
     out = Path(args.out) if args.out else Path("runs") / folder_name(args)
-    if args.resume and not (out / "checkpoint.npz").exists():
+    if args.resume and not (out / CHECKPOINT_FILE).exists():
         raise ParameterError(f"--resume: {out} holds no checkpoint to resume from")
     with RunFolder(out).lock():  # one run per folder: a second is refused, naming this one
         run = ShrinkRun(system, out, overwrite=args.overwrite, progress=not args.quiet)
@@ -102,8 +103,8 @@ def run_main(args: argparse.Namespace) -> int:
     print(format_summary(summary))
     print_warnings(summary.warnings[len(run.warnings):])
     print(f"wall time {time.perf_counter() - started:.1f} s")
-    print(f"outputs in {out}/ (summary.json, observables.csv, spectra.npz, trajectory.dcd, "
-          f"final_state.npz{', plots/' if summary.plots else ''})")
+    names = [SUMMARY_FILE, OBSERVABLES_FILE, SPECTRA_FILE, TRAJECTORY_FILE, FINAL_STATE_FILE]
+    print(f"outputs in {out}/ ({', '.join(names + ([PLOTS + '/'] if summary.plots else []))})")
     return 0
 
 
@@ -115,6 +116,7 @@ def print_warnings(warnings: list[str]) -> None:
 
 def add_cli(subparsers) -> None:
     from mdwrinkle.protocols.registry import protocol_kinds
+    from mdwrinkle.runner.folder import PLOTS
 
     parser = subparsers.add_parser(
         "run", help="shrink the inner chain (any protocol) and record the wrinkling",
@@ -130,8 +132,9 @@ def add_cli(subparsers) -> None:
     parser.add_argument("--overwrite", action="store_true", help="start afresh in --out")
     parser.add_argument("--max-strain", type=float, help="override protocol.max_strain")
     parser.add_argument("--platform", help="override protocol.platform (e.g. Reference, CPU, CUDA)")
-    parser.add_argument("--no-plots", action="store_true", help="do not draw plots/")
+    parser.add_argument("--no-plots", action="store_true", help=f"do not draw {PLOTS}/")
     parser.add_argument("--no-gif", action="store_true",
-                        help="draw plots/ without the animation rings.gif (the other figures are kept)")
+                        help=f"draw {PLOTS}/ without the animation rings.gif (the other figures "
+                             "are kept)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=run_main)

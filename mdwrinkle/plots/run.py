@@ -30,6 +30,9 @@ from mdwrinkle.errors import ParameterError  # noqa: E402
 from mdwrinkle.runner.summary import RunSummary  # noqa: E402
 from mdwrinkle.model.geometry import split_chains  # noqa: E402
 from mdwrinkle.runner.files import atomic_path, dcd_file, read_observables  # noqa: E402
+from mdwrinkle.runner.folder import (  # noqa: E402
+    FINAL_STATE_FILE, OBSERVABLES_FILE, PLOTS, SPECTRA_FILE, SUMMARY_FILE, TRAJECTORY_FILE,
+    TRAJECTORY_STRAIN_FILE)
 from mdwrinkle.plots.animation import (  # noqa: E402
     MAX_FRAMES, FrameSpectra, animate_rings, choose_frames, common_magnification, magnified,
 )
@@ -81,12 +84,12 @@ def read_events(folder: str | Path) -> dict[str, dict]:
 
 
 #: File of per-frame strains, if a run writes one; else :func:`frame_strains` reconstructs them.
-FRAME_STRAIN_FILE = "trajectory_strain.npy"
+FRAME_STRAIN_FILE = TRAJECTORY_STRAIN_FILE
 
 
 def read_frames(folder: str | Path) -> np.ndarray:
     """The frames of ``trajectory.dcd`` as (frames, 2N, 2) positions in nm, outer chain first."""
-    path = Path(folder) / "trajectory.dcd"
+    path = Path(folder) / TRAJECTORY_FILE
     if not path.is_file():
         return np.zeros((0, 0, 2))
     with dcd_file(path, "r") as handle:
@@ -125,7 +128,7 @@ def frame_strains(folder: str | Path, n_frames: int | None = None) -> np.ndarray
     unknown = np.full(n_frames, np.nan)
     every = summary.get("parameters", {}).get("protocol", {}).get("trajectory_every")
     last = summary.get("steps")
-    if not every or last is None or not (folder / "observables.csv").is_file():
+    if not every or last is None or not (folder / OBSERVABLES_FILE).is_file():
         return unknown
     events = read_events(folder).values()
     steps = set(range(0, last + 1, every)) | {e["step"] for e in events if "step" in e}
@@ -134,7 +137,7 @@ def frame_strains(folder: str | Path, n_frames: int | None = None) -> np.ndarray
     steps = np.array(sorted(steps), dtype=float)
     if len(steps) != n_frames:
         return unknown
-    obs = read_observables(folder / "observables.csv")
+    obs = read_observables(folder / OBSERVABLES_FILE)
     known_steps, known_strains = obs["step"], obs["strain"]
     if len(known_steps) == 0:
         return unknown
@@ -192,13 +195,13 @@ def plot_spectrogram_of(folder: str | Path, out: str | Path | None = None) -> Fi
     titled with the model and the protocol (its rate or step)."""
     folder = Path(folder)
     summary = read_summary(folder)
-    with np.load(folder / "spectra.npz") as data:
+    with np.load(folder / SPECTRA_FILE) as data:
         strain, mode, power = data["strain"], data["mode"], data["outer"]
     spectrogram = spectrogram_array(strain, mode, power)
     note = [f"powers below {spectrogram.floor:.1e} clipped"] if np.any(power[:, mode >= 2] <= 0) else []
     trace, threshold = None, onset_threshold(summary)
-    if (folder / "observables.csv").is_file():
-        obs = read_observables(folder / "observables.csv")
+    if (folder / OBSERVABLES_FILE).is_file():
+        obs = read_observables(folder / OBSERVABLES_FILE)
         pronounced = obs["outer_amplitude"] > threshold
         trace = (obs["strain"][pronounced], obs["outer_mode"][pronounced])
     return plot_spectrogram(out, spectrogram, read_events(folder), summary.get("linear_stability"),
@@ -209,9 +212,9 @@ def plot_spectrogram_of(folder: str | Path, out: str | Path | None = None) -> Fi
 
 def frame_spectra(folder: Path, strains: np.ndarray) -> FrameSpectra | None:
     """The spectrum (``spectra.npz`` row nearest in strain) beside each animation frame."""
-    if not (folder / "spectra.npz").is_file() or not np.all(np.isfinite(strains)):
+    if not (folder / SPECTRA_FILE).is_file() or not np.all(np.isfinite(strains)):
         return None
-    with np.load(folder / "spectra.npz") as data:
+    with np.load(folder / SPECTRA_FILE) as data:
         spectrogram = spectrogram_array(data["strain"], data["mode"], data["outer"])
     if len(spectrogram.strain) == 0:
         return None
@@ -254,7 +257,7 @@ def plot_animation(folder: Path, out: Path, cap: int = MAX_FRAMES, on_frame=None
 def ring_panels(folder: Path) -> list[tuple[str, np.ndarray]]:
     """(title, positions) of each event in order and of the final state; the final state
     is not a panel of its own where it is the last event's state (a run that stopped there)."""
-    with np.load(folder / "final_state.npz") as data:
+    with np.load(folder / FINAL_STATE_FILE) as data:
         panels = [(f"{name.replace('_', ' ')} (s = {event['strain']:.4f})", data[f"{name}_positions"])
                   for name, event in read_events(folder).items() if f"{name}_positions" in data.files]
         final = data["positions"]
@@ -299,7 +302,7 @@ def plot_spectra(folder: str | Path, out: str | Path | None = None) -> Figure:
     folder = Path(folder)
     summary = read_summary(folder)
     events = {k: v for k, v in read_events(folder).items() if "mode" in v}
-    with np.load(folder / "spectra.npz") as data:
+    with np.load(folder / SPECTRA_FILE) as data:
         strain, power, modes = data["strain"], data["outer"], data["mode"]
     threshold = onset_threshold(summary)
     panels = max(1, len(events))
@@ -362,7 +365,7 @@ def plot_observables(folder: str | Path, out: str | Path | None = None) -> Figur
     """
     folder = Path(folder)
     summary = read_summary(folder)
-    obs = read_observables(folder / "observables.csv")
+    obs = read_observables(folder / OBSERVABLES_FILE)
     strain = np.asarray(obs["strain"], dtype=float)
     fig = new_figure(9.0, 6.4)
     top, bottom = fig.subplots(2, 1, sharex=True)
@@ -432,12 +435,12 @@ def plot_run(folder: str | Path, gif: bool = True) -> list[Path]:
     yet) gives no figures.
     """
     folder = Path(folder)
-    if not (folder / "summary.json").exists():
+    if not (folder / SUMMARY_FILE).exists():
         return []
-    if not read_observables(folder / "observables.csv")["step"].size:
-        raise ParameterError(f"{folder / 'observables.csv'}: holds no rows, only its header: "
+    if not read_observables(folder / OBSERVABLES_FILE)["step"].size:
+        raise ParameterError(f"{folder / OBSERVABLES_FILE}: holds no rows, only its header: "
                              "nothing to plot (rerun the run, starting afresh (overwrite=True))")
-    plots = folder / "plots"
+    plots = folder / PLOTS
     plots.mkdir(exist_ok=True)
     made = []
     for name, draw in FIGURES.items():

@@ -38,6 +38,7 @@ from mdtraj.formats import DCDTrajectoryFile
 from mdwrinkle.util.atomic_files import atomic_path, naming, write_json  # noqa: F401 - write_json re-exported
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.model.geometry import to_xyz
+from mdwrinkle.runner.folder import SUMMARY_FILE
 
 #: Columns of observables.csv and what they mean (the CSV's second header line).
 OBSERVABLE_COLUMNS = {
@@ -50,10 +51,11 @@ OBSERVABLE_COLUMNS = {
     "outer_springs": "V1 term",
     "inner_springs": "V2 term",
     "rungs": "V3 term",
-    "extra_terms": "sum of the [model.extra] terms (0 without any; summary.json conventions names them)",
+    "extra_terms": f"sum of the [model.extra] terms (0 without any; {SUMMARY_FILE} conventions "
+                   "names them)",
     "rms_force": "RMS force per particle (quasistatic, paper_cg: the residual after relaxation)",
     "max_force": "largest force on a particle",
-    "work": "cost of the step in the protocol's unit (summary.json stepper.work_unit)",
+    "work": f"cost of the step in the protocol's unit ({SUMMARY_FILE} stepper.work_unit)",
     "outer_mode": "dominant shape mode n >= 2 of the outer chain",
     "outer_amplitude": "its amplitude (radial displacement)",
     "outer_wavelength": "2 pi R / n of the outer chain",
@@ -220,7 +222,7 @@ class ObservablesFile:
                                  f"{advice}")
         notes = []
         if len(body) > rows:
-            notes.append(f"observables.csv: cut {len(body) - rows} row(s) written after the "
+            notes.append(f"{path.name}: cut {len(body) - rows} row(s) written after the "
                          f"checkpoint (they are recomputed)")
         header = [line for line in lines[:2] if line is lines[0] or line.startswith("#")]
         with atomic_path(path) as tmp:
@@ -275,15 +277,17 @@ def ring_topology(n: int) -> mdtraj.Topology:
 class Trajectory:
     """DCD frames of the rings (float32 Angstrom with z = 0, in memory as in the file), with a PDB topology.
 
+    The DCD is written to ``dcd_path``, the topology (two chains: :func:`ring_topology`)
+    to ``pdb_path`` (the run folder's names: :mod:`mdwrinkle.runner.folder`).
     mdtraj's DCD writer cannot append to a file, and a DCD whose writer was
     killed has a stale header; so the frames are kept in memory (a few
     hundred at most: one every ``trajectory_every`` steps) and the whole file
     is rewritten atomically at each checkpoint and at the end.
     """
 
-    def __init__(self, folder: Path, positions: np.ndarray | None, keep_frames: int | None):
-        self.dcd_path = folder / "trajectory.dcd"
-        self.pdb_path = folder / "topology.pdb"
+    def __init__(self, dcd_path: Path, pdb_path: Path, positions: np.ndarray | None,
+                 keep_frames: int | None):
+        self.dcd_path, self.pdb_path = Path(dcd_path), Path(pdb_path)
         self.frames: list[np.ndarray] = []
         if keep_frames is None:
             n = len(positions) // 2
@@ -291,11 +295,11 @@ class Trajectory:
                 mdtraj.Trajectory(to_xyz(positions)[None], ring_topology(n)).save_pdb(str(tmp))
 
     @classmethod
-    def resume(cls, folder: Path, frames: int) -> tuple["Trajectory", list[str]]:
+    def resume(cls, dcd_path: Path, pdb_path: Path, frames: int) -> tuple["Trajectory", list[str]]:
         """Reopen after a checkpoint of ``frames`` frames: frames after it are dropped
         (a note says so); a missing, unreadable or shorter DCD, or a missing PDB,
         is refused (ParameterError: cannot resume)."""
-        trajectory = cls(Path(folder), None, keep_frames=frames)
+        trajectory = cls(dcd_path, pdb_path, None, keep_frames=frames)
         advice = "cannot resume; start afresh (overwrite=True)"
         if not trajectory.pdb_path.exists():
             raise ParameterError(f"{trajectory.pdb_path}: missing; {advice}")
@@ -313,7 +317,8 @@ class Trajectory:
             raise ParameterError(f"{trajectory.dcd_path}: has {len(xyz)} frames, the checkpoint "
                                  f"{frames}; {advice}")
         notes = [] if len(xyz) == frames else [
-            f"trajectory.dcd: dropped {len(xyz) - frames} frame(s) written after the checkpoint"]
+            f"{trajectory.dcd_path.name}: dropped {len(xyz) - frames} frame(s) written after "
+            "the checkpoint"]
         trajectory.frames = [np.array(frame, dtype=np.float32) for frame in xyz[:frames]]
         return trajectory, notes
 
@@ -323,7 +328,7 @@ class Trajectory:
         self.frames.append(frame)
 
     def save(self) -> None:
-        """Rewrite ``trajectory.dcd`` with every frame so far (atomic)."""
+        """Rewrite the DCD with every frame so far (atomic)."""
         if not self.frames:
             return
         xyz = np.stack(self.frames)

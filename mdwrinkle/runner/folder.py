@@ -6,12 +6,18 @@ other parameters, a ``checkpoint.npz`` that is damaged.  Each refusal is one
 line (:class:`~mdwrinkle.errors.ParameterError`) naming the file.
 
 One run per folder: ``mdwrinkle run`` and ``mdwrinkle plot`` hold the
-folder's lock (:meth:`RunFolder.lock`, ``run.lock``) while they work; a
+folder's lock (:meth:`RunFolder.lock`, :data:`RUN_LOCK`) while they work; a
 second one is refused in one line naming the holder's PID.  A run that
 starts afresh (``--overwrite``, or a folder without a checkpoint) first
 removes the outputs of any earlier run (:meth:`RunFolder.clear_outputs`,
 the checkpoint first), so old and new files never mix, and a start killed
 midway is simply started again.
+
+The names of the folder's files are defined here and nowhere else
+(:data:`PARAMETERS_FILE`, ... :data:`RUN_LOCK`, :data:`PLOTS`): the reporters
+that write them, the summary, the results reader, the figures and the
+commands import them.  This module imports no numerical library at module
+level, so that a command line reads the names at no cost.
 """
 
 from __future__ import annotations
@@ -21,24 +27,46 @@ import os
 import shutil
 import zipfile
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.util.folder_lock import RUN_LOCK, FolderLock, folder_lock
-from mdwrinkle.runner.files import save_npz, write_json
-from mdwrinkle.config.schema import SystemParameters
+from mdwrinkle.util.atomic_files import write_json
+from mdwrinkle.util.folder_lock import FolderLock, folder_lock
+
+if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+
+    from mdwrinkle.config.schema import SystemParameters
+
+# ------------------------------------------------------------ the folder's files
+#: The parameters and versions of the run (written at a fresh start).
+PARAMETERS_FILE = "parameters.json"
+#: A row of observables per report (:class:`mdwrinkle.runner.reporters.ObservablesReporter`).
+OBSERVABLES_FILE = "observables.csv"
+#: Power spectra of both chains per report (:class:`mdwrinkle.runner.reporters.SpectraReporter`).
+SPECTRA_FILE = "spectra.npz"
+#: The frames (:class:`mdwrinkle.runner.reporters.TrajectoryReporter`), on :data:`TOPOLOGY_FILE`.
+TRAJECTORY_FILE = "trajectory.dcd"
+#: The topology of the frames: chain A outer, chain B inner.
+TOPOLOGY_FILE = "topology.pdb"
+#: The strain of each frame of :data:`TRAJECTORY_FILE`.
+TRAJECTORY_STRAIN_FILE = "trajectory_strain.npy"
+#: The last state and the state of each event, exact doubles.
+FINAL_STATE_FILE = "final_state.npz"
+#: What the run reached (:class:`mdwrinkle.runner.summary.RunSummary`).
+SUMMARY_FILE = "summary.json"
+#: Everything needed to continue bit for bit (:meth:`RunFolder.save_checkpoint`).
+CHECKPOINT_FILE = "checkpoint.npz"
+#: The lock of a run folder (``mdwrinkle run``, ``mdwrinkle plot``: :meth:`RunFolder.lock`).
+RUN_LOCK = "run.lock"
+#: The figures' folder (all of it is the run's).
+PLOTS = "plots"
 
 #: The files a run writes into its folder (README "Outputs"), in the order a fresh
 #: start removes them: the checkpoint first, so that a start killed while
 #: clearing leaves no checkpoint to resume from, only leftovers to clear again.
-RUN_OUTPUTS = ("checkpoint.npz", "summary.json", "parameters.json", "observables.csv",
-               "spectra.npz", "trajectory.dcd", "topology.pdb", "trajectory_strain.npy",
-               "final_state.npz")
-
-#: The figures' folder (all of it is the run's).
-PLOTS = "plots"
+RUN_OUTPUTS = (CHECKPOINT_FILE, SUMMARY_FILE, PARAMETERS_FILE, OBSERVABLES_FILE, SPECTRA_FILE,
+               TRAJECTORY_FILE, TOPOLOGY_FILE, TRAJECTORY_STRAIN_FILE, FINAL_STATE_FILE)
 
 #: Advice at the end of every refusal to resume.
 START_AFRESH = "use another run folder, or start afresh (overwrite=True)"
@@ -62,8 +90,8 @@ class RunFolder:
             raise ParameterError(f"{self.path}: cannot create the run folder ({exc.strerror})") from None
         if not os.access(self.path, os.W_OK | os.X_OK):
             raise ParameterError(f"{self.path}: the run folder is not writable")
-        self.parameters_path = self.path / "parameters.json"
-        self.checkpoint_path = self.path / "checkpoint.npz"
+        self.parameters_path = self.path / PARAMETERS_FILE
+        self.checkpoint_path = self.path / CHECKPOINT_FILE
 
     def __truediv__(self, name: str) -> Path:
         return self.path / name
@@ -77,7 +105,7 @@ class RunFolder:
                            reentrant=True)
 
     def clear_outputs(self) -> None:
-        """Remove every output of an earlier run (:data:`RUN_OUTPUTS`, ``plots/`` and
+        """Remove every output of an earlier run (:data:`RUN_OUTPUTS`, :data:`PLOTS` and
         temporary files left by a killed writer); other files are not touched."""
         for name in RUN_OUTPUTS:
             (self.path / name).unlink(missing_ok=True)
@@ -92,7 +120,7 @@ class RunFolder:
         write_json(self.parameters_path, {"parameters": system.to_dict(), "versions": versions})
 
     def saved_parameters(self) -> dict[str, dict[str, Any]]:
-        """The parameters of the run in the folder (``parameters.json``)."""
+        """The parameters of the run in the folder (:data:`PARAMETERS_FILE`)."""
         try:
             data = json.loads(self.parameters_path.read_text())
         except FileNotFoundError:
@@ -122,6 +150,8 @@ class RunFolder:
 
         Refuses (one line) a checkpoint of other parameters, or a damaged one.
         """
+        import numpy as np
+
         if not self.checkpoint_path.exists():
             return None
         self.check_parameters(system)
@@ -136,4 +166,9 @@ class RunFolder:
         return meta, arrays
 
     def save_checkpoint(self, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        """Write :data:`CHECKPOINT_FILE` (atomic): ``meta`` as JSON, and ``arrays``."""
+        import numpy as np
+
+        from mdwrinkle.runner.files import save_npz
+
         save_npz(self.checkpoint_path, meta=np.array(json.dumps(meta)), **arrays)

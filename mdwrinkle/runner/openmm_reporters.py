@@ -18,8 +18,11 @@ any object with OpenMM's two methods::
     run.reporters.append(StrainPrinter())
     run.run()
 
-Such an object is wrapped in a :class:`OpenMMStyleReporter` when it is added;
-at each report it receives a :class:`RunState`.  OpenMM >= 8.1's dict form of
+Such an object is wrapped in a :class:`OpenMMStyleReporter` when it is added.
+Its ``run`` argument is the run's :class:`~mdwrinkle.runner.view.RunView`
+(``currentStep``, ``strain``, ``positions``, ``system``, ``events``, ...),
+as OpenMM hands its reporters the ``Simulation``; at each report it also
+receives a :class:`RunState`.  OpenMM >= 8.1's dict form of
 ``describeNextReport`` (``{"steps": 10, "energy": True, ...}``) is accepted
 too.  A user reporter reports on its schedule only; with an attribute
 ``on_events = True`` also at each step where an event fired.  It is not
@@ -36,7 +39,7 @@ import numpy as np
 from mdwrinkle.runner.reporters import Reporter
 
 if TYPE_CHECKING:  # pragma: no cover
-    from mdwrinkle.runner.shrink_run import ShrinkRun
+    from mdwrinkle.runner.view import RunView
 
 __all__ = ["OpenMMStyleReporter", "ReporterList", "RunState"]
 
@@ -80,15 +83,14 @@ class RunState:
     events: dict[str, float] = field(default_factory=dict)
 
     @classmethod
-    def of(cls, run: "ShrinkRun", with_energy: bool) -> "RunState":
-        stepper = run.stepper
-        terms = stepper.energy_terms() if with_energy else None
-        return cls(step=run.step, strain=stepper.strain, a2=stepper.a2,
-                   time=float(getattr(stepper, "time", float("nan"))),
-                   positions=stepper.positions,
+    def of(cls, run: "RunView", with_energy: bool) -> "RunState":
+        """The state ``run`` holds now (its energy evaluated only if ``with_energy``)."""
+        terms = run.energy_terms() if with_energy else None
+        return cls(step=run.step, strain=run.strain, a2=run.a2, time=float(run.time),
+                   positions=run.positions,
                    energy=None if terms is None else float(sum(terms.values())),
                    energy_terms=terms,
-                   events={k: v["strain"] for k, v in run.detector.events.items()})
+                   events={k: v["strain"] for k, v in run.events.items()})
 
 
 def _describe(description: Any) -> tuple[int, bool]:
@@ -107,12 +109,13 @@ def _describe(description: Any) -> tuple[int, bool]:
 
 class OpenMMStyleReporter(Reporter):
     """A :class:`~mdwrinkle.runner.reporters.Reporter` made of an object with OpenMM's
-    ``describeNextReport(run)`` and ``report(run, state)``."""
+    ``describeNextReport(run)`` and ``report(run, state)``; ``run`` is the
+    :class:`~mdwrinkle.runner.view.RunView` it is asked about."""
 
     name = "user"
     on_events = False
 
-    def __init__(self, target: Any, run: "ShrinkRun", index: int):
+    def __init__(self, target: Any, run: "RunView", index: int):
         super().__init__(1)
         self.target, self.run = target, run
         self.name = f"user{index}"
@@ -129,7 +132,8 @@ class OpenMMStyleReporter(Reporter):
 
 class ReporterList(list):
     """The reporters of a run: :class:`~mdwrinkle.runner.reporters.Reporter` objects as they are,
-    other objects wrapped in an :class:`OpenMMStyleReporter` when added.
+    other objects wrapped in an :class:`OpenMMStyleReporter` when added, each asked
+    about ``run`` (the run's :class:`~mdwrinkle.runner.view.RunView`).
 
     Raises
     ------
@@ -138,7 +142,7 @@ class ReporterList(list):
         and ``report``.
     """
 
-    def __init__(self, run: "ShrinkRun", reporters: Iterable = ()):
+    def __init__(self, run: "RunView", reporters: Iterable = ()):
         super().__init__()
         self.run = run
         self._added = 0

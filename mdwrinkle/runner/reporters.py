@@ -1,18 +1,29 @@
 """Reporters of a run: each owns one output and says when it next wants a report.
 
 In the style of OpenMM's ``app`` reporters (``describeNextReport`` /
-``report``): the run (:class:`mdwrinkle.runner.shrink_run.ShrinkRun`) asks each reporter
-for the next step it wants (:meth:`Reporter.next_report`) and calls
-:meth:`Reporter.report` then, and also at every step where an event fired
-when the reporter's :attr:`Reporter.on_events` is set (so each event's state
-is in the observables, the spectra and the trajectory).  At a checkpoint the
-run collects each reporter's :meth:`Reporter.checkpoint` and later hands it
-back to :meth:`Reporter.resume`, which checks the reporter's file against it,
-repairs what it can and says what it did.
+``report``), a reporter sees the run only as a
+:class:`~mdwrinkle.runner.view.RunView` (its step, state, parameters, folder
+and events), never the run itself; this module imports nothing of the run
+loop.  The loop (:mod:`mdwrinkle.runner.shrink_run`) calls, in this order:
+
+* :meth:`Reporter.start` once, when a run starts afresh (not on a resume);
+* :meth:`Reporter.next_report` for the next step a reporter wants, and
+  :meth:`Reporter.report` then, also at every step where an event fired when
+  the reporter's :attr:`Reporter.on_events` is set (so each event's state is
+  in the observables, the spectra and the trajectory) and at the step where
+  the run finishes when :attr:`Reporter.on_finish` is set;
+* :meth:`Reporter.checkpoint` at each checkpoint, which the loop writes (every
+  ``protocol.checkpoint_every`` steps, at a signal, at a failure and at the
+  end): the reporter flushes its file and returns its part; a rerun hands that
+  part back to :meth:`Reporter.resume`, which checks the reporter's file
+  against it, repairs what it can and says what it did;
+* :meth:`Reporter.save` at the end, and :meth:`Reporter.close` for the
+  reporters the loop made for one call (the progress bar).
 
 A new observable is a column of :data:`mdwrinkle.runner.files.OBSERVABLE_COLUMNS`
 filled in :meth:`ObservablesReporter._row`; a new output is a new reporter
-added in :meth:`mdwrinkle.runner.shrink_run.ShrinkRun.make_reporters`.
+added in :meth:`mdwrinkle.runner.shrink_run.ShrinkRun.make_reporters`, its file's
+name in :mod:`mdwrinkle.runner.folder`.
 """
 
 from __future__ import annotations
@@ -26,16 +37,30 @@ import numpy as np
 
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.runner.files import ObservablesFile, Trajectory, save_npy, save_npz
+from mdwrinkle.runner.folder import (OBSERVABLES_FILE, SPECTRA_FILE, TOPOLOGY_FILE,
+                                     TRAJECTORY_FILE, TRAJECTORY_STRAIN_FILE)
+from mdwrinkle.runner.view import RunView
 from mdwrinkle.model.reference import TERMS
 from mdwrinkle.detect.spectra import StateSpectra, defect_measures, transform_together
 
 if TYPE_CHECKING:  # pragma: no cover
-    from mdwrinkle.runner.shrink_run import ShrinkRun
     from mdwrinkle.protocols.stepper import StepReport
 
 
+def next_multiple(step: int, every: int) -> int:
+    """The first multiple of ``every`` after ``step``: the schedule of a report (or a
+    checkpoint) every ``every`` steps."""
+    return (step // every + 1) * every
+
+
 class Reporter:
-    """Base class: a report every ``every`` steps (and at events if ``on_events``)."""
+    """Base class: a report every ``every`` steps (and at events if ``on_events``).
+
+    Every method the run loop calls on a reporter is here, with a default: a
+    subclass overrides those it needs (see the module's docstring for when
+    each is called).  A reporter sees the run as a
+    :class:`~mdwrinkle.runner.view.RunView` and never calls back into it.
+    """
 
     #: Key of this reporter's part of a checkpoint.
     name = "reporter"
@@ -47,27 +72,36 @@ class Reporter:
     def __init__(self, every: int):
         self.every = int(every)
 
+    def start(self, run: RunView) -> None:
+        """A run starts afresh at ``run``'s state (before its first report): create the
+        output (a header, a topology).  Not called on a resume (:meth:`resume` is).
+        Default: nothing."""
+
     def next_report(self, step: int) -> int:
         """The next step after ``step`` at which this reporter wants a report."""
-        return (step // self.every + 1) * self.every
+        return next_multiple(step, self.every)
 
-    def report(self, run: "ShrinkRun", step_report: "StepReport | None") -> None:
-        """Record the run's current state (``step_report`` is None for the start)."""
+    def report(self, run: RunView, step_report: "StepReport | None") -> None:
+        """Record the run's current state (``step_report`` is None for the start).
+        Default: nothing."""
 
     def checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-        """``(meta, arrays)`` this reporter needs to resume; flush its file first."""
+        """``(meta, arrays)`` this reporter needs to resume, for the checkpoint the run
+        loop writes now; flush its file first.  Default: save, and nothing to keep.
+        The meta is JSON; the arrays' names must not clash with other reporters'."""
         self.save()
         return {}, {}
 
     def resume(self, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
-        """Continue from a checkpoint; returns notes on what was repaired."""
+        """Continue from this reporter's part of a checkpoint (``meta``, and all the
+        checkpoint's ``arrays``); returns notes on what was repaired.  Default: nothing."""
         return []
 
     def save(self) -> None:
-        """Bring the file up to date (at checkpoints and at the end)."""
+        """Bring the file up to date (at checkpoints and at the end).  Default: nothing."""
 
     def close(self) -> None:
-        """Release the file."""
+        """Release the file (or the terminal).  Default: nothing."""
 
 
 @dataclass(frozen=True)
@@ -83,7 +117,8 @@ class PendingRow:
 
 
 class ObservablesReporter(Reporter):
-    """``observables.csv``: a row of energies, residuals and modes (see its header).
+    """:data:`~mdwrinkle.runner.folder.OBSERVABLES_FILE`: a row of energies, residuals and
+    modes per report (see its header).
 
     Rows are computed and written in blocks, off the stepping's path: a
     report keeps the state (:class:`PendingRow`); every :attr:`block_rows`
@@ -93,8 +128,9 @@ class ObservablesReporter(Reporter):
     all its states in one pass, and written.  A row thus reaches the file at most
     ``block_rows`` reports after its state, and a checkpoint's count of rows
     is always on disk.  Computing a block together, with the engine's and
-    the Fourier code's data at hand, costs a third less than a row at each
-    report between the steps (analysis/report_cost.py).
+    the Fourier code's data at hand, is cheaper than a row at each report
+    between the steps (analysis/BENCHMARK.md, "Detection and reporting
+    beside the stepping").
     """
 
     name = "observables"
@@ -103,12 +139,13 @@ class ObservablesReporter(Reporter):
 
     def __init__(self, folder: Path, every: int):
         super().__init__(every)
-        self.path = Path(folder) / "observables.csv"
+        self.path = Path(folder) / OBSERVABLES_FILE
         self.file: ObservablesFile | None = None
         self.pending: deque[PendingRow] = deque()
         self.engine = None
 
-    def start(self) -> None:
+    def start(self, run: RunView) -> None:
+        """Write the header (the column names and their meanings)."""
         self.file = ObservablesFile(self.path, keep_rows=None)
 
     @property
@@ -117,11 +154,10 @@ class ObservablesReporter(Reporter):
         return self.file.rows + len(self.pending)
 
     def report(self, run, step_report) -> None:
-        stepper = run.stepper
-        self.engine = stepper.engine
-        self.pending.append(PendingRow(step=run.step, strain=stepper.strain, a2=stepper.a2,
-                                       time=getattr(stepper, "time", float("nan")),
-                                       step_report=step_report, spectra=run.state_spectra()))
+        self.engine = run.engine
+        self.pending.append(PendingRow(step=run.step, strain=run.strain, a2=run.a2,
+                                       time=run.time, step_report=step_report,
+                                       spectra=run.state_spectra()))
         if len(self.pending) >= self.block_rows:
             self.save()
 
@@ -179,7 +215,8 @@ class ObservablesReporter(Reporter):
 
 
 class SpectraReporter(Reporter):
-    """``spectra.npz``: power spectra of both chains' radial displacement per recorded state.
+    """:data:`~mdwrinkle.runner.folder.SPECTRA_FILE`: power spectra of both chains' radial
+    displacement per recorded state.
 
     Like :class:`ObservablesReporter`'s rows, the spectra are computed in
     blocks of :attr:`block_rows` reports (and at every save) from the states kept.
@@ -190,7 +227,7 @@ class SpectraReporter(Reporter):
 
     def __init__(self, folder: Path, every: int, n_particles: int):
         super().__init__(every)
-        self.path = Path(folder) / "spectra.npz"
+        self.path = Path(folder) / SPECTRA_FILE
         self.n_modes = n_particles // 2 + 1
         self.strain: list[float] = []
         self.step: list[int] = []
@@ -200,7 +237,7 @@ class SpectraReporter(Reporter):
         self.saved_rows: int | None = None  # rows in the file (None: not written yet)
 
     def report(self, run, step_report) -> None:
-        self.strain.append(run.stepper.strain)
+        self.strain.append(run.strain)
         self.step.append(run.step)
         self.pending.append(run.state_spectra())
         if len(self.pending) >= self.block_rows:
@@ -243,30 +280,33 @@ class SpectraReporter(Reporter):
 
 
 class TrajectoryReporter(Reporter):
-    """``trajectory.dcd`` + ``topology.pdb`` (mdtraj), and ``trajectory_strain.npy``
-    (the strain of each frame)."""
+    """:data:`~mdwrinkle.runner.folder.TRAJECTORY_FILE` on
+    :data:`~mdwrinkle.runner.folder.TOPOLOGY_FILE` (mdtraj), and
+    :data:`~mdwrinkle.runner.folder.TRAJECTORY_STRAIN_FILE` (the strain of each frame)."""
 
     name = "trajectory"
 
     def __init__(self, folder: Path, every: int):
         super().__init__(every)
         self.folder = Path(folder)
+        self.paths = (self.folder / TRAJECTORY_FILE, self.folder / TOPOLOGY_FILE)
         self.trajectory: Trajectory | None = None
         self.strain: list[float] = []
         self.saved_frames: int | None = None  # frames in the files (None: not written yet)
 
-    def start(self, positions: np.ndarray) -> None:
-        self.trajectory = Trajectory(self.folder, positions, keep_frames=None)
+    def start(self, run: RunView) -> None:
+        """Write the topology, its coordinates those of the start."""
+        self.trajectory = Trajectory(*self.paths, run.positions, keep_frames=None)
 
     def report(self, run, step_report) -> None:
-        self.trajectory.append(run.stepper.positions)
-        self.strain.append(run.stepper.strain)
+        self.trajectory.append(run.positions)
+        self.strain.append(run.strain)
 
     def save(self) -> None:
         """Write the files, unless they hold every frame already (the final checkpoint wrote them)."""
         if self.saved_frames != len(self.strain):
             self.trajectory.save()
-            save_npy(self.folder / "trajectory_strain.npy", np.array(self.strain))
+            save_npy(self.folder / TRAJECTORY_STRAIN_FILE, np.array(self.strain))
             self.saved_frames = len(self.strain)
 
     def checkpoint(self):
@@ -274,20 +314,9 @@ class TrajectoryReporter(Reporter):
         return {"frames": len(self.trajectory.frames)}, {"trajectory_strain": np.array(self.strain)}
 
     def resume(self, meta, arrays) -> list[str]:
-        self.trajectory, notes = Trajectory.resume(self.folder, meta["frames"])
+        self.trajectory, notes = Trajectory.resume(*self.paths, meta["frames"])
         self.strain = list(arrays["trajectory_strain"])
         return notes
-
-
-class CheckpointReporter(Reporter):
-    """``checkpoint.npz`` every ``every`` steps (the run writes it; see ``ShrinkRun.write_checkpoint``)."""
-
-    name = "checkpoint"
-    on_events = False
-    on_finish = True  # the finished state is what a rerun finds
-
-    def report(self, run, step_report) -> None:
-        run.write_checkpoint()
 
 
 class ProgressReporter(Reporter):
@@ -304,7 +333,7 @@ class ProgressReporter(Reporter):
 
     def report(self, run, step_report) -> None:
         self.bar.update(run.step - self.bar.n)
-        for name, event in run.detector.events.items():
+        for name, event in run.events.items():
             if name not in self.seen:
                 self.seen.add(name)
                 mode = f", mode n = {event['mode']}" if "mode" in event else ""

@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.runner.folder import (FINAL_STATE_FILE, OBSERVABLES_FILE, SPECTRA_FILE, TOPOLOGY_FILE,
+                                     TRAJECTORY_FILE, TRAJECTORY_STRAIN_FILE)
 from mdwrinkle.runner.summary import EventBrief, RunSummary
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -99,24 +101,24 @@ class RunResult:
 
         from mdwrinkle.runner.files import OBSERVABLE_COLUMNS, OBSERVABLE_UNITS
 
-        frame = pandas.read_csv(self._path("observables.csv"), comment="#")
+        frame = pandas.read_csv(self._path(OBSERVABLES_FILE), comment="#")
         frame.attrs["meanings"] = dict(OBSERVABLE_COLUMNS)
         frame.attrs["units"] = dict(OBSERVABLE_UNITS)
         return frame
 
     @functools.cached_property
     def spectra(self) -> dict[str, np.ndarray]:
-        with np.load(self._path("spectra.npz")) as data:
+        with np.load(self._path(SPECTRA_FILE)) as data:
             return {k: data[k] for k in data.files}
 
     @functools.cached_property
     def final_state(self) -> dict[str, np.ndarray]:
-        with np.load(self._path("final_state.npz")) as data:
+        with np.load(self._path(FINAL_STATE_FILE)) as data:
             return {k: data[k] for k in data.files}
 
     @functools.cached_property
     def frame_strain(self) -> np.ndarray:
-        return np.load(self._path("trajectory_strain.npy"))
+        return np.load(self._path(TRAJECTORY_STRAIN_FILE))
 
     @functools.cached_property
     def trajectory(self) -> "mdtraj.Trajectory":
@@ -124,12 +126,12 @@ class RunResult:
 
         from mdwrinkle.runner.files import ascii_name
 
-        with ascii_name(self._path("trajectory.dcd")) as dcd:  # any path, non-ASCII too
-            trajectory = mdtraj.load_dcd(dcd, top=str(self._path("topology.pdb")))
+        with ascii_name(self._path(TRAJECTORY_FILE)) as dcd:  # any path, non-ASCII too
+            trajectory = mdtraj.load_dcd(dcd, top=str(self._path(TOPOLOGY_FILE)))
         strain = self.frame_strain
         if len(strain) != trajectory.n_frames:
-            raise ParameterError(f"{self.folder}: trajectory.dcd has {trajectory.n_frames} frames, "
-                                 f"trajectory_strain.npy {len(strain)} strains (a run still "
+            raise ParameterError(f"{self.folder}: {TRAJECTORY_FILE} has {trajectory.n_frames} "
+                                 f"frames, {TRAJECTORY_STRAIN_FILE} {len(strain)} strains (a run still "
                                  "being written, or a damaged folder)")
         trajectory.time = np.asarray(strain, dtype=float)
         return trajectory

@@ -14,15 +14,20 @@ same for every protocol:
   protocols that relax to minima; see :mod:`mdwrinkle.protocols.quasistatic.stepper`);
 * the events (:class:`~mdwrinkle.detect.events.EventDetector`, after every step);
 * the reporters (:mod:`mdwrinkle.runner.reporters`): observables, spectra,
-  trajectory, checkpoints, progress;
+  trajectory, progress, and the user's in OpenMM's shape
+  (:mod:`mdwrinkle.runner.openmm_reporters`); they see the run as a
+  :class:`~mdwrinkle.runner.view.RunView` (:class:`ShrinkRunView`), never as
+  this object, and the loop alone decides when each of them reports;
+* the checkpoints: the loop writes one every ``protocol.checkpoint_every``
+  steps, at the step where the run finishes, when a signal stops it, when it
+  fails and when a call ends early, each reporter's part in it
+  (:meth:`~mdwrinkle.runner.reporters.Reporter.checkpoint`);
 * the summary (:class:`~mdwrinkle.runner.summary.RunSummary`).
 
-Run folder (README "Outputs"): parameters.json, observables.csv,
-spectra.npz, trajectory.dcd + topology.pdb + trajectory_strain.npy,
-final_state.npz, summary.json, checkpoint.npz, plots/.  A rerun into the
-same folder resumes from the last checkpoint (checking every output against
-it) and ends with the same events and final state as an uninterrupted run;
-it refuses to resume under different parameters.
+Run folder (README "Outputs"; the files' names: :mod:`mdwrinkle.runner.folder`).
+A rerun into the same folder resumes from the last checkpoint (checking every
+output against it) and ends with the same events and final state as an
+uninterrupted run; it refuses to resume under different parameters.
 """
 
 from __future__ import annotations
@@ -33,27 +38,29 @@ import signal
 import threading
 import time
 from pathlib import Path
-from typing import Any, Callable
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from mdwrinkle import __version__
 from mdwrinkle.errors import Interrupted, MdwrinkleError, RunFailure, describe_os_error
 from mdwrinkle.detect.events import EventDetector, broken
+from mdwrinkle.model.engine import Engine
 from mdwrinkle.model.geometry import initial_positions, seeded_noise, split_chains
 from mdwrinkle.model.openmm_system import get_platform
 from mdwrinkle.runner.files import save_npz, write_json
 from mdwrinkle.config.schema import SystemParameters
 from mdwrinkle.runner.reporters import (
-    CheckpointReporter,
     ObservablesReporter,
     ProgressReporter,
     Reporter,
     SpectraReporter,
     TrajectoryReporter,
+    next_multiple,
 )
 from mdwrinkle.runner.checks import after_run_warnings, before_run_warnings, check_state, insanity
-from mdwrinkle.runner.folder import RunFolder
+from mdwrinkle.runner.folder import FINAL_STATE_FILE, SUMMARY_FILE, RunFolder
 from mdwrinkle.detect.spectra import StateSpectra, dominant_mode
 from mdwrinkle.protocols.registry import get_protocol, make_stepper
 from mdwrinkle.protocols.stepper import StepReport
@@ -151,9 +158,11 @@ class ShrinkRun:
     step : int
         Steps done; the state is at strain ``step * delta`` (``currentStep``, OpenMM's name).
     reporters : mdwrinkle.runner.openmm_reporters.ReporterList
-        The run's own reporters (observables, spectra, trajectory, checkpoint);
-        append your own, in OpenMM's shape (``describeNextReport(run)``,
-        ``report(run, state)``), before :meth:`run` (docs/api.md).
+        The run's own reporters (observables, spectra, trajectory); append your
+        own, in OpenMM's shape (``describeNextReport(run)``, ``report(run,
+        state)``), before :meth:`run` (docs/api.md); ``run`` is then :attr:`view`.
+    view : ShrinkRunView
+        The run as every reporter sees it (:class:`~mdwrinkle.runner.view.RunView`).
     first_generation, second_generation, breakdown : EventBrief or None
         The events so far (strain, mode, ...).
     summary : RunSummary or None
@@ -205,7 +214,8 @@ class ShrinkRun:
         self.kick_every = (kick_every(system) if self.stepper.takes_kicks and symmetry_breaking(
             system, self.stepper.default_symmetry_breaking) == "kick" else None)
         self.detector = EventDetector(system)
-        self.reporters = ReporterList(self, self.make_reporters())
+        self.view = ShrinkRunView(self)
+        self.reporters = ReporterList(self.view, self.make_reporters())
         self.step, self.status, self.message, self.finished = 0, "running", "", False
         self.resume_notes: list[str] = []
         self._spectra: StateSpectra | None = None
@@ -213,8 +223,8 @@ class ShrinkRun:
         if checkpoint is None:
             self.folder.clear_outputs()  # an earlier run's files never mix with this one's
             self.folder.write_parameters(system, versions())
-            self.observables.start()
-            self.trajectory.start(start)
+            for reporter in self.reporters:
+                reporter.start(self.view)
         else:
             self._restore(*checkpoint)
         self.prediction = linear_prediction(system)
@@ -226,8 +236,7 @@ class ShrinkRun:
         self.observables = ObservablesReporter(folder, p.report_every)
         self.spectra = SpectraReporter(folder, p.report_every, self.system.model.N)
         self.trajectory = TrajectoryReporter(folder, p.trajectory_every)
-        return [self.observables, self.spectra, self.trajectory,
-                CheckpointReporter(p.checkpoint_every)]
+        return [self.observables, self.spectra, self.trajectory]
 
     @property
     def currentStep(self) -> int:  # noqa: N802 - OpenMM's name, for reporters written for it
@@ -264,7 +273,10 @@ class ShrinkRun:
 
     # ------------------------------------------------------------ checkpoints
     def write_checkpoint(self) -> None:
-        """Save everything needed to continue bit for bit (atomic)."""
+        """Save everything needed to continue bit for bit (atomic): the run's step and
+        status, the detector's and the stepper's state, and each reporter's part
+        (:meth:`~mdwrinkle.runner.reporters.Reporter.checkpoint`, under its name).
+        The loop calls it (:meth:`run`); no reporter does."""
         detector_meta, arrays = self.detector.state()
         reporters = {}
         for reporter in self.reporters:
@@ -364,17 +376,19 @@ class ShrinkRun:
 
     def _run(self, max_steps: int | None, on_step: Callable[[int], None] | None) -> dict[str, Any]:
         started = time.perf_counter()
+        view = self.view
         reporters = list(self.reporters)
         if self.progress:
             reporters.append(ProgressReporter(self.n_steps, self.step))
+        due = {id(r): r.next_report(self.step) for r in reporters}  # asked before any report
         if self.started_fresh and self.step == 0 and self.observables.rows == 0:
             self.stepper.settle()
             for reporter in reporters:
                 if reporter.on_events:
-                    reporter.report(self, None)
+                    reporter.report(view, None)
         last = self.n_steps if max_steps is None else min(self.n_steps, self.step + max_steps)
-        due = {id(r): r.next_report(self.step) for r in reporters}
         p = self.system.protocol
+        checkpoint_due = next_multiple(self.step, p.checkpoint_every)
         stop = GracefulStop()
         try:
             while not self.finished and self.step < last:
@@ -393,7 +407,7 @@ class ShrinkRun:
                     fired = self._diverged_through_crossing(before, str(exc))
                     if fired is None:
                         if exc.step_report is not None:  # what the failed step cost
-                            self.observables.report(self, exc.step_report)
+                            self.observables.report(view, exc.step_report)
                         raise
                     self.write_checkpoint()  # the state is the last good one: nothing to report
                     break
@@ -404,8 +418,11 @@ class ShrinkRun:
                 for reporter in reporters:
                     if ((fired and reporter.on_events) or self.step >= due[id(reporter)]
                             or (self.finished and reporter.on_finish)):
-                        reporter.report(self, report)
+                        reporter.report(view, report)
                         due[id(reporter)] = reporter.next_report(self.step)
+                if self.step >= checkpoint_due or self.finished:  # a rerun finds the finished state
+                    self.write_checkpoint()
+                    checkpoint_due = next_multiple(self.step, p.checkpoint_every)
                 if on_step is not None:
                     on_step(self.step)
                 if stop.signum is not None and not self.finished:
@@ -431,10 +448,11 @@ class ShrinkRun:
         return self.finish(time.perf_counter() - started).to_json()
 
     def finish(self, seconds: float) -> RunSummary:
-        """Write final_state.npz and summary.json (also for an unfinished or failed run)."""
+        """Write the final state and the summary (:data:`~mdwrinkle.runner.folder.FINAL_STATE_FILE`,
+        :data:`~mdwrinkle.runner.folder.SUMMARY_FILE`), also for an unfinished or failed run."""
         events = self.detector.events
         stepper = self.stepper
-        save_npz(self.folder / "final_state.npz", positions=stepper.positions, a2=stepper.a2,
+        save_npz(self.folder / FINAL_STATE_FILE, positions=stepper.positions, a2=stepper.a2,
                  strain=stepper.strain, step=self.step,
                  **{f"{k}_positions": v for k, v in self.detector.positions.items()},
                  **{f"{k}_a2": events[k]["a2"] for k in events})
@@ -451,9 +469,74 @@ class ShrinkRun:
             warnings=self.warnings + after_run_warnings(
                 self.system, self.prediction, self.status, "first_generation" in events),
         )
-        write_json(self.folder / "summary.json", summary.to_json())
+        write_json(self.folder / SUMMARY_FILE, summary.to_json())
         self.summary = summary
         return summary
+
+
+class ShrinkRunView:
+    """The :class:`~mdwrinkle.runner.view.RunView` of a :class:`ShrinkRun`: what its
+    reporters see of it, read live from the run (its stepper, detector and folder).
+
+    Parameters
+    ----------
+    run : ShrinkRun
+    """
+
+    __slots__ = ("_run",)
+
+    def __init__(self, run: ShrinkRun):
+        self._run = run
+
+    @property
+    def step(self) -> int:
+        """Steps done (:attr:`ShrinkRun.step`)."""
+        return self._run.step
+
+    @property
+    def currentStep(self) -> int:  # noqa: N802 - OpenMM's name, for reporters written for it
+        """:attr:`step`, as OpenMM's ``Simulation.currentStep``."""
+        return self._run.step
+
+    @property
+    def strain(self) -> float:
+        return self._run.stepper.strain
+
+    @property
+    def a2(self) -> float:
+        return self._run.stepper.a2
+
+    @property
+    def time(self) -> float:
+        """finite_rate: the stepper's time since zero strain; nan for the other protocols."""
+        return getattr(self._run.stepper, "time", float("nan"))
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self._run.stepper.positions
+
+    @property
+    def system(self) -> SystemParameters:
+        return self._run.system
+
+    @property
+    def folder(self) -> Path:
+        return self._run.folder.path
+
+    @property
+    def events(self) -> Mapping[str, Mapping[str, Any]]:
+        """The detector's records of the events so far (read only)."""
+        return MappingProxyType(self._run.detector.events)
+
+    @property
+    def engine(self) -> Engine:
+        return self._run.stepper.engine
+
+    def energy_terms(self) -> dict[str, float]:
+        return self._run.stepper.energy_terms()
+
+    def state_spectra(self) -> StateSpectra:
+        return self._run.state_spectra()
 
 
 class GracefulStop:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.runner.folder import SUMMARY_FILE
 
 #: Events with a wrinkle pattern (they carry a mode).
 PATTERN_EVENTS = ("first_generation", "second_generation")
@@ -126,16 +127,16 @@ class RunSummary:
                 values[name] = None if brief is None else EventBrief(**brief)
             return cls(**values)
         except (KeyError, TypeError) as exc:
-            raise ParameterError(f"summary.json: not a run summary ({exc})") from None
+            raise ParameterError(f"{SUMMARY_FILE}: not a run summary ({exc})") from None
 
     @classmethod
     def read(cls, folder: str | Path) -> "RunSummary":
         """The summary of a run folder; a one-line error if it has none or it is damaged."""
-        path = Path(folder) / "summary.json"
+        path = Path(folder) / SUMMARY_FILE
         try:
             data = json.loads(path.read_text())
         except FileNotFoundError:
-            raise ParameterError(f"{folder}: holds no summary.json (not a run folder?)") from None
+            raise ParameterError(f"{folder}: holds no {SUMMARY_FILE} (not a run folder?)") from None
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise ParameterError(f"{path}: damaged ({exc})") from None
         if not isinstance(data, dict):
@@ -156,7 +157,7 @@ def record_plots(folder: str | Path, paths) -> None:
     data = RunSummary.read(folder).to_json()
     data["plots"] = sorted(Path(p).resolve().relative_to(folder.resolve()).as_posix()
                            for p in paths)
-    write_json(folder / "summary.json", data)
+    write_json(folder / SUMMARY_FILE, data)
 
 
 #: The JSON Schema of summary.json (package data).

@@ -1,7 +1,7 @@
 """One writer per folder: an exclusive ``fcntl.flock`` on a lock file inside it.
 
-Used by ``mdwrinkle run`` and ``mdwrinkle plot`` (``<run>/run.lock``,
-:data:`RUN_LOCK`) and by the sweep for each of its points
+Used by ``mdwrinkle run`` and ``mdwrinkle plot`` (the run folder's lock,
+:data:`mdwrinkle.runner.folder.RUN_LOCK`) and by the sweep for each of its points
 (``sweep_point.lock``).  The kernel releases the lock when its holder exits
 or is killed, however it dies, so a dead writer never blocks a folder; the
 file names the holder (PID, host, since when) for the refusal's message,
@@ -23,10 +23,6 @@ except ImportError:  # pragma: no cover - not POSIX: folders are not locked
     fcntl = None
 
 from mdwrinkle.errors import FolderLocked
-
-#: Lock file of a run folder (``mdwrinkle run``, ``mdwrinkle plot``).
-RUN_LOCK = "run.lock"
-
 
 def lock_holder(folder: str | Path, name: str) -> dict:
     """What the lock file ``folder/name`` says about its holder (``pid``, ``host``,
@@ -62,7 +58,7 @@ class FolderLock:
         message names the holder's PID and ``advice``.
     """
 
-    def __init__(self, folder: str | Path, name: str = RUN_LOCK,
+    def __init__(self, folder: str | Path, name: str,
                  advice: str = "wait until it has ended", reentrant: bool = False):
         self.folder, self.name, self.advice = Path(folder), name, advice
         self.reentrant = reentrant
@@ -112,7 +108,7 @@ class FolderLock:
         self.release()
 
 
-def folder_lock(folder: str | Path, name: str = RUN_LOCK,
+def folder_lock(folder: str | Path, name: str,
                 advice: str = "wait until it has ended", reentrant: bool = False) -> FolderLock:
     """The lock ``folder/name`` (:class:`FolderLock`), to hold with ``with``."""
     return FolderLock(folder, name, advice, reentrant)
