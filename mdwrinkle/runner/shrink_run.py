@@ -500,10 +500,12 @@ class ShrinkRunView:
 
     @property
     def strain(self) -> float:
+        """The stepper's strain (:attr:`~mdwrinkle.protocols.stepper.Stepper.strain`)."""
         return self._run.stepper.strain
 
     @property
     def a2(self) -> float:
+        """The stepper's rest length of the inner springs."""
         return self._run.stepper.a2
 
     @property
@@ -513,14 +515,17 @@ class ShrinkRunView:
 
     @property
     def positions(self) -> np.ndarray:
+        """The stepper's positions (replaced at each step, never changed in place)."""
         return self._run.stepper.positions
 
     @property
     def system(self) -> SystemParameters:
+        """The run's parameters."""
         return self._run.system
 
     @property
     def folder(self) -> Path:
+        """The run folder's path."""
         return self._run.folder.path
 
     @property
@@ -530,12 +535,15 @@ class ShrinkRunView:
 
     @property
     def engine(self) -> Engine:
+        """The stepper's engine, the run's one."""
         return self._run.stepper.engine
 
     def energy_terms(self) -> dict[str, float]:
+        """The stepper's energy by term of Eq. (sim) at its state."""
         return self._run.stepper.energy_terms()
 
     def state_spectra(self) -> StateSpectra:
+        """Both chains' spectra of the state (:meth:`ShrinkRun.state_spectra`)."""
         return self._run.state_spectra()
 
 
