@@ -338,21 +338,20 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
             break
         secant = weights * (y - y_prev)
         tangent = secant / np.linalg.norm(secant)
-        length = step
-        for _ in range(6):
+        # the step, then smaller ones (a fold), then larger ones: a branch point (an eigenvalue
+        # pair crossing zero) leaves the Jacobian singular nearby, and a longer step passes it
+        for length in step * np.array([1.0, 0.5, 0.25, 0.125, 2.0, 4.0]):
             guess = y + length * tangent / weights
             try:
                 y_next = _solve_point(system, guess, reference_x, tangent, y, length)
             except (ArithmeticError, np.linalg.LinAlgError):
-                length /= 2.0
                 continue
-            # a point behind, or far from the predictor, is another branch: a smaller step
+            # a point behind, or far from the predictor, is on another branch
             moved = weights * (y_next - y)
             if moved @ tangent > 0 and np.linalg.norm(moved - length * tangent) < length:
                 break
-            length /= 2.0
         else:
-            stopped = "Newton failed (step halved 6 times)"
+            stopped = "Newton failed at every step length"
             break
         y_prev, y = y, y_next
         candidates = [y]
