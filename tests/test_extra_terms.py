@@ -13,8 +13,8 @@ from mdwrinkle.errors import ParameterError
 from mdwrinkle.detect.events import chains_cross
 from mdwrinkle.protocols.finite_rate.integrators import LinearlyImplicitStepper, RingHessian
 from mdwrinkle.protocols.quasistatic.newton import NewtonMinimizer
-from mdwrinkle.config.schema import (ExcludedVolumeParameters, ExtraTerms, ModelParameters,
-                                  QuarticRungParameters, system_from_dict)
+from mdwrinkle.config.schema import ExtraTerms, ModelParameters, system_from_dict
+from mdwrinkle.model.terms.parameters import ExcludedVolumeParameters, QuarticRungParameters
 from mdwrinkle.theory.stability import circular_equilibrium
 from mdwrinkle.model.geometry import ring
 from parity import finite_difference_deviation, finite_difference_hessian

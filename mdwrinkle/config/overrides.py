@@ -174,7 +174,7 @@ def system_toml(system: SystemParameters, header: str = "") -> str:
         for name, spec in table_fields(table).items():
             meta = spec.metadata
             if "doc" in meta:
-                accepted = meta["accepted"] if "table" in meta else accepted_words(meta)
+                accepted = accepted_words(meta)
                 lines.append(f"# {meta['doc']} ({accepted})")
             lines.append(f"{name} = {toml_value(values[name])}")
     return "\n".join(lines) + "\n"

@@ -42,6 +42,7 @@ from mdwrinkle.config.fields import (CONSTANT, CONSTANT_OR_ZERO, INT32_MAX, LENG
                                      coerce, finite, integer_at_least, one_of, param, sub_table)
 from mdwrinkle.config.text_files import decode_utf8
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.model.terms.registry import parameters_of, term_names
 from mdwrinkle.protocols.registry import get_protocol, protocol_kinds
 
 #: Accepted values of ``model.bending``: the literal reading of the paper
@@ -60,53 +61,94 @@ DETECTORS = ("amplitude", "prominence")
 ENGINES = ("openmm", "reference")
 
 # ------------------------------------------------------------------ the extra terms
-def _term(cls: type, doc: str):
-    """An optional sub-table of ``[model.extra]`` (absent: the term is off)."""
-    return field(default=None, metadata={"table": sub_table(cls, optional=True), "doc": doc,
-                                         "accepted": f"a table of {', '.join(f.name for f in dataclasses.fields(cls))}"})
+class ExtraTerms:
+    """``[model.extra]``: terms added to Eq. (sim), one sub-table each (absent = off).
 
+    The sub-tables it accepts are the terms of the registry
+    (:mod:`mdwrinkle.model.terms.registry`, a term registered at run time
+    included); each is built and checked by its parameters dataclass.  Frozen
+    and hashable, as the dataclasses of the tables; ``extra.NAME`` is the
+    term's parameters, or None when a registered term is off.
 
-@dataclass(frozen=True)
-class ExcludedVolumeParameters(CheckedOnBuild):
-    """``[model.extra.excluded_volume]``: WCA repulsion between each particle of one chain
-    and the segments of the other chain near it (mdwrinkle.model.extra_terms.ExcludedVolume)."""
+    Parameters
+    ----------
+    **terms
+        ``NAME=`` a parameters instance, a mapping of its keys, or None (off).
 
-    section: ClassVar[str] = "model.extra.excluded_volume"
-
-    epsilon: float = param(1.0, CONSTANT, "strength of the WCA repulsion 4 eps [(sigma/d)^12 - "
-                            "(sigma/d)^6] + eps, d the particle-segment distance")
-    sigma: float = param(0.15, LENGTH, "range: the repulsion acts for d < 2^(1/6) sigma (keep "
-                          "below a3 so that the circle does not feel it)")
-    window: int = param(3, check(int, "an integer >= 1", lambda v: v >= 1),
-                         "particle i meets the segments (j, j+1) of the other chain with |j - i| <= window")
-
-
-@dataclass(frozen=True)
-class QuarticRungParameters(CheckedOnBuild):
-    """``[model.extra.quartic_rungs]``: a stiffening rung ``V4 (r - a3)^4`` on top of V3
-    (mdwrinkle.model.extra_terms.QuarticRungs)."""
-
-    section: ClassVar[str] = "model.extra.quartic_rungs"
-
-    V4: float = param(10.0, CONSTANT, "quartic rung constant: V4 (|r_1i - r_2i| - a3)^4 added to "
-                       "each rung")
-
-
-@dataclass(frozen=True)
-class ExtraTerms(CheckedOnBuild):
-    """``[model.extra]``: terms added to Eq. (sim), one sub-table each (absent = off)."""
+    Raises
+    ------
+    ParameterError
+        A name the registry does not hold (naming the accepted ones), or a bad key or value.
+    """
 
     section: ClassVar[str] = "model.extra"
+    __slots__ = ("_terms",)
 
-    excluded_volume: ExcludedVolumeParameters | None = _term(
-        ExcludedVolumeParameters, "excluded volume between the chains: they cannot cross")
-    quartic_rungs: QuarticRungParameters | None = _term(
-        QuarticRungParameters, "nonlinear (stiffening) rungs")
+    def __init__(self, **terms: Any):
+        accepted = term_names()
+        unknown = sorted(set(terms) - set(accepted))
+        if unknown:
+            raise ParameterError(f"{self.section}.{unknown[0]}: unknown key; accepted keys: "
+                                 f"{', '.join(accepted)}")
+        built = {name: sub_table(parameters_of(name), optional=True)(f"{self.section}.{name}", value)
+                 for name, value in terms.items()}
+        object.__setattr__(self, "_terms", tuple((name, built[name]) for name in accepted
+                                                 if built.get(name) is not None))
+
+    @classmethod
+    def build(cls, name: str, value: Any) -> "ExtraTerms":
+        """The builder of ``model.extra`` for :func:`~mdwrinkle.config.fields.coerce`."""
+        if isinstance(value, cls):
+            return value
+        if not isinstance(value, Mapping):
+            raise ParameterError(f"{name}: expected a table, got {type(value).__name__} {value!r}")
+        return cls(**value)
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        for term, values in self._terms:
+            if term == name:
+                return values
+        if name in term_names():
+            return None
+        raise AttributeError(f"{self.section}.{name}: unknown term; accepted: {', '.join(term_names())}")
+
+    def __setattr__(self, name, value):
+        raise dataclasses.FrozenInstanceError(f"cannot assign to field {name!r}")
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, ExtraTerms) and self._terms == other._terms
+
+    def __hash__(self) -> int:
+        return hash(self._terms)
+
+    def __repr__(self) -> str:
+        return f"ExtraTerms({', '.join(f'{name}={values!r}' for name, values in self._terms)})"
+
+    def __deepcopy__(self, memo) -> "ExtraTerms":
+        return self  # immutable
+
+    def __reduce__(self):
+        return (_extra_terms_from_table, (self.table(),))
 
     @property
     def names(self) -> tuple[str, ...]:
-        """The terms switched on."""
-        return tuple(f.name for f in dataclasses.fields(self) if getattr(self, f.name) is not None)
+        """The terms switched on, in registry order."""
+        return tuple(name for name, _ in self._terms)
+
+    def items(self) -> tuple[tuple[str, Any], ...]:
+        """``(name, parameters)`` of the terms switched on, in registry order."""
+        return self._terms
+
+    def table(self) -> dict[str, dict[str, Any]]:
+        """The sub-tables of the terms switched on, as plain dicts (a system file's)."""
+        return {name: dataclasses.asdict(values) for name, values in self._terms}
+
+
+def _extra_terms_from_table(table: Mapping[str, Any]) -> ExtraTerms:
+    """Rebuild an :class:`ExtraTerms` (pickling)."""
+    return ExtraTerms(**table)
 
 
 # ------------------------------------------------------------------ the dataclasses
@@ -138,17 +180,16 @@ class ModelParameters(CheckedOnBuild):
         "paper's wording); 'bond' = normal of bond i (3-body)",
     )
     extra: ExtraTerms = field(default_factory=ExtraTerms, metadata={
-        "table": sub_table(ExtraTerms, optional=False),
-        "accepted": "a table of sub-tables excluded_volume, quartic_rungs",
-        "doc": "terms added to Eq. (sim) as OpenMM forces (mdwrinkle.model.extra_terms)"})
+        "table": ExtraTerms.build,
+        "accepted": lambda: f"a table of sub-tables {', '.join(term_names())}",
+        "doc": "terms added to Eq. (sim) as OpenMM forces (mdwrinkle.model.terms)"})
 
     def __post_init__(self):
         super().__post_init__()
-        volume = self.extra.excluded_volume
-        if volume is not None and volume.window > (self.N - 2) // 2:
-            raise ParameterError(
-                f"model.extra.excluded_volume.window: got {volume.window} with N = {self.N}; "
-                f"accepted: 1 <= window <= (N - 2) // 2 = {(self.N - 2) // 2}")
+        for _, values in self.extra.items():  # the checks that need the rest of [model]
+            check_with = getattr(values, "check_with", None)
+            if check_with is not None:
+                check_with(self)
 
     @property
     def a1(self) -> float:
@@ -451,7 +492,8 @@ def table_of(values) -> dict[str, Any]:
 def plain_table(table: dict[str, Any]) -> dict[str, Any]:
     """``table`` without the keys whose value is None (the extra terms that are off), so
     that it reads back as a system file (TOML has no null)."""
-    return {key: plain_table(value) if isinstance(value, dict) else value
+    return {key: plain_table(value.table() if isinstance(value, ExtraTerms) else value)
+            if isinstance(value, (dict, ExtraTerms)) else value
             for key, value in table.items() if value is not None}
 
 
@@ -671,7 +713,7 @@ def describe_parameters() -> str:
         for name, spec in table_fields(table).items():
             meta = spec.metadata
             lines.append(
-                f"  {name:<20} default {values.get(name)!r:<12} {meta.get('accepted') if 'table' in meta else accepted_words(meta)}: "
+                f"  {name:<20} default {values.get(name)!r:<12} {accepted_words(meta)}: "
                 f"{meta['doc']}"
             )
     return "\n".join(lines)

@@ -1,4 +1,4 @@
-"""The energy of Eq. (sim) along a line ``x + alpha xi``, in closed form in ``alpha``.
+"""The energy of Eq. (sim) and its terms along a line ``x + alpha xi``, in closed form in ``alpha``.
 
 Numerical Recipes' ``linmin`` evaluates ``f1dim(alpha) = F(p + alpha xi)``
 some 10-25 times per line minimization, with ``p`` and ``xi`` fixed.  Every
@@ -15,7 +15,11 @@ alpha whose coefficients are computed once per line (:class:`RingLine`):
         - J \\sum_i \\frac{(c_i + \\alpha v_i)\\cdot(c_{i+1} + \\alpha v_{i+1})}
                            {|c_i + \\alpha v_i|\\,|c_{i+1} + \\alpha v_{i+1}|},
 
-with the chords of ``model.bending`` (:data:`mdwrinkle.model.reference.CHORD_OFFSETS`).
+with the chords of ``model.bending`` (:data:`mdwrinkle.model.reference.CHORD_OFFSETS`),
+plus the line energy of every term of ``[model.extra]``
+(:meth:`mdwrinkle.model.terms.term.Term.line_energy`: a closed form where one
+exists, else the term's own NumPy energy on the compound terms within reach
+of the line).  A term that provides none is refused (:func:`check_line_energies`).
 Each evaluation is then a handful of NumPy operations on arrays of length
 ``3N`` and ``N``, not a rebuild of every vector.  It is the same function of
 alpha as the engine's energy at ``p + alpha xi``, up to round-off
@@ -28,7 +32,25 @@ from __future__ import annotations
 import numpy as np
 
 from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.errors import ParameterError
 from mdwrinkle.model.reference import CHORD_OFFSETS
+from mdwrinkle.model.terms.registry import term_class, terms_of
+
+
+def check_line_energies(model: ModelParameters) -> None:
+    """Refuse a model with a term of ``[model.extra]`` that provides no line energy.
+
+    Raises
+    ------
+    ParameterError
+        Naming the first such term (``protocol.line_energy = "closed_form"`` needs one
+        from every term; ``"engine"`` does not).
+    """
+    for name in model.extra.names:
+        if not term_class(name).provides_line_energy():
+            raise ParameterError(
+                f"protocol.line_energy: got 'closed_form', but the term model.extra.{name} "
+                "provides no energy along a line; accepted: 'engine' with this term")
 
 
 def _chords(chain: np.ndarray, lo: int, hi: int) -> np.ndarray:
@@ -42,16 +64,23 @@ def _quadratic(d: np.ndarray, w: np.ndarray, e: np.ndarray, v: np.ndarray):
 
 
 class RingLine:
-    """Eq. (sim) at inner rest length ``a2``, restricted to lines (see module docstring).
+    """Eq. (sim) and its terms at inner rest length ``a2``, restricted to lines (module docstring).
 
     Parameters
     ----------
     model : ModelParameters
     a2 : float
         Inner rest length.
+
+    Raises
+    ------
+    ParameterError
+        If a term of ``model.extra`` provides no line energy (:func:`check_line_energies`).
     """
 
     def __init__(self, model: ModelParameters, a2: float):
+        check_line_energies(model)
+        self.terms = terms_of(model)
         n = model.N
         self.n = n
         self.rest = np.concatenate([np.full(n, model.a1), np.full(n, float(a2)), np.full(n, model.a3)])
@@ -91,13 +120,17 @@ class RingLine:
         root_stiffness = np.sqrt(self.stiffness)
         scaled_rest = root_stiffness * self.rest
         J = self.J
+        extras = [term.line_energy(p, xi) for term in self.terms]
 
         def f1dim(alpha: float) -> float:
             values = c0 + alpha * (c1 + alpha * c2)
             stretch = root_stiffness * np.sqrt(values[springs]) - scaled_rest
             chord_sq = values[chords]
             inverse = 1.0 / np.sqrt(chord_sq * chord_sq[nxt])
-            return float(np.dot(stretch, stretch)) - J * float(np.dot(values[dots], inverse))
+            energy = float(np.dot(stretch, stretch)) - J * float(np.dot(values[dots], inverse))
+            for extra in extras:
+                energy += extra(alpha)
+            return energy
 
         return f1dim
 

@@ -12,8 +12,8 @@ term keeps the group's energy near zero for precision and is subtracted again
 (:attr:`OpenMMRings.bending_offset`) so that reported energies follow the
 paper's convention ``-J n_{i+1} . n_i``.
 
-The terms of ``[model.extra]`` (:mod:`mdwrinkle.model.extra_terms`) are added as
-their own forces.  Each term has its own force group, :data:`FORCE_GROUPS`,
+The terms of ``[model.extra]`` (:mod:`mdwrinkle.model.terms`) are added as
+their own forces.  Each term has its own force group, :func:`force_group`,
 looked up by the term's name (never by position).  Units: OpenMM's nm and kJ/mol carry the
 paper's dimensionless lengths and energies one to one; masses are 1 (they do
 not enter an energy minimization).
@@ -28,7 +28,7 @@ import openmm
 from openmm import unit
 
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.model.extra_terms import TERM_CLASSES, extra_terms
+from mdwrinkle.model.terms.registry import term_names, terms_of
 from mdwrinkle.model.geometry import to_xyz
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.model.reference import TERMS
@@ -39,8 +39,17 @@ LENGTH_UNIT = unit.nanometer
 ENERGY_UNIT = unit.kilojoule_per_mole
 FORCE_UNIT = unit.kilojoule_per_mole / unit.nanometer
 
-#: Force group of each term of Eq. (sim), then of each term of ``[model.extra]``.
-FORCE_GROUPS = {term: group for group, term in enumerate((*TERMS, *TERM_CLASSES))}
+#: Force group of each term of Eq. (sim), then of each packaged term of ``[model.extra]``
+#: (:func:`force_group` gives one to a term registered later).
+FORCE_GROUPS = {term: group for group, term in enumerate((*TERMS, *term_names()))}
+
+
+def force_group(term: str) -> int:
+    """The force group of ``term``: :data:`FORCE_GROUPS`, or for a term registered after
+    this module was imported its place in the registry after the terms of Eq. (sim)."""
+    if term in FORCE_GROUPS:
+        return FORCE_GROUPS[term]
+    return len(TERMS) + term_names().index(term)
 
 #: Name of the context parameter that holds the inner rest length a2.
 A2_PARAMETER = "a2"
@@ -126,10 +135,10 @@ def build_system(model: ModelParameters, a2: float | None = None) -> BuiltForces
 
     forces = {"bending": bending, "outer_springs": chain_springs(0, model.a1, model.V1),
               "inner_springs": inner, "rungs": rungs}
-    for term in extra_terms(model):
+    for term in terms_of(model):
         forces[term.name] = term.openmm_force()
-    for term in sorted(forces, key=FORCE_GROUPS.__getitem__):
-        forces[term].setForceGroup(FORCE_GROUPS[term])
+    for term in sorted(forces, key=force_group):
+        forces[term].setForceGroup(force_group(term))
         system.addForce(forces[term])
     return BuiltForces(system=system, forces=forces, model=model)
 

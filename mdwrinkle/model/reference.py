@@ -3,7 +3,7 @@
 Standard library and NumPy only: this module is the independent computation
 against which the OpenMM system (``mdwrinkle.model.openmm_system``) is validated.
 The terms of ``[model.extra]`` are added from their NumPy form in
-:mod:`mdwrinkle.model.extra_terms`.
+:mod:`mdwrinkle.model.terms`.
 
 The energy of Eq. (sim) is, with chain 1 the outer and chain 2 the inner chain,
 
@@ -35,7 +35,7 @@ from typing import Callable
 
 import numpy as np
 
-from mdwrinkle.model.extra_terms import extra_terms
+from mdwrinkle.model.terms.registry import terms_of
 from mdwrinkle.model.geometry import split_chains
 from mdwrinkle.config.schema import ModelParameters
 
@@ -97,10 +97,10 @@ def _evaluate(positions: np.ndarray, model: ModelParameters, a2: float, with_gra
     e_inner, g_inner = _spring_chain(inner, model.V2, a2, with_gradient)
     e_rung, g_rung = _rungs(outer, inner, model.V3, model.a3, with_gradient)
     energies = dict(zip(TERMS, (e_bend, e_outer, e_inner, e_rung)))
-    extras = extra_terms(model)
+    extras = terms_of(model)
     if not with_gradient:
         for term in extras:
-            energies[term.name] = float(np.sum(term.local_energy_and_gradient(positions[term.particles])[0]))
+            energies[term.name] = term.energy(positions)
         return energies, None
     gradient = np.empty_like(positions)
     n = model.N
@@ -127,7 +127,7 @@ def energy_terms(positions: np.ndarray, model: ModelParameters, a2: float) -> di
     -------
     dict
         ``bending``, ``outer_springs``, ``inner_springs``, ``rungs``, then the
-        terms of ``model.extra`` by name (:mod:`mdwrinkle.model.extra_terms`).
+        terms of ``model.extra`` by name (:mod:`mdwrinkle.model.terms`).
     """
     return _evaluate(positions, model, a2, with_gradient=False)[0]
 

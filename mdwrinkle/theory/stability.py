@@ -22,11 +22,17 @@ Fourier modes ``u_j = v exp(i 2 pi n j / N)`` decouple:
 
 a 4x4 Hermitian matrix per mode (:func:`mode_hessians`).  The blocks
 ``H_{0,m}`` (:func:`coupling_blocks`) reach ``|m| <= 3`` (the 4-body
-``"neighbor"`` bending term spans cells ``i-1 .. i+2``).  They come from the
-*analytic* Hessian of each term of Eq. (sim) (closed forms in
-:func:`spring_hessian` and :func:`bending_hessian`), exact to round-off; the
-tests check them against central finite differences of
-:func:`mdwrinkle.model.reference.forces`.
+``"neighbor"`` bending term spans cells ``i-1 .. i+2``), further where a term
+of ``[model.extra]`` does (:func:`block_offsets`).  They come from the
+*analytic* Hessian of each term of Eq. (sim) (the blocks of
+:mod:`mdwrinkle.model.hessian`), exact to round-off; the tests check them
+against central finite differences of :func:`mdwrinkle.model.reference.forces`.
+
+The terms of ``[model.extra]`` are included: each gives its force and its
+Hessian row on the circle (:meth:`mdwrinkle.model.terms.term.Term.circle_response`),
+which move the circular equilibrium (:func:`circular_equilibrium`) and add to
+the blocks ``H_{0,m}``; a term that vanishes on the circle (the excluded
+volume with ``2^(1/6) sigma < a3``) changes nothing.
 
 The full spectrum of the ``4N x 4N`` Hessian is the union of the spectra of
 ``H(n)``, ``n = 0 .. N-1``; ``H(N - n) = conj(H(n))``, so modes
@@ -44,6 +50,7 @@ and its command (``mdwrinkle stability``) in :mod:`mdwrinkle.cli.stability`.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass
 from typing import Sequence
@@ -54,7 +61,9 @@ from mdwrinkle.model import reference
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.model.geometry import ring
 from mdwrinkle.config.schema import ModelParameters, section_from_dict
+from mdwrinkle.model.hessian import bending_blocks, spring_blocks
 from mdwrinkle.model.reference import CHORD_OFFSETS, TERMS
+from mdwrinkle.model.terms.registry import terms_of
 
 #: The 4 degrees of freedom of a unit cell, in the order of every 4x4 block.
 DOF_LABELS = ("outer radial", "outer tangential", "inner radial", "inner tangential")
@@ -63,8 +72,15 @@ DOF_LABELS = ("outer radial", "outer tangential", "inner radial", "inner tangent
 #: the "neighbor" bending term t_0 . t_1 uses r_{-1}, r_0, r_1, r_2.
 WINDOW = (-1, 0, 1, 2)
 
-#: Block offsets m of H_{0,m}: every pair of cells of the window.
+#: Block offsets m of H_{0,m} of Eq. (sim): every pair of cells of the window
+#: (:func:`block_offsets`: wider where a term of ``[model.extra]`` reaches further).
 OFFSETS = tuple(range(WINDOW[0] - WINDOW[-1], WINDOW[-1] - WINDOW[0] + 1))
+
+#: :func:`circular_equilibrium` with terms: Newton on the radii stops when a step is
+#: below this fraction of R0, or no longer shrinks (round-off) ...
+EQUILIBRIUM_XTOL = 1e-13
+#: ... within this many iterations.
+EQUILIBRIUM_ITERATIONS = 60
 
 #: Chains, as indices of a cell's local degrees of freedom (2 per chain).
 OUTER, INNER = 0, 1
@@ -79,8 +95,65 @@ ZERO_TOLERANCE = 1e-11
 
 
 # ------------------------------------------------------------- the circular state
+@functools.lru_cache(maxsize=16)
+def extra_terms_of(model: ModelParameters) -> tuple:
+    """The terms of ``model.extra``, built once per model (:func:`mdwrinkle.model.terms.registry.terms_of`)."""
+    return tuple(terms_of(model))
+
+
 def circular_equilibrium(model: ModelParameters, strain: float) -> tuple[float, float]:
-    """Radii ``(R1, R2)`` of the symmetric circular equilibrium of Eq. (sim).
+    """Radii ``(R1, R2)`` of the symmetric circular equilibrium of Eq. (sim) and its terms.
+
+    Without a term of ``[model.extra]``, or with terms that exert no force on
+    the circle of Eq. (sim) alone, that circle (:func:`eq_sim_circle`, closed
+    form).  Otherwise Newton's method on the two radii from it: the radial
+    force per cell of Eq. (sim) plus each term's
+    (:meth:`~mdwrinkle.model.terms.term.Term.circle_response`) vanishes, the
+    Jacobian the radial entries of the mode ``n = 0`` Hessian.
+
+    Raises
+    ------
+    ParameterError
+        As :func:`eq_sim_circle`; or if Newton does not converge
+        (:data:`EQUILIBRIUM_ITERATIONS`) or leaves ``R1 > R2 > 0``.
+    """
+    r1, r2 = eq_sim_circle(model, strain)
+    terms = extra_terms_of(model)
+    if not terms:
+        return r1, r2
+    c = 2.0 * math.sin(math.pi / model.N)
+    a2 = model.a2_at(strain)
+    base = np.array([[2.0 * model.V1 * c * c + 2.0 * model.V3, -2.0 * model.V3],
+                     [-2.0 * model.V3, 2.0 * model.V2 * c * c + 2.0 * model.V3]])
+    radial, last = [0, 2], math.inf
+    for iteration in range(EQUILIBRIUM_ITERATIONS):
+        gradient, jacobian = np.zeros(2), base.copy()
+        for term in terms:
+            g, blocks = term.circle_response(r1, r2)
+            gradient += g[radial]
+            for block in blocks.values():
+                jacobian += block[np.ix_(radial, radial)]
+        if iteration == 0 and not np.any(gradient):
+            return r1, r2  # the terms exert no force on the circle of Eq. (sim)
+        stretch = r1 - r2 - model.a3
+        gradient += [2.0 * model.V1 * c * (c * r1 - model.a1) + 2.0 * model.V3 * stretch,
+                     2.0 * model.V2 * c * (c * r2 - a2) - 2.0 * model.V3 * stretch]
+        step = np.linalg.solve(jacobian, -gradient)
+        r1, r2 = r1 + float(step[0]), r2 + float(step[1])
+        if not (r1 > r2 > 0.0):
+            break
+        size = float(np.max(np.abs(step)))
+        if size <= EQUILIBRIUM_XTOL * model.R0 or (iteration > 2 and size >= last):
+            return r1, r2
+        last = size
+    raise ParameterError(
+        f"strain: at s = {strain!r} no circular equilibrium with the terms "
+        f"{', '.join(model.extra.names)} (Newton on the radii reached R1 = {r1:.6g}, "
+        f"R2 = {r2:.6g}); accepted: strains where R1 > R2 > 0")
+
+
+def eq_sim_circle(model: ModelParameters, strain: float) -> tuple[float, float]:
+    """Radii ``(R1, R2)`` of the symmetric circular equilibrium of Eq. (sim) alone.
 
     For two concentric regular N-gons with radial rungs the bending energy is
     ``-N J cos(2 pi / N)`` whatever the radii, the bonds are ``c R_j`` with
@@ -139,62 +212,6 @@ def circular_equilibrium(model: ModelParameters, strain: float) -> tuple[float, 
     return r1, r2
 
 
-# ------------------------------------------------------ analytic term Hessians
-def spring_hessian(d: np.ndarray, V: float, rest: float) -> np.ndarray:
-    """Hessian of one spring ``V (|d| - rest)^2`` of Eq. (sim) w.r.t. its bond vector.
-
-    ``2 V [d^ d^T + (1 - rest/|d|) (I - d^ d^T)]``: the axial stiffness plus
-    the transverse stiffness ``tension / length`` (negative under compression).
-
-    Parameters
-    ----------
-    d : (2,) array
-        Bond vector.
-    V, rest : float
-        Spring constant and rest length.
-
-    Returns
-    -------
-    (2, 2) array
-    """
-    length = float(np.linalg.norm(d))
-    t = d / length
-    axial = np.outer(t, t)
-    return 2.0 * V * (axial + (1.0 - rest / length) * (np.eye(2) - axial))
-
-
-def bending_hessian(u: np.ndarray, w: np.ndarray, J: float) -> np.ndarray:
-    """Hessian of one bending term ``-J t . s`` of Eq. (sim), ``t = u/|u|``, ``s = w/|w|``.
-
-    With ``q = t . s`` and the projectors ``P_t = I - t t^T``, ``P_s = I - s s^T``:
-
-    * ``d2/du2 = J [t (P_t s)^T + (P_t s) t^T + q P_t] / |u|^2`` (and ``u <-> w``),
-    * ``d2/du dw = -J P_t P_s / (|u| |w|)``.
-
-    Parameters
-    ----------
-    u, w : (2,) arrays
-        The chords whose directions are the tangents ``t_i`` and ``t_{i+1}``
-        (``n_{i+1} . n_i = t_{i+1} . t_i``).
-    J : float
-
-    Returns
-    -------
-    (4, 4) array
-        Rows/columns ``(u_x, u_y, w_x, w_y)``.
-    """
-
-    def diagonal(t, s, length):
-        p_s = s - np.dot(t, s) * t
-        p_t = np.eye(2) - np.outer(t, t)
-        return J * (np.outer(t, p_s) + np.outer(p_s, t) + np.dot(t, s) * p_t) / length**2
-
-    lu, lw = float(np.linalg.norm(u)), float(np.linalg.norm(w))
-    t, s = u / lu, w / lw
-    cross = -J * (np.eye(2) - np.outer(t, t)) @ (np.eye(2) - np.outer(s, s)) / (lu * lw)
-    return np.block([[diagonal(t, s, lu), cross], [cross.T, diagonal(s, t, lw)]])
-
-
 # --------------------------------------------------------- one cell's terms
 def _cell_positions(model: ModelParameters, strain: float) -> dict[tuple[int, int], np.ndarray]:
     """Positions ``{(cell, chain): r}`` of the window cells, cell 0 on the x axis."""
@@ -247,20 +264,30 @@ def _term_hessian(model: ModelParameters, strain: float, term: str, vectors,
     """Hessian of one term w.r.t. its own vectors (Eq. sim), at ``positions``."""
     values = [sum(coef * positions[(cell, chain)] for cell, chain, coef in v) for v in vectors]
     if term == "bending":
-        return bending_hessian(values[0], values[1], model.J)
+        return bending_blocks(values[0][None], values[1][None], model.J)[0]
     constant, rest = {
         "outer_springs": (model.V1, model.a1),
         "inner_springs": (model.V2, model.a2_at(strain)),
         "rungs": (model.V3, model.a3),
     }[term]
-    return spring_hessian(values[0], constant, rest)
+    return spring_blocks(values[0][None], constant, rest)[0]
 
 
-def _check_terms(terms: Sequence[str]) -> tuple[str, ...]:
-    unknown = [t for t in terms if t not in TERMS]
+def _check_terms(model: ModelParameters, terms: Sequence[str] | None) -> tuple[str, ...]:
+    accepted = (*TERMS, *model.extra.names)
+    if terms is None:
+        return accepted
+    unknown = [t for t in terms if t not in accepted]
     if unknown:
-        raise ParameterError(f"terms: unknown {unknown[0]!r}; accepted: {', '.join(TERMS)}")
+        raise ParameterError(f"terms: unknown {unknown[0]!r}; accepted: {', '.join(accepted)}")
     return tuple(terms)
+
+
+def block_offsets(model: ModelParameters) -> tuple[int, ...]:
+    """Offsets ``m`` of the blocks ``H_{0,m}``: :data:`OFFSETS`, widened to the reach of
+    the terms of ``model.extra`` (:attr:`~mdwrinkle.model.terms.term.Term.reach`)."""
+    reach = max([OFFSETS[-1], *(term.reach for term in extra_terms_of(model))])
+    return tuple(range(-reach, reach + 1))
 
 
 def cell_hessian(model: ModelParameters, strain: float, terms: Sequence[str] = TERMS) -> np.ndarray:
@@ -271,7 +298,9 @@ def cell_hessian(model: ModelParameters, strain: float, terms: Sequence[str] = T
     model : ModelParameters
     strain : float
     terms : sequence of str
-        Subset of :data:`mdwrinkle.model.reference.TERMS` to include.
+        Subset of :data:`mdwrinkle.model.reference.TERMS` to include (the
+        terms of Eq. sim; those of ``[model.extra]`` are added by
+        :func:`coupling_blocks`).
 
     Returns
     -------
@@ -279,7 +308,7 @@ def cell_hessian(model: ModelParameters, strain: float, terms: Sequence[str] = T
         ``T[p, a, p', b]``: second derivative w.r.t. local degree of freedom
         ``a`` of window cell ``WINDOW[p]`` and ``b`` of ``WINDOW[p']``.
     """
-    terms = _check_terms(terms)
+    terms = _check_terms(model, terms)
     positions = _cell_positions(model, strain)
     size = 4 * len(WINDOW)
     total = np.zeros((size, size))
@@ -291,23 +320,39 @@ def cell_hessian(model: ModelParameters, strain: float, terms: Sequence[str] = T
 
 
 def coupling_blocks(
-    model: ModelParameters, strain: float, terms: Sequence[str] = TERMS
+    model: ModelParameters, strain: float, terms: Sequence[str] | None = None
 ) -> np.ndarray:
-    """The 4x4 blocks ``H_{0,m}`` of the Hessian of Eq. (sim) in local frames.
+    """The 4x4 blocks ``H_{0,m}`` of the Hessian of Eq. (sim) and its terms in local frames.
 
     ``H_{0,m} = sum_k T[-k, m-k]`` over the anchors k of :func:`cell_hessian`
-    (every cell carries the same terms, by rotational symmetry).
+    (every cell carries the same terms, by rotational symmetry), plus the
+    blocks of each term of ``model.extra`` on the circle
+    (:meth:`~mdwrinkle.model.terms.term.Term.circle_response`).
+
+    Parameters
+    ----------
+    terms : sequence of str, optional
+        Names of the terms to include, among :data:`mdwrinkle.model.reference.TERMS`
+        and ``model.extra.names``; default: all of them.
 
     Returns
     -------
-    (len(OFFSETS), 4, 4) array
-        Block ``m = OFFSETS[i]`` at index ``i``; ``H_{0,-m} = H_{0,m}^T``.
+    (len(block_offsets(model)), 4, 4) array
+        Block ``m = block_offsets(model)[i]`` at index ``i``; ``H_{0,-m} = H_{0,m}^T``.
     """
-    t = cell_hessian(model, strain, terms)
-    blocks = np.zeros((len(OFFSETS), 4, 4))
+    terms = _check_terms(model, terms)
+    offsets = block_offsets(model)
+    t = cell_hessian(model, strain, [term for term in terms if term in TERMS])
+    blocks = np.zeros((len(offsets), 4, 4))
     for p, cell in enumerate(WINDOW):
         for q, other in enumerate(WINDOW):
-            blocks[OFFSETS.index(other - cell)] += t[p, :, q, :]
+            blocks[offsets.index(other - cell)] += t[p, :, q, :]
+    extras = [term for term in extra_terms_of(model) if term.name in terms]
+    if extras:
+        r1, r2 = circular_equilibrium(model, strain)
+        for term in extras:
+            for m, block in term.circle_response(r1, r2)[1].items():
+                blocks[offsets.index(m)] += block
     return blocks
 
 
@@ -322,18 +367,19 @@ def finite_difference_blocks(
     evaluations, O(N) each).  The error is the truncation ``O(step^2)``: at
     ``step = 1e-6`` about 5e-10 of the largest entry, which moves the onset
     strain by about 7e-7 for the "neighbor" zigzag (docs/stability.md).
-    Needs ``N >= 7`` so that the offsets ``-3 .. 3`` are distinct cells.
+    Needs ``N >= 7`` so that the offsets ``-3 .. 3`` (:func:`block_offsets`) are distinct cells.
 
     Returns
     -------
-    (len(OFFSETS), 4, 4) array
+    (len(block_offsets(model)), 4, 4) array
     """
-    if model.N < len(OFFSETS):
-        raise ParameterError(f"model.N: got {model.N}; accepted: N >= {len(OFFSETS)} here")
+    offsets = block_offsets(model)
+    if model.N < len(offsets):
+        raise ParameterError(f"model.N: got {model.N}; accepted: N >= {len(offsets)} here")
     r1, r2 = circular_equilibrium(model, strain)
     x = np.vstack((ring(r1, model.N), ring(r2, model.N)))
     h = step * model.R0
-    blocks = np.zeros((len(OFFSETS), 4, 4))
+    blocks = np.zeros((len(offsets), 4, 4))
     # cell 0 lies on the x axis: its radial and tangential directions are x and y
     for a, (particle, axis) in enumerate(((0, 0), (0, 1), (model.N, 0), (model.N, 1))):
         shifted = []
@@ -342,7 +388,7 @@ def finite_difference_blocks(
             y[particle, axis] += sign * h
             shifted.append(reference.forces(y, model, model.a2_at(strain)))
         column = -(shifted[0] - shifted[1]) / (2.0 * h)
-        for i, m in enumerate(OFFSETS):
+        for i, m in enumerate(offsets):
             j = m % model.N
             frame = _local_frame(model, m)
             blocks[i, a] = np.concatenate([frame.T @ column[j], frame.T @ column[model.N + j]])
@@ -350,7 +396,7 @@ def finite_difference_blocks(
 
 
 def mode_hessians(
-    model: ModelParameters, strain: float, terms: Sequence[str] = TERMS
+    model: ModelParameters, strain: float, terms: Sequence[str] | None = None
 ) -> np.ndarray:
     """The 4x4 Hermitian Hessians ``H(n) = sum_m H_{0,m} exp(i 2 pi n m / N)`` (Eq. sim).
 
@@ -363,8 +409,8 @@ def mode_hessians(
     model : ModelParameters
     strain : float
         ``s = 1 - a2/a2_0``.
-    terms : sequence of str
-        Terms of Eq. (sim) to include (default: all).
+    terms : sequence of str, optional
+        Terms of Eq. (sim) and of ``model.extra`` to include (default: all).
 
     Returns
     -------
@@ -379,9 +425,9 @@ def fourier_sum(blocks: np.ndarray, N: int) -> np.ndarray:
 
     Parameters
     ----------
-    blocks : (len(OFFSETS), 4, 4) array
-        ``H_{0,m}`` for ``m`` in :data:`OFFSETS` (from :func:`coupling_blocks`
-        or any other estimate, e.g. finite differences).
+    blocks : (2 M + 1, 4, 4) array
+        ``H_{0,m}`` for ``m = -M .. M`` (:data:`OFFSETS` or :func:`block_offsets`;
+        from :func:`coupling_blocks` or any other estimate, e.g. finite differences).
     N : int
         Cells per ring.
 
@@ -391,7 +437,8 @@ def fourier_sum(blocks: np.ndarray, N: int) -> np.ndarray:
         Hermitian by construction; ``H(0)`` and, for even N, ``H(N/2)`` (the
         zigzag, phases ``exp(i pi m) = (-1)^m``) are exactly real.
     """
-    offsets = np.array(OFFSETS)
+    reach = (len(blocks) - 1) // 2
+    offsets = np.arange(-reach, reach + 1)
     m = offsets[offsets > 0]
     plus, minus = blocks[np.searchsorted(offsets, m)], blocks[np.searchsorted(offsets, -m)]
     angles = 2.0 * np.pi * np.outer(np.arange(N // 2 + 1), m) / N

@@ -26,6 +26,13 @@ class PaperCG(Protocol):
     default_delta = 1e-5  # the paper's "typically 1e-5"
     stepper = "mdwrinkle.protocols.paper_cg.stepper:PaperCGStepper"
 
+    def check_before_work(self, system) -> None:
+        """``line_energy = "closed_form"`` needs a line energy from every term of ``[model.extra]``."""
+        if system.protocol.options.line_energy == "closed_form" and system.model.extra.names:
+            from mdwrinkle.model.line_energy import check_line_energies
+
+            check_line_energies(system.model)
+
     def warnings(self, system) -> list[str]:
         ftol = system.protocol.options.ftol
         if ftol <= FTOL_LOOSE:

@@ -12,7 +12,7 @@ Here every iteration solves
     (H(x) + \\mu I)\\, \\Delta x = F(x),
 
 with ``H`` the analytic Hessian of Eq. (sim) and ``F = -grad`` the forces
-(:class:`mdwrinkle.protocols.finite_rate.integrators.RingHessian`: the ring folded into a band of
+(:class:`mdwrinkle.model.hessian.RingHessian`: the ring folded into a band of
 half-width 17 (bond normals) or 25 (neighbour normals) degrees of freedom,
 factored by LAPACK's banded Cholesky in ``O(N)``).  The shift ``mu`` is a
 Levenberg-Marquardt damping: raised (x10) until the Cholesky factorization
@@ -63,7 +63,7 @@ import numpy as np
 import scipy.linalg
 
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.protocols.finite_rate.integrators import RingHessian
+from mdwrinkle.model.hessian import RingHessian
 from mdwrinkle.config.schema import ModelParameters
 
 try:  # optional: LAPACK's banded Cholesky is sequential, BLAS threads only spin

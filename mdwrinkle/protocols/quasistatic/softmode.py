@@ -56,10 +56,10 @@ COUPLING_REACH = 3
 
 def coupling_reach(model) -> int:
     """Reach in particle index of the couplings of ``model``: :data:`COUPLING_REACH`,
-    or more where a term of ``[model.extra]`` reaches further (mdwrinkle.model.extra_terms)."""
-    from mdwrinkle.model.extra_terms import extra_terms
+    or more where a term of ``[model.extra]`` reaches further (mdwrinkle.model.terms)."""
+    from mdwrinkle.model.terms.registry import terms_of
 
-    return max([COUPLING_REACH, *(term.reach for term in extra_terms(model))])
+    return max([COUPLING_REACH, *(term.reach for term in terms_of(model))])
 
 
 def _column_groups(n: int, reach: int = COUPLING_REACH) -> list[np.ndarray]:
