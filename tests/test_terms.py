@@ -400,3 +400,26 @@ def test_toy_term_runs_on_every_protocol_with_both_engines(protocol, diagonal_ru
         if a is not None:
             assert abs(a["strain"] - b["strain"]) <= EVENT_STRAIN_ATOL, event
             assert a.get("mode") == b.get("mode"), event
+
+
+class OneSidedRungs(DiagonalRungs):
+    """The braces on one side only (outer i to inner i + 1): a torque on the circle."""
+
+    name = "one_sided_rungs"
+
+    def make_particles(self):
+        n, cells = self.model.N, np.arange(self.model.N)
+        return np.column_stack((cells, n + (cells + 1) % n))
+
+
+def test_a_term_without_the_mirror_symmetry_is_refused_by_the_stability():
+    registry.register(OneSidedRungs, parameters=dataclasses.make_dataclass(
+        "OneSidedParameters", [], bases=(DiagonalRungParameters,), frozen=True,
+        namespace={"section": "model.extra.one_sided_rungs"}))
+    try:
+        model = small_model({"one_sided_rungs": {}})
+        with pytest.raises(ParameterError, match=r"^model.extra.one_sided_rungs: the term exerts a "
+                                                 r"tangential force on the circle"):
+            stability.linear_onset(model)
+    finally:
+        registry.unregister("one_sided_rungs")

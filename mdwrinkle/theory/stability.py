@@ -82,6 +82,10 @@ EQUILIBRIUM_XTOL = 1e-13
 #: ... within this many iterations.
 EQUILIBRIUM_ITERATIONS = 60
 
+#: A term whose tangential force on the circle exceeds this fraction of its radial force
+#: (plus the rung scale V3 a3) breaks the mirror symmetry the mode Hessians rely on.
+CHIRAL_TOLERANCE = 1e-9
+
 #: Chains, as indices of a cell's local degrees of freedom (2 per chain).
 OUTER, INNER = 0, 1
 
@@ -130,6 +134,11 @@ def circular_equilibrium(model: ModelParameters, strain: float) -> tuple[float, 
         gradient, jacobian = np.zeros(2), base.copy()
         for term in terms:
             g, blocks = term.circle_response(r1, r2)
+            if iteration == 0 and abs(g[1]) + abs(g[3]) > CHIRAL_TOLERANCE * (abs(g[0]) + abs(g[2]) + model.V3 * model.a3):
+                raise ParameterError(
+                    f"model.extra.{term.name}: the term exerts a tangential force on the circle "
+                    "(it is not symmetric under the mirror through a rung); accepted for the linear "
+                    "stability: terms with that symmetry")
             gradient += g[radial]
             for block in blocks.values():
                 jacobian += block[np.ix_(radial, radial)]

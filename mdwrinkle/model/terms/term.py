@@ -34,8 +34,12 @@ form.  Then register the class (:func:`mdwrinkle.model.terms.registry.register`,
 or one line in :data:`mdwrinkle.model.terms.registry.TERMS`).
 
 A term must be invariant under rotations and translations of the plane (the
-linear stability projects out the rigid motions as zero modes) and the same
-on every cell (the circle's Hessian is block-circulant).
+linear stability projects out the rigid motions as zero modes), the same on
+every cell (the circle's Hessian is block-circulant) and symmetric under the
+mirror through a rung (the circle stays an equilibrium with radial rungs and
+the mode Hessians real, :func:`mdwrinkle.theory.stability.real_mode_hessians`;
+:func:`~mdwrinkle.theory.stability.circular_equilibrium` refuses a term that
+pushes the circle tangentially).
 """
 
 from __future__ import annotations
