@@ -4,17 +4,22 @@ A term is a sum of small *compound terms* over fixed tuples of particles (an
 OpenMM compound bond), added to the energy F of Eq. (sim).  Every part of the
 package that needs the energy asks the term for its own face of it:
 
-=============================  ==============================================  ==========================================
-method                         what                                             used by
-=============================  ==============================================  ==========================================
-:meth:`Term.make_particles`    the ``(M, k)`` particle tuples                   all of them
-:meth:`Term.openmm_force`      the OpenMM force                                 :mod:`mdwrinkle.model.openmm_system`
-:meth:`Term.local_energy_and_  energies and gradients of the compound terms     :mod:`mdwrinkle.model.reference`
-gradient`
-:meth:`Term.hessian_blocks`    their ``(2k, 2k)`` Hessians                      :class:`mdwrinkle.model.hessian.RingHessian`
-:meth:`Term.line_energy`       ``alpha -> E(x + alpha xi)``                     :mod:`mdwrinkle.model.line_energy` (paper_cg)
-:meth:`Term.circle_response`   gradient and Hessian row of cell 0 on the circle :mod:`mdwrinkle.theory.stability`
-=============================  ==============================================  ==========================================
+:meth:`Term.make_particles`
+    the ``(M, k)`` particle tuples (all of them);
+:meth:`Term.openmm_force`
+    the OpenMM force (:mod:`mdwrinkle.model.openmm_system`, its own force group);
+:meth:`Term.local_energy_and_gradient`
+    energies and gradients of the compound terms (:mod:`mdwrinkle.model.reference`,
+    the independent computation the parity tests hold the OpenMM force to);
+:meth:`Term.hessian_blocks`
+    their ``(2k, 2k)`` Hessians (:class:`mdwrinkle.model.hessian.RingHessian`: the
+    Newton minimizer and the implicit integrators);
+:meth:`Term.line_energy`
+    ``alpha -> E(x + alpha xi)`` (:class:`mdwrinkle.model.line_energy.RingLine`:
+    paper_cg's line minimizations);
+:meth:`Term.circle_response`
+    its force and Hessian row on the circle (:mod:`mdwrinkle.theory.stability`:
+    the circular equilibrium and the mode Hessians).
 
 To subclass
 -----------
