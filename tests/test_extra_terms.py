@@ -1,4 +1,4 @@
-"""The terms of [model.extra] (mdwrinkle.model.extra_terms): OpenMM force vs NumPy reference
+"""The terms of [model.extra] (mdwrinkle.model.terms): OpenMM force vs NumPy reference
 (energy, forces), reference forces vs finite differences of its energy, the banded
 Hessian vs finite differences of the forces, and the Newton and implicit steps on them."""
 

@@ -11,8 +11,8 @@ outer radial displacement, which the mirror symmetry of the branch through a
 rung makes exact), and the arclength
 condition ``t . (y - y_prev) = step`` along the secant ``t`` of the last two
 points.  Each point is solved by Newton's method on that bordered system, with
-the Hessian from central differences of the reference forces (dense: meant for
-N of a few hundred).
+the analytic Hessian of :mod:`mdwrinkle.model.hessian` (its ``[model.extra]``
+blocks included), dense: meant for N of a few hundred.
 
 The branch starts from the weakly nonlinear prediction of
 :mod:`mdwrinkle.theory.bifurcation` (two points at small amplitude, on the
@@ -40,8 +40,8 @@ import numpy as np
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.model import reference
-from mdwrinkle.theory.bifurcation import (HESSIAN_STEP, LandauExpansion, circular_state,
-                                          critical_mode, landau_expansion)
+from mdwrinkle.model.hessian import RingHessian
+from mdwrinkle.theory.bifurcation import LandauExpansion, circular_state, critical_mode, landau_expansion
 
 __all__ = ["Branch", "BranchPoint", "continue_branch", "dominant_mode", "mode_amplitude"]
 
@@ -158,19 +158,14 @@ class _System:
         gauge[3, :n] = np.sin(mode * phi)[:, None] * radial
         gauge = gauge.reshape(4, -1)
         self.gauge = gauge / np.linalg.norm(gauge, axis=1)[:, None]
-        self.h = HESSIAN_STEP * model.a3
+        self.rings = RingHessian(model)
 
     def forces(self, x: np.ndarray, strain: float) -> np.ndarray:
         return reference.forces(x.reshape(-1, 2), self.model, self.model.a2_at(strain)).ravel()
 
     def hessian(self, x: np.ndarray, strain: float) -> np.ndarray:
-        size = x.size
-        columns = np.empty((size, size))
-        for k in range(size):
-            step = np.zeros(size)
-            step[k] = self.h
-            columns[k] = -(self.forces(x + step, strain) - self.forces(x - step, strain)) / (2 * self.h)
-        return 0.5 * (columns + columns.T)
+        """The analytic Hessian of Eq. (sim) and its terms (:mod:`mdwrinkle.model.hessian`), dense."""
+        return self.rings.matrix(x.reshape(-1, 2), self.model.a2_at(strain)).toarray()
 
     def force_slope(self, x: np.ndarray, strain: float) -> np.ndarray:
         """``d(-F)/ds`` at fixed positions."""
