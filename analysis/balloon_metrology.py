@@ -10,7 +10,7 @@ say (comparing with the same fit on linear axes).
 
 Usage::
 
-    .venv/bin/python analysis/balloon_metrology.py [--quick] [--seed S] [--balloons N]
+    .venv/bin/python -m analysis.balloon_metrology [--quick] [--seed S] [--balloons N]
 
 ``--quick`` uses an ensemble of 50 sets instead of 1000.
 """
@@ -22,14 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a script from a source checkout
-    sys.path.insert(0, str(ROOT))
-
-import common  # noqa: E402
-from mdwrinkle.theory import continuum  # noqa: E402
-from mdwrinkle.theory import metrology as m  # noqa: E402
-from mdwrinkle.plots.metrology import plot_fit  # noqa: E402
+from analysis.lib import common
+from mdwrinkle.theory import continuum
+from mdwrinkle.theory import metrology as m
+from mdwrinkle.plots.metrology import plot_fit
 
 
 

@@ -14,8 +14,8 @@ The table also gives the Hessian eigenvalue of the growing mode
 it was computed at was stable, so that "growing mode" is only the softest
 stable mode.
 
-    .venv/bin/python analysis/defects_vs_delta.py --quick   # delta 1e-4 .. 5e-3 (literal: 5e-4 ..)
-    .venv/bin/python analysis/defects_vs_delta.py           # delta 1e-5 .. 1e-2
+    .venv/bin/python -m analysis.defects_vs_delta --quick   # delta 1e-4 .. 5e-3 (literal: 5e-4 ..)
+    .venv/bin/python -m analysis.defects_vs_delta           # delta 1e-5 .. 1e-2
 
 Writes analysis/output/defects_vs_delta.png, defects_rings.png, defects_table.txt.
 """
@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-import common
-from mdwrinkle.runner.summary import RunSummary  # noqa: E402
+from analysis.lib import common
+from mdwrinkle.runner.summary import RunSummary
 from mdwrinkle.plots import draw_rings
 
 
@@ -49,7 +49,7 @@ def setups(args):
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("defects_vs_delta.py", args)
+    clock = common.Clock("analysis.defects_vs_delta", args)
     plt = common.pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
     ring_fig, ring_axes = plt.subplots(len(setups(args)), 2, figsize=(7, 3.5 * len(setups(args))),

@@ -1,4 +1,4 @@
-"""Defects of the first generation against the shrink rate (claim C4, issue 10 item 4).
+"""Defects of the first generation against the shrink rate (claim C4).
 
 The paper: a rapid shrink leaves *defects*, regions of different local
 wavelength (Fig. 3b; the balloons deflated fast).  Here the base finite-mode
@@ -27,8 +27,8 @@ amplitude first exceeds ``events.onset_fraction * a3``; the rings there are
 The rings are drawn at the slowest and the fastest rate (seed 0): the outer
 chain's radial displacement around the ring and its local mode number.
 
-    .venv/bin/python analysis/defects_vs_rate.py --quick --workers 1  # 6 rates x 3 seeds, ~2 min
-    .venv/bin/python analysis/defects_vs_rate.py --workers 1          # 9 rates x 6 seeds
+    .venv/bin/python -m analysis.defects_vs_rate --quick --workers 1  # 6 rates x 3 seeds, ~2 min
+    .venv/bin/python -m analysis.defects_vs_rate --workers 1          # 9 rates x 6 seeds
 
 Writes analysis/output/defects_vs_rate.png and defects_vs_rate.txt (the
 table: one line per run, then mean +- std over seeds per rate).
@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-import common
+from analysis.lib import common
 from mdwrinkle.model.geometry import split_chains
 from mdwrinkle.config.schema import load_system
 from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE, defect_measure, local_mode_number, radial_displacement
@@ -100,7 +100,7 @@ def fmt(value, spec: str) -> str:
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("defects_vs_rate.py", args)
+    clock = common.Clock("analysis.defects_vs_rate", args)
     plt = common.pyplot()
     base, rates, seeds = setups(args)
     points = [{"protocol.rate": r, "noise.seed": s} for r in rates for s in seeds]

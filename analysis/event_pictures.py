@@ -1,6 +1,6 @@
 """Pictures of the rings at each event of chosen runs (mdwrinkle.plots.plot_run).
 
-Runs (cached sweeps of fig5.py, run here if missing): the literal model at
+Runs (cached sweeps of analysis.fig5, run here if missing): the literal model at
 J = 1 (zigzag first generation, then breakdown) and the finite-mode variant
 "bond_stiff_soft" at J = 0.1 and J = 1 (subcritical jump to a collapsed
 shape).  For each, plot_run draws plots/rings.png (rings at every recorded
@@ -9,15 +9,15 @@ folder; rings.png is copied to OUTPUT/events_<name>.png (``--out``, default
 analysis/output/) and, with ``--update-figures``, to analysis/figures/ if it is
 at most 200 kB.
 
-    .venv/bin/python analysis/event_pictures.py --quick
+    .venv/bin/python -m analysis.event_pictures --quick
 """
 
 from __future__ import annotations
 
 import shutil
 
-import common
-import fig5
+from analysis.lib import common
+from analysis.lib import fig5_sweeps
 from mdwrinkle.plots import plot_run
 
 CHOSEN = {"literal": [1.0], "bond_stiff_soft": [0.1, 1.0]}
@@ -25,12 +25,12 @@ CHOSEN = {"literal": [1.0], "bond_stiff_soft": [0.1, 1.0]}
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("event_pictures.py", args)
+    clock = common.Clock("analysis.event_pictures", args)
     estimate = 0.0
-    for variant, J_values, protocol, model in fig5.setups(args):
+    for variant, J_values, protocol, model in fig5_sweeps.setups(args):
         wanted = [J for J in J_values if args.tiny or J in CHOSEN.get(variant, [])]
         base = common.base_system(variant, protocol=protocol, model=model)
-        rows = common.run(fig5.sweep_name(variant, protocol, common.mode_name(args)), base,
+        rows = common.run(fig5_sweeps.sweep_name(variant, protocol, common.mode_name(args)), base,
                           [{"model.J": J} for J in J_values if J in wanted], args)
         estimate += common.estimate_full(rows, len(wanted), common.PAPER_DELTA, args.workers)
         for row in rows:

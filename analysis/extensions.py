@@ -1,4 +1,4 @@
-"""Does Eq. (sim) plus one extra term give the paper's second generation? (issue 17 item 3)
+"""Does Eq. (sim) plus one extra term give the paper's second generation?
 
 Systems: the default reading (``mdwrinkle/systems/default.toml``: bond normals,
 V = 50, 2, 1, N = 200, a3 = 0.3, J = 0.01) with
@@ -21,9 +21,9 @@ the verdict "GENUINE" needs pr >= 0.3, spread >= 0.5 and no breakdown within
 
 Usage::
 
-    python analysis/extensions.py            # 4 systems x 3 rates, N = 200 (a quiet machine: ~1 h)
-    python analysis/extensions.py --quick    # 4 systems at the default rate 2e-4 only
-    python analysis/extensions.py --tiny     # CI smoke test: N = 48, one rate, seconds
+    python -m analysis.extensions            # 4 systems x 3 rates, N = 200 (a quiet machine: ~1 h)
+    python -m analysis.extensions --quick    # 4 systems at the default rate 2e-4 only
+    python -m analysis.extensions --tiny     # CI smoke test: N = 48, one rate, seconds
 
 Writes ``OUT/extensions/NAME/`` run folders and ``OUT/extensions/extensions.md``
 and ``.json`` (``--out``, default ``$MDWRINKLE_ANALYSIS_OUT`` or analysis/output).
@@ -41,15 +41,10 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-for _path in (ROOT, ROOT / "analysis"):
-    if str(_path) not in sys.path:
-        sys.path.insert(0, str(_path))
-
-from mdwrinkle.config.schema import default_system  # noqa: E402
-from mdwrinkle.runner.shrink_run import run_shrink  # noqa: E402
-
-from finite_rate_explore import localization  # noqa: E402  (analysis/)
+from analysis.lib.localization import localization
+from analysis.lib.paths import default_output
+from mdwrinkle.config.schema import default_system
+from mdwrinkle.runner.shrink_run import run_shrink
 
 #: ``[model.extra]`` of each system.
 EXTRAS = {
@@ -132,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1, help="accepted for the analysis scripts' "
                         "common interface; the runs go one at a time")
     parser.add_argument("--out", type=Path,
-                        default=Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ROOT / "analysis" / "output")))
+                        default=default_output())
     args = parser.parse_args(argv)
     out = args.out / "extensions"
     names = args.only or (["none", "excluded_volume"] if args.tiny else list(EXTRAS))

@@ -3,12 +3,12 @@
 For the literal model (systems/fig5.toml: bending "neighbor", equation's V
 pairing, N = 200, a3 = 0.3, R0 = 15, V = 50, 2, 30) and for a variant that
 does give finite-mode wrinkles ("bond_stiff_soft": bending "bond",
-V1 = V2 = 50, V3 = 1; see analysis/common.py), each J is a shrink run
+V1 = V2 = 50, V3 = 1; see analysis/lib/common.py), each J is a shrink run
 (mdwrinkle.sweep, cached in analysis/output/sweeps/); beside the simulated
 first onset the linear-stability onset s_c(J) is drawn as a line.
 
-    .venv/bin/python analysis/fig5.py --quick   # delta = 5e-4, 4 + 7 J values
-    .venv/bin/python analysis/fig5.py           # delta = 1e-5 (paper), 13 J values each
+    .venv/bin/python -m analysis.fig5 --quick   # delta = 5e-4, 4 + 7 J values
+    .venv/bin/python -m analysis.fig5           # delta = 1e-5 (paper), 13 J values each
 
 Writes OUTPUT/fig5.png, fig5_table.csv and fig5_fits.txt (power laws in J; ``--out``, default analysis/output/; the
 committed analysis/figures/fig5.png only with ``--update-figures``); the table's
@@ -22,25 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-import common
+from analysis.lib import common
+from analysis.lib.fig5_sweeps import setups, sweep_name
 from mdwrinkle.runner.summary import RunSummary
 from mdwrinkle.theory.stability import linear_onset
-
-TINY_MODEL = {"N": 24, "R0": 3.0, "V3": 1.0}
-
-
-def setups(args):
-    """[(variant, J values, protocol, model overrides)]."""
-    if args.tiny:
-        return [("literal", [0.1, 1.0], {"delta": 1e-3, "max_strain": 0.025}, TINY_MODEL)]
-    if args.quick:
-        return [("literal", [0.01, 0.1, 1.0, 10.0], {"delta": 5e-4, "max_strain": 0.2}, {}),
-                ("bond_stiff_soft", [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0],
-                 {"delta": 5e-4, "max_strain": 0.3}, {})]
-    J = [float(j) for j in np.geomspace(0.01, 10, 13)]
-    return [("literal", J, {"delta": common.PAPER_DELTA, "max_strain": 0.2}, {}),
-            ("bond_stiff_soft", J, {"delta": common.PAPER_DELTA, "max_strain": 0.3}, {})]
-
 
 def growing_eigenvalue(row: dict) -> float | None:
     """Hessian eigenvalue of the first generation's growing mode (summary.json), or None.
@@ -55,13 +40,9 @@ def growing_eigenvalue(row: dict) -> float | None:
     return event.get("growing_eigenvalue")
 
 
-def sweep_name(variant, protocol, mode):
-    return f"J_{variant}_{mode}"
-
-
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("fig5.py", args)
+    clock = common.Clock("analysis.fig5", args)
     plt = common.pyplot()
     cases = setups(args)
     fig, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4.8), squeeze=False)

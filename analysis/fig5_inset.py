@@ -12,8 +12,8 @@ Two systems: the literal inset (systems/fig5_inset.toml: "neighbor",
 V = 50, 2, 30; zigzag n = 300) and systems/fig5_inset_finite_mode.toml
 ("bond", V = 50, 50, 3: linear n_c = 26).
 
-    .venv/bin/python analysis/fig5_inset.py --quick   # delta 5e-4 (coarse), ~5 min on 2 cores
-    .venv/bin/python analysis/fig5_inset.py           # delta 1e-5 (paper)
+    .venv/bin/python -m analysis.fig5_inset --quick   # delta 5e-4 (coarse), ~5 min on 2 cores
+    .venv/bin/python -m analysis.fig5_inset           # delta 1e-5 (paper)
 
 Writes analysis/output/fig5_inset.png.
 """
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-import common
+from analysis.lib import common
 from mdwrinkle.config.schema import load_system
 
 
@@ -60,7 +60,7 @@ def pick(strains, target, before):
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("fig5_inset.py", args)
+    clock = common.Clock("analysis.fig5_inset", args)
     plt = common.pyplot()
     cases = setups(args)
     fig, axes = plt.subplots(1, len(cases), figsize=(6 * len(cases), 4.2), squeeze=False)

@@ -1,6 +1,6 @@
 """Fig. 5 and its inset under the paper's protocol: Numerical Recipes' CG at delta = 1e-5, read by the paper's detector.
 
-Issue 16.  Every run is ``protocol.kind = "paper_cg"`` (mdwrinkle.protocols.paper_cg.numerical_recipes:
+Every run is ``protocol.kind = "paper_cg"`` (mdwrinkle.protocols.paper_cg.numerical_recipes:
 frprmn with linmin, ITMAX = 200 and "continue" at the cap, no kicks) read with
 ``events.detector = "prominence"`` (a peak that stands out of the spectrum and
 grew in each of the last four intervals of 1e-3 strain, from s = 0.01 on).  Beside it, the
@@ -9,7 +9,7 @@ exceeds onset_fraction a3 = 0.003, from observables.csv).
 
 Two readings of the model:
 
-* the default finite-mode reading of issue 16 (systems/paper_cg.toml: bond
+* the default finite-mode reading of the paper_cg protocol (systems/paper_cg.toml: bond
   normals, V = 50, 2, 1, N = 200) at J where the circle goes unstable before
   s = 0.3 (J = 0.002 .. 0.1: s_c = 0.040 .. 0.283);
 * the inset's finite-mode reading (systems/fig5_inset_finite_mode.toml: N = 600,
@@ -27,9 +27,9 @@ fits s1 ~ J^beta1 and s2 ~ J^beta2 over the default reading at each (ftol, delta
 The inset picture is drawn from the spectra recorded around the second
 generation (or the breakdown) of the run named in the figure.
 
-    .venv/bin/python analysis/fig5_paper_cg.py --tiny              # seconds (the tests)
-    .venv/bin/python analysis/fig5_paper_cg.py --quick --workers 2  # 3 J at 1e-5, 2 ftol, 3 deltas
-    .venv/bin/python analysis/fig5_paper_cg.py --workers 2          # 7 J x 3 ftol at 1e-5, 1e-4/1e-3 trend, inset
+    .venv/bin/python -m analysis.fig5_paper_cg --tiny              # seconds (the tests)
+    .venv/bin/python -m analysis.fig5_paper_cg --quick --workers 2  # 3 J at 1e-5, 2 ftol, 3 deltas
+    .venv/bin/python -m analysis.fig5_paper_cg --workers 2          # 7 J x 3 ftol at 1e-5, 1e-4/1e-3 trend, inset
 
 Writes OUTPUT/fig5_paper_cg.txt (the table), fig5_paper_cg.png (onsets against J)
 and fig5_paper_cg_inset.png (``--out``, default analysis/output/).
@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-import common
+from analysis.lib import common
 from mdwrinkle.config.schema import load_system
 from mdwrinkle.runner.summary import RunSummary
 
@@ -204,7 +204,7 @@ def onsets_figure(rows: list[dict], args):
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("fig5_paper_cg.py", args)
+    clock = common.Clock("analysis.fig5_paper_cg", args)
     results = {}
     for name, base, points in setups(args):
         if not points:

@@ -1,4 +1,4 @@
-"""Search for a genuine second generation under the finite-rate shrink (issue 9 item 6).
+"""Search for a genuine second generation under the finite-rate shrink.
 
 For each candidate system (changes to :data:`BASE`, a finite-rate bond-normal
 ring) the script
@@ -25,10 +25,10 @@ ring) the script
 
 Usage::
 
-    .venv/bin/python analysis/finite_rate_explore.py            # every candidate
-    .venv/bin/python analysis/finite_rate_explore.py --only A B  # some of them
-    .venv/bin/python analysis/finite_rate_explore.py --tiny      # CI smoke test, ~5 s
-    .venv/bin/python analysis/finite_rate_explore.py --plot NAME # rings + spectrogram of a run
+    .venv/bin/python -m analysis.finite_rate_explore            # every candidate
+    .venv/bin/python -m analysis.finite_rate_explore --only A B  # some of them
+    .venv/bin/python -m analysis.finite_rate_explore --tiny      # CI smoke test, ~5 s
+    .venv/bin/python -m analysis.finite_rate_explore --plot NAME # rings + spectrogram of a run
 
 Results: ``OUT/NAME/`` run folders, ``OUT/explore.jsonl`` (one line per run),
 ``OUT/NAME.png`` with ``--plot``.  ``OUT`` is ``--out`` (default
@@ -41,25 +41,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import hilbert
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from mdwrinkle.runner.summary import RunSummary  # noqa: E402
-from mdwrinkle.detect.events import OnsetCriteria  # noqa: E402
-from mdwrinkle.model.geometry import split_chains  # noqa: E402
-from mdwrinkle.config.schema import system_from_dict  # noqa: E402
-from mdwrinkle.runner.shrink_run import run_shrink  # noqa: E402
-from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE, radial_displacement  # noqa: E402
-from mdwrinkle.theory.stability import dispersion, linear_onset  # noqa: E402
+from analysis.lib.localization import localization, shape
+from analysis.lib.paths import default_output
+from mdwrinkle.runner.summary import RunSummary
+from mdwrinkle.detect.events import OnsetCriteria
+from mdwrinkle.config.schema import system_from_dict
+from mdwrinkle.runner.shrink_run import run_shrink
+from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE
+from mdwrinkle.theory.stability import dispersion, linear_onset
 
 #: The lead's rate-series system (/tmp/fr/base.toml): bond normals, equation's
 #: pairing V = 50, 2, 1, N = 200, R0 = 15, a3 = 0.3, J = 0.01, rate 2e-4.
@@ -181,7 +175,7 @@ _family("fam_hot", "family with a real temperature kT = 1e-8 (not round-off)")
 CANDIDATES["fam_hot"][0]["noise"] = {"temperature": 1e-8}
 
 #: Default output folder (the analysis scripts' MDWRINKLE_ANALYSIS_OUT convention).
-OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ROOT / "analysis" / "output")) / "finite_rate_explore"
+OUTPUT = default_output("finite_rate_explore")
 
 #: Initial amplitude of each mode for the linear-growth prediction: the
 #: initial noise (RMS 1e-6 per coordinate) spread over ~N/2 modes at N = 200.
@@ -214,23 +208,6 @@ def linear_growth_prediction(system, ds: float = 0.0025):
         if A0 * np.exp(growth[n]) > threshold:
             return float(strain), n
     return None, None
-
-
-def shape(positions: np.ndarray) -> np.ndarray:
-    """Outer-chain radial displacement with modes n = 0, 1 removed."""
-    u, _ = radial_displacement(split_chains(positions)[0])
-    c = np.fft.rfft(u)
-    c[:FIRST_SHAPE_MODE] = 0.0
-    return np.fft.irfft(c, n=len(u))
-
-
-def localization(positions: np.ndarray) -> dict:
-    """``pr`` (participation ratio), ``spread`` (envelope above half max), ``ptp``."""
-    u = shape(positions)
-    pr = float(np.sum(u ** 2) ** 2 / (len(u) * np.sum(u ** 4)))
-    envelope = np.abs(hilbert(u))
-    spread = float(np.mean(envelope > 0.5 * envelope.max()))
-    return {"pr": pr, "spread": spread, "ptp": float(np.ptp(u))}
 
 
 def judge(summary: dict, final: dict) -> dict:

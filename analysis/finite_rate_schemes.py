@@ -1,6 +1,6 @@
-"""Finite-rate shrink: the error of each time-stepping scheme against explicit Euler as dt grows (issue 12).
+"""Finite-rate shrink: the error of each time-stepping scheme against explicit Euler as dt grows.
 
-System (issue 9's finite-mode system): N = 200, R0 = 15, a3 = 0.3,
+System (the finite-mode system of the finite-rate benchmark): N = 200, R0 = 15, a3 = 0.3,
 V = 50, 2, 1, J = 0.01, bending "bond", rate 2e-4, kT = 1.6667e-16, initial
 noise of RMS 1e-6 (``geometry.seeded_noise``, draw 0 of the seed, as the run
 does).  The flow is x' = F(x; a2(t)) + sqrt(2 kT) xi (Eq. sim, mobility 1).
@@ -16,15 +16,15 @@ Events, read every 2e-4 of strain by the run's own detector
 (:class:`mdwrinkle.detect.events.EventDetector`, default ``[events]``): the first
 generation (dominant outer mode amplitude above 0.01 a3 = 0.003) and the
 second (a peak at n <= 0.8 n1 above the first generation's band, the band
-followed as it drifts).  "Equal accuracy" (issue 12): the mean
+followed as it drifts).  "Equal accuracy" (the benchmark's rule): the mean
 first- and second-generation strains within 0.003 of the reference's, the
 mean modes within the reference's run-to-run (seed) range.
 
 Usage::
 
-    .venv/bin/python analysis/finite_rate_schemes.py --tiny    # seconds: N = 200, one seed, to the first generation
-    .venv/bin/python analysis/finite_rate_schemes.py --quick   # ~5 min: 2 seeds
-    .venv/bin/python analysis/finite_rate_schemes.py           # 6 seeds, plus the NumPy explicit at dt and dt/2 (2 seeds)
+    .venv/bin/python -m analysis.finite_rate_schemes --tiny    # seconds: N = 200, one seed, to the first generation
+    .venv/bin/python -m analysis.finite_rate_schemes --quick   # ~5 min: 2 seeds
+    .venv/bin/python -m analysis.finite_rate_schemes           # 6 seeds, plus the NumPy explicit at dt and dt/2 (2 seeds)
 
 Writes ``<out>/finite_rate_schemes.json`` and ``.md`` (``--out``, default
 analysis/output).  Every run is cached in ``<out>/finite_rate_schemes_runs_*.jsonl``
@@ -37,24 +37,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-for _path in (ROOT, ROOT / "analysis"):
-    if str(_path) not in sys.path:
-        sys.path.insert(0, str(_path))
+from analysis.lib.finite_rate_engines import (AMPLITUDE, MODEL, RATE, TEMPERATURE, make_engine, model_for,
+                                              run_events)
+from analysis.lib.paths import default_output
 
-from finite_rate_engines import (AMPLITUDE, MODEL, RATE, TEMPERATURE, make_engine,  # noqa: E402
-                                 model_for, run_events)
+OUTPUT = default_output()
 
-OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ROOT / "analysis" / "output"))
-
-#: Equal accuracy: event strains within this of the reference (issue 12).
+#: Equal accuracy: event strains within this of the reference.
 STRAIN_TOLERANCE = 0.003
 
 
@@ -153,7 +148,7 @@ def _sd(value):
 
 def markdown(table: list[dict], command: str, seeds, reference) -> str:
     lines = [
-        "## Finite-rate schemes against explicit Euler (issue 12)",
+        "## Finite-rate schemes against explicit Euler",
         "",
         f"`{command}`: N = {MODEL['N']}, R0 = 15, a3 = 0.3, V = 50, 2, 1, J = 0.01, bond "
         f"normals, rate {RATE}, kT = {TEMPERATURE}, initial noise {AMPLITUDE}; seeds {list(seeds)}; "
@@ -229,7 +224,7 @@ def main(argv=None) -> int:
         stop_after = "second"
     if args.seeds:
         seeds = tuple(int(v) for v in args.seeds.split(","))
-    command = " ".join(["analysis/finite_rate_schemes.py"] + (argv if argv is not None else sys.argv[1:]))
+    command = " ".join(["python -m analysis.finite_rate_schemes"] + (argv if argv is not None else sys.argv[1:]))
     # runs are cached (one JSON line each), so a rerun or a piece of a full run reuses them
     args.out.mkdir(parents=True, exist_ok=True)
     cache_path = args.out / f"finite_rate_schemes_runs_{'tiny' if args.tiny else 'events'}.jsonl"

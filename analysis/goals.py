@@ -1,22 +1,22 @@
-"""Issue 18's goals, each measured as a whole process, in one command.
+"""The project's speed goals (analysis/BENCHMARK.md), each measured as a whole process, in one command.
 
 Every timing is the wall clock of a fresh ``python`` process, start-up and
 imports included (what a user waits for), run one after the other:
 
-1. **Finite rate** (issue 18's case: bond normals, V = 50, 2, 1, J = 0.02,
+1. **Finite rate** (the goals' case: bond normals, V = 50, 2, 1, J = 0.02,
    N = 200, rate 2e-4, to s = 0.26 or the breakdown): ``mdwrinkle run`` at the
    finite-rate default delta (``the protocol's default_delta``, dt automatic)
    against LAMMPS ``fix brownian`` at dt = 0.003
-   (``finite_rate_engines.LammpsBrownian`` and its event loop
+   (:class:`analysis.lib.finite_rate_engines.LammpsBrownian` and its event loop
    ``run_events``, the run's own event detector every 2e-4 of strain).
    Goal: at most 0.5x.  Also the same run looked at more often (delta =
    2.5e-4, 1e-4; ``--fine-looks`` adds 1e-5): its events must stay within
    5e-4 of strain and its time within 2x (the time step is apart from delta).
 2. **Quasi-static**, 1000 steps of delta = 1e-5 from the circle
-   (``quasistatic_engines.MODEL``: bond normals, N = 200, V = 50, 50, 30,
+   (:data:`analysis.lib.quasistatic_engines.MODEL`: bond normals, N = 200, V = 50, 50, 30,
    J = 0.1; a kick every 1e-3 of strain): ``mdwrinkle run`` against a LAMMPS
    ``minimize`` (``min_style cg``) loop over the same steps and kicks to the
-   same RMS tolerance (``quasistatic_engines.LammpsCG``).  Goal: at most 0.5x.
+   same RMS tolerance (:class:`analysis.lib.quasistatic_engines.LammpsCG`).  Goal: at most 0.5x.
 3. **The default run with its plots**: ``mdwrinkle run`` of the packaged
    default system in a fresh ``git clone`` of this checkout's HEAD (no
    compiled bytecode of the package yet).  Goal: at most 10 s.
@@ -27,8 +27,8 @@ imports included (what a user waits for), run one after the other:
 
 Usage (LAMMPS: ``pip install lammps mpich``; without it the LAMMPS columns say why)::
 
-    python analysis/goals.py [--out DIR] [--fine-looks]     # ~3 min on 2 idle cores
-    python analysis/goals.py --tiny                          # seconds: the tests' check of the script
+    python -m analysis.goals [--out DIR] [--fine-looks]     # ~3 min on 2 idle cores
+    python -m analysis.goals --tiny                          # seconds: the tests' check of the script
 
 Writes ``<out>/goals.md`` and ``goals.json`` (default ``$MDWRINKLE_ANALYSIS_OUT/goals`` or
 analysis/output/goals).
@@ -47,14 +47,14 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-ANALYSIS = ROOT / "analysis"
-OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ANALYSIS / "output")) / "goals"
-for _path in (ROOT, ANALYSIS):
-    if str(_path) not in sys.path:
-        sys.path.insert(0, str(_path))
+from analysis.lib import quasistatic_engines as qs
+from analysis.lib.paths import ROOT, default_output
+from analysis.lib.tables import markdown_table
+from analysis.lib.timing import timed_process
 
-#: Issue 18's finite-rate case.
+OUTPUT = default_output("goals")
+
+#: The goals' finite-rate case.
 FINITE_MODEL = {"N": 200, "R0": 15.0, "a3": 0.3, "J": 0.02, "V1": 50.0, "V2": 2.0, "V3": 1.0,
                 "bending": "bond"}
 FINITE_RATE = 2e-4
@@ -79,24 +79,13 @@ def toml(tables: dict) -> str:
                    for name, values in tables.items())
 
 
-def timed(command: list[str], cwd: Path, env: dict | None = None) -> tuple[float, str]:
-    """Wall time of a whole process and its stdout (exit status 0 asserted)."""
-    started = time.perf_counter()
-    done = subprocess.run(command, cwd=cwd, capture_output=True, text=True,
-                          env={**os.environ, **(env or {})})
-    wall = time.perf_counter() - started
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(command)} failed ({done.returncode}): {done.stderr[-2000:]}")
-    return wall, done.stdout
-
-
 def mdwrinkle_run(system_file: Path, out: Path, *extra: str, root: Path = ROOT) -> dict:
     """``python -m mdwrinkle.cli run`` as a whole process; its wall time and summary."""
     command = [sys.executable, "-m", "mdwrinkle.cli", "run", "--out", str(out), "--overwrite",
                "--quiet", *extra]
     if system_file is not None:
         command.insert(4, str(system_file))
-    wall, _ = timed(command, cwd=root, env={"PYTHONPATH": str(root)})
+    wall, _ = timed_process(command, cwd=root, env={"PYTHONPATH": str(root)})
     summary = json.loads((out / "summary.json").read_text())
     return {"wall_s": wall, "summary": summary}
 
@@ -110,10 +99,10 @@ def event_strains(summary: dict) -> dict:
 
 LAMMPS_FINITE = """
 import json, sys
-sys.path.insert(0, {analysis!r})
-import finite_rate_engines as finite
+from analysis.lib import finite_rate_engines as finite
+from analysis.lib.lammps import lammps_available
 from mdwrinkle.config.schema import ModelParameters
-ok, why = finite.lammps_available()
+ok, why = lammps_available()
 if not ok:
     print(json.dumps({{"skipped": why}})); sys.exit(0)
 model = ModelParameters(**{model!r})
@@ -126,13 +115,12 @@ print(json.dumps({{"first_strain": row["first_strain"], "first_mode": row["first
 
 LAMMPS_QUASISTATIC = """
 import json, sys
-sys.path.insert(0, {analysis!r})
-import finite_rate_engines as finite
-import quasistatic_engines as qs
+from analysis.lib import quasistatic_engines as qs
+from analysis.lib.lammps import lammps_available
 from mdwrinkle.model.geometry import initial_positions, seeded_noise
 from mdwrinkle.config.schema import ModelParameters, system_from_dict
 from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance
-ok, why = finite.lammps_available()
+ok, why = lammps_available()
 if not ok:
     print(json.dumps({{"skipped": why}})); sys.exit(0)
 system = system_from_dict({system!r})
@@ -152,10 +140,11 @@ print(json.dumps({{"worst_rms": worst, "tolerance": tolerance, "minimize_calls":
 
 
 def lammps_process(script: str) -> dict:
-    """A LAMMPS loop as a whole process: its wall time and what it printed."""
+    """A LAMMPS loop as a whole process from the repository root (it imports analysis.lib):
+    its wall time and what it printed."""
     lib = Path(sys.prefix) / "lib"
     env = {"PYTHONPATH": str(ROOT), "LD_LIBRARY_PATH": f"{lib}:{os.environ.get('LD_LIBRARY_PATH', '')}"}
-    wall, out = timed([sys.executable, "-c", script], cwd=ANALYSIS, env=env)
+    wall, out = timed_process([sys.executable, "-c", script], cwd=ROOT, env=env)
     result = json.loads(out.strip().splitlines()[-1])
     return result if "skipped" in result else {**result, "wall_s": wall}
 
@@ -176,15 +165,13 @@ def finite_goal(work: Path, max_strain: float, fine_looks: bool, finer=FINER_DEL
         rows.append({"delta": get_protocol("finite_rate").default_delta if delta is None else delta,
                      "default": delta is None, "wall_s": result["wall_s"], "dt": stepper["dt"],
                      **event_strains(result["summary"])})
-    script = LAMMPS_FINITE.format(analysis=str(ANALYSIS), model=FINITE_MODEL, rate=FINITE_RATE,
+    script = LAMMPS_FINITE.format(model=FINITE_MODEL, rate=FINITE_RATE,
                                   dt=LAMMPS_DT, max_strain=max_strain)
     return {"mdwrinkle": rows, "lammps": lammps_process(script)}
 
 
 def quasistatic_goal(work: Path, steps: int) -> dict:
     """Goal 2: 1000 quasi-static steps from the circle, mdwrinkle run against LAMMPS CG."""
-    import quasistatic_engines as qs
-
     tables = {"model": qs.MODEL,
               "protocol": {"kind": "quasistatic", "delta": QS_DELTA, "max_strain": steps * QS_DELTA,
                            "report_every": 100, "trajectory_every": 1000, "checkpoint_every": 2000},
@@ -195,8 +182,7 @@ def quasistatic_goal(work: Path, steps: int) -> dict:
     from mdwrinkle.config.schema import load_system
 
     system = load_system(path).to_dict()
-    lammps = lammps_process(LAMMPS_QUASISTATIC.format(analysis=str(ANALYSIS), system=system,
-                                                      steps=steps))
+    lammps = lammps_process(LAMMPS_QUASISTATIC.format(system=system, steps=steps))
     return {"steps": result["summary"]["steps"], "mdwrinkle_s": result["wall_s"], "lammps": lammps}
 
 
@@ -225,12 +211,12 @@ run.run(max_steps=1, on_step=lambda step: print(time.time()))
 def startup_goal(work: Path, repeats: int) -> dict:
     """Goal 4: ``mdwrinkle --version``, and process start to the end of the first step."""
     env = {"PYTHONPATH": str(ROOT)}
-    version = sorted(timed([sys.executable, "-m", "mdwrinkle.cli", "--version"], ROOT, env)[0]
+    version = sorted(timed_process([sys.executable, "-m", "mdwrinkle.cli", "--version"], ROOT, env)[0]
                      for _ in range(repeats))
     first = []
     for k in range(repeats):
         began = time.time()
-        _, out = timed([sys.executable, "-c", FIRST_STEP, str(work / f"first_{k}")], ROOT, env)
+        _, out = timed_process([sys.executable, "-c", FIRST_STEP, str(work / f"first_{k}")], ROOT, env)
         first.append(float(out.strip().splitlines()[-1]) - began)
     return {"version_s": version[len(version) // 2], "first_step_s": sorted(first)[len(first) // 2],
             "repeats": repeats}
@@ -253,40 +239,34 @@ def markdown(results: dict) -> str:
     qlam = qs["lammps"]
     qlam_s = f"{qlam['wall_s']:.1f} s" if "wall_s" in qlam else f"skipped: {qlam['skipped']}"
     lines = [
-        "# Issue 18 goals, whole processes",
+        "# The goals, whole processes",
         "",
         f"Command: `{results['command']}`  ",
         f"Load average at the start {results['load_start']}, at the end {results['load_end']} "
         f"(2 cores; shared: upper bounds). {results['total_s']:.0f} s in all.",
         "",
-        "| goal | mdwrinkle | LAMMPS | ratio | target |",
-        "|---|---|---|---|---|",
-        f"| finite rate, default delta {default['delta']:g} (dt {default['dt']:.3g}) | "
-        f"{default['wall_s']:.1f} s | fix brownian dt {LAMMPS_DT}: {lam_s} | "
-        f"{ratio(default['wall_s'], lam)} | <= 0.5x |",
-        f"| quasi-static, {qs['steps']} steps of {QS_DELTA:g} from the circle | "
-        f"{qs['mdwrinkle_s']:.1f} s | CG: {qlam_s} | {ratio(qs['mdwrinkle_s'], qlam)} | <= 0.5x |",
-        f"| default `mdwrinkle run` with plots, fresh clone ({run['commit']}) | {run['wall_s']:.1f} s "
-        f"| | | <= 10 s |",
-        f"| `mdwrinkle --version` (median of {start['repeats']}) | {start['version_s']:.2f} s | | | <= 0.5 s |",
-        f"| process start to the default run's first step (median of {start['repeats']}) | "
-        f"{start['first_step_s']:.2f} s | | | <= 1 s |",
-        "",
-        "Finite rate, events by delta (the time step is apart from delta: the same trajectory, "
-        "looked at more often):",
-        "",
-        "| delta | dt | wall s | x default | first generation | breakdown |",
-        "|---|---|---|---|---|---|",
     ]
-    for r in fin["mdwrinkle"]:
-        lines.append(f"| {r['delta']:g}{' (default)' if r['default'] else ''} | {r['dt']:.4g} | "
-                     f"{r['wall_s']:.1f} | {r['wall_s'] / default['wall_s']:.2f} | "
-                     f"{strain(r['first_strain'])} (n = {r['first_mode']}) | "
-                     f"{strain(r['breakdown_strain'])} |")
+    lines += markdown_table(["goal", "mdwrinkle", "LAMMPS", "ratio", "target"], [
+        [f"finite rate, default delta {default['delta']:g} (dt {default['dt']:.3g})",
+         f"{default['wall_s']:.1f} s", f"fix brownian dt {LAMMPS_DT}: {lam_s}",
+         ratio(default['wall_s'], lam), "<= 0.5x"],
+        [f"quasi-static, {qs['steps']} steps of {QS_DELTA:g} from the circle", f"{qs['mdwrinkle_s']:.1f} s",
+         f"CG: {qlam_s}", ratio(qs['mdwrinkle_s'], qlam), "<= 0.5x"],
+        [f"default `mdwrinkle run` with plots, fresh clone ({run['commit']})", f"{run['wall_s']:.1f} s",
+         "", "", "<= 10 s"],
+        [f"`mdwrinkle --version` (median of {start['repeats']})", f"{start['version_s']:.2f} s", "", "",
+         "<= 0.5 s"],
+        [f"process start to the default run's first step (median of {start['repeats']})",
+         f"{start['first_step_s']:.2f} s", "", "", "<= 1 s"]])
+    lines += ["", "Finite rate, events by delta (the time step is apart from delta: the same trajectory, "
+              "looked at more often):", ""]
+    rows = [[f"{r['delta']:g}{' (default)' if r['default'] else ''}", f"{r['dt']:.4g}", f"{r['wall_s']:.1f}",
+             f"{r['wall_s'] / default['wall_s']:.2f}", f"{strain(r['first_strain'])} (n = {r['first_mode']})",
+             strain(r['breakdown_strain'])] for r in fin["mdwrinkle"]]
     if "wall_s" in lam:
-        lines.append(f"| LAMMPS, checks every 2e-4 | {LAMMPS_DT} | {lam['wall_s']:.1f} | | "
-                     f"{strain(lam['first_strain'])} (n = {lam['first_mode']}) | "
-                     f"{strain(lam['breakdown_strain'])} |")
+        rows.append(["LAMMPS, checks every 2e-4", LAMMPS_DT, f"{lam['wall_s']:.1f}", "",
+                     f"{strain(lam['first_strain'])} (n = {lam['first_mode']})", strain(lam['breakdown_strain'])])
+    lines += markdown_table(["delta", "dt", "wall s", "x default", "first generation", "breakdown"], rows)
     if "wall_s" in qlam:
         lines += ["", f"Quasi-static LAMMPS loop: worst RMS {qlam['worst_rms']:.3g} against the "
                       f"tolerance {qlam['tolerance']:.3g}, {qlam['minimize_calls']} minimize calls."]
@@ -305,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    results = {"command": "python analysis/goals.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+    results = {"command": "python -m analysis.goals " + " ".join(argv if argv is not None else sys.argv[1:]),
                "load_start": round(os.getloadavg()[0], 2)}
     with tempfile.TemporaryDirectory() as folder:
         work = Path(folder)

@@ -1,4 +1,4 @@
-"""Fig. 5 inset under a finite shrink rate (claim C3, issue 10 item 3).
+"""Fig. 5 inset under a finite shrink rate (claim C3).
 
 The paper's inset (N = 600, J = 0.5, other constants as Fig. 5) shows the
 outer chain's Fourier power spectrum "shortly before and immediately after
@@ -28,8 +28,8 @@ generation is recorded, the states just before and at it too.  Printed:
 each spectrum's peak (``<rate>: <label> at s = ...: peak n = ..., power
 ...``) and the power ratios of the peaks.
 
-    .venv/bin/python analysis/inset_rate.py --quick --workers 1   # rates 1e-5, 1e-4: ~2 min
-    .venv/bin/python analysis/inset_rate.py --workers 1           # + 3e-6 and 3e-4, finer looks
+    .venv/bin/python -m analysis.inset_rate --quick --workers 1   # rates 1e-5, 1e-4: ~2 min
+    .venv/bin/python -m analysis.inset_rate --workers 1           # + 3e-6 and 3e-4, finer looks
 
 Writes analysis/output/inset_rate.png and inset_rate.txt.
 """
@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-import common
+from analysis.lib import common
 from mdwrinkle.config.schema import load_system
 from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE
 from mdwrinkle.theory.stability import linear_onset
@@ -115,7 +115,7 @@ def short(strain) -> str:
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("inset_rate.py", args)
+    clock = common.Clock("analysis.inset_rate", args)
     plt = common.pyplot()
     base, rates, chosen_rate = setups(args)
     m = base.model

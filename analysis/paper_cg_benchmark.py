@@ -1,10 +1,10 @@
-"""Benchmark of the paper's protocol (issue 16): paper_cg whole runs, and per step against LAMMPS CG.
+"""Benchmark of the paper's protocol (paper_cg): whole runs, and per step against LAMMPS CG.
 
 1. Whole runs, as a user starts them: ``mdwrinkle run systems/paper_cg.toml
    --quiet`` (plots included) in a subprocess, N = 200 (and N = 600 with
    R0 = 45, the same bond length, in the full mode): wall and CPU seconds,
    steps, milliseconds per step, CG iterations of the recorded steps, steps
-   at ITMAX, the events.  Targets of issue 16: N = 200 to s = 0.2 in 60 s,
+   at ITMAX, the events.  The protocol's targets: N = 200 to s = 0.2 in 60 s,
    N = 600 in 5 minutes, on 2 cores.
 2. Per step, the same shrink steps from the same settled start: mdwrinkle's
    ``PaperCGStepper`` (Numerical Recipes' frprmn + linmin) against the peer a
@@ -20,14 +20,17 @@
    state.  Skipped with the reason when LAMMPS is not installed
    (``pip install lammps mpich``).
 
-    .venv/bin/python analysis/benchmark.py --paper-cg --quick   # N = 200 run + 300 steps (~2 min)
-    .venv/bin/python analysis/benchmark.py --paper-cg           # + N = 600 run, 2000 steps
+Usage, from the repository root::
+
+    .venv/bin/python -m analysis.paper_cg_benchmark --quick   # N = 200 run + 300 steps
+    .venv/bin/python -m analysis.paper_cg_benchmark           # + N = 600 run, 2000 steps
 
 Writes ``<out>/paper_cg_benchmark.md`` and ``.json``; record ``uptime`` with it.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import resource
@@ -39,18 +42,14 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-for path in (ROOT, ROOT / "analysis"):
-    if str(path) not in sys.path:
-        sys.path.insert(0, str(path))
-
-import finite_rate_engines as finite  # noqa: E402
-from quasistatic_engines import LammpsCG  # noqa: E402
-
-from mdwrinkle.model import reference  # noqa: E402
-from mdwrinkle.model.geometry import initial_positions, seeded_noise  # noqa: E402
-from mdwrinkle.config.schema import load_system  # noqa: E402
-from mdwrinkle.protocols import make_stepper  # noqa: E402
+from analysis.lib.lammps import lammps_available
+from analysis.lib.paths import ROOT, default_output
+from analysis.lib.quasistatic_engines import LammpsCG
+from analysis.lib.tables import markdown_table
+from mdwrinkle.model import reference
+from mdwrinkle.model.geometry import initial_positions, seeded_noise
+from mdwrinkle.config.schema import load_system
+from mdwrinkle.protocols import make_stepper
 
 SYSTEM = ROOT / "systems" / "paper_cg.toml"
 
@@ -111,7 +110,7 @@ def per_step(steps: int) -> list[dict]:
     rows.append({"engine": "mdwrinkle paper_cg (frprmn + linmin)", "rule": f"ftol {p.ftol:g} on F",
                  "ms_per_step": 1e3 * seconds / steps, "iterations_per_step": work / steps,
                  "energy": f_paper, "distance": 0.0})
-    available, why = finite.lammps_available()
+    available, why = lammps_available()
     if not available:
         rows.append({"engine": "LAMMPS minimize cg", "skipped": why})
         return rows
@@ -137,24 +136,22 @@ def markdown(results: dict) -> str:
     lines = [f"# paper_cg benchmark (`{results['command']}`)", "",
              f"load average (1 min) at the start: {results['load_1min']:.2f} on {os.cpu_count()} cores", "",
              "## Whole runs (`mdwrinkle run systems/paper_cg.toml --quiet`, plots included)", "",
-             "| N | wall s | CPU s | run s | steps | final s | status | ms/step | its/step (recorded) "
-             "| steps at ITMAX | max its | events |", "|" + " --- |" * 12]
-    for n, r in results["whole_runs"].items():
-        events = ", ".join(f"{k} {v['strain']:.5f}" + (f" n={v['mode']}" if v.get("mode") else "")
-                           for k, v in r["events"].items())
-        lines.append(f"| {n} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['run_wall_s']:.1f} | {r['steps']} | "
-                     f"{r['final_strain']:.5f} | {r['status']} | {r['ms_per_step']:.2f} | "
-                     f"{r['recorded_steps_mean_iterations']:.2f} | {r['steps_at_itmax']} | "
-                     f"{r['most_iterations']} | {events} |")
-    lines += ["", f"## Per step: {results['steps']} steps of delta = 1e-5 from the settled start", "",
-              "| engine | rule | ms/step | iterations/step | F reached (paper) | max distance to mdwrinkle |",
-              "| --- | --- | --- | --- | --- | --- |"]
-    for r in results["per_step"]:
-        if "skipped" in r:
-            lines.append(f"| {r['engine']} | skipped: {r['skipped']} | | | | |")
-        else:
-            lines.append(f"| {r['engine']} | {r['rule']} | {r['ms_per_step']:.3f} | "
-                         f"{r['iterations_per_step']:.2f} | {r['energy']:.12g} | {r['distance']:.2e} |")
+             ]
+    lines += markdown_table(
+        ["N", "wall s", "CPU s", "run s", "steps", "final s", "status", "ms/step", "its/step (recorded)",
+         "steps at ITMAX", "max its", "events"],
+        [[n, f"{r['wall_s']:.1f}", f"{r['cpu_s']:.1f}", f"{r['run_wall_s']:.1f}", r['steps'],
+          f"{r['final_strain']:.5f}", r['status'], f"{r['ms_per_step']:.2f}",
+          f"{r['recorded_steps_mean_iterations']:.2f}", r['steps_at_itmax'], r['most_iterations'],
+          ", ".join(f"{k} {v['strain']:.5f}" + (f" n={v['mode']}" if v.get("mode") else "")
+                    for k, v in r["events"].items())]
+         for n, r in results["whole_runs"].items()])
+    lines += ["", f"## Per step: {results['steps']} steps of delta = 1e-5 from the settled start", ""]
+    lines += markdown_table(
+        ["engine", "rule", "ms/step", "iterations/step", "F reached (paper)", "max distance to mdwrinkle"],
+        [[r["engine"], f"skipped: {r['skipped']}", "", "", "", ""] if "skipped" in r else
+         [r["engine"], r["rule"], f"{r['ms_per_step']:.3f}", f"{r['iterations_per_step']:.2f}",
+          f"{r['energy']:.12g}", f"{r['distance']:.2e}"] for r in results["per_step"]])
     return "\n".join(lines) + "\n"
 
 
@@ -172,3 +169,18 @@ def run(quick: bool, out: Path, command: str) -> dict:
     (out / "paper_cg_benchmark.json").write_text(json.dumps(results, indent=1))
     print(text)
     return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="the N = 200 run and 300 steps")
+    parser.add_argument("--out", type=Path, default=default_output(),
+                        help="output folder (default: $MDWRINKLE_ANALYSIS_OUT or analysis/output)")
+    args = parser.parse_args(argv)
+    command = "python -m analysis.paper_cg_benchmark " + " ".join(sys.argv[1:] if argv is None else argv)
+    run(args.quick, args.out, command.strip())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

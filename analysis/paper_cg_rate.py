@@ -31,8 +31,8 @@ and 5e-4 at ftol 1e-8, the cheapest) and the rest is extrapolated:
 4. **equivalent rate**: the finite rate whose growth onset equals paper_cg's
    (log-linear interpolation in the rate), and the same from the mode.
 
-    .venv/bin/python analysis/paper_cg_rate.py --quick --workers 1   # ~6 min on one core
-    .venv/bin/python analysis/paper_cg_rate.py --workers 1           # + delta 2.5e-4, 4 ftols
+    .venv/bin/python -m analysis.paper_cg_rate --quick --workers 1   # ~6 min on one core
+    .venv/bin/python -m analysis.paper_cg_rate --workers 1           # + delta 2.5e-4, 4 ftols
 
 Writes analysis/output/paper_cg_rate.png and paper_cg_rate.txt.
 """
@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-import common
+from analysis.lib import common
 from mdwrinkle.model import reference
 from mdwrinkle.model.geometry import ring, seeded_noise
 from mdwrinkle.config.schema import load_system
@@ -155,7 +155,7 @@ def fmt(value, spec=".4f") -> str:
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("paper_cg_rate.py", args)
+    clock = common.Clock("analysis.paper_cg_rate", args)
     plt = common.pyplot()
     base, cg_points, rates, deltas, ftols = setups(args)
     m = base.model

@@ -37,8 +37,8 @@ at its circular rate only (not measured after the onset).
 
 Usage::
 
-    .venv/bin/python analysis/paper_cost.py --quick   # 500 + 500 + 300 run steps, 20 + 20 CG steps
-    .venv/bin/python analysis/paper_cost.py           # 2000 + 2000 + 1000 run steps, 100 + 100 CG steps
+    .venv/bin/python -m analysis.paper_cost --quick   # 500 + 500 + 300 run steps, 20 + 20 CG steps
+    .venv/bin/python -m analysis.paper_cost           # 2000 + 2000 + 1000 run steps, 100 + 100 CG steps
 
 Writes analysis/output/paper_cost.txt (the printed tables).  Timings are wall
 clock on whatever else the machine is running.
@@ -50,26 +50,21 @@ import csv
 import math
 import os
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-import common  # noqa: E402
-from mdwrinkle import sweep  # noqa: E402
-from mdwrinkle.model.geometry import initial_positions, ring, seeded_noise, split_chains  # noqa: E402
-from mdwrinkle.config.schema import SystemParameters  # noqa: E402
-from mdwrinkle.runner.shrink_run import ShrinkRun, kick_every  # noqa: E402
-from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance  # noqa: E402
-from mdwrinkle.model.reference import conjugate_gradient  # noqa: E402
-from mdwrinkle.detect.spectra import dominant_mode  # noqa: E402
-from mdwrinkle.theory.stability import circular_equilibrium, linear_onset  # noqa: E402
+from analysis.lib import common
+from mdwrinkle import sweep
+from mdwrinkle.model.geometry import initial_positions, ring, seeded_noise, split_chains
+from mdwrinkle.config.schema import SystemParameters
+from mdwrinkle.runner.shrink_run import ShrinkRun, kick_every
+from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance
+from mdwrinkle.model.reference import conjugate_gradient
+from mdwrinkle.detect.spectra import dominant_mode
+from mdwrinkle.theory.stability import circular_equilibrium, linear_onset
 
 #: Strain steps left between the end of the near-onset run and s_c.
 ONSET_MARGIN_STEPS = 20

@@ -1,4 +1,4 @@
-"""Which engine and OpenMM platform each protocol should run on (issue 17 items 4-5).
+"""Which engine and OpenMM platform each protocol should run on.
 
 Every protocol takes its energies and forces from one engine
 (:mod:`mdwrinkle.model.engine`: ``protocol.engine = "openmm"`` on
@@ -52,11 +52,11 @@ platform with a device it prints why and exits 0.
 
 Usage::
 
-    python analysis/platforms.py --tiny            # the test: N = 24, seconds
-    python analysis/platforms.py --quick           # N = 200, 2000 (~10 min loaded, events included)
-    python analysis/platforms.py                   # N = 200, 2000, 20000 (~25 min loaded)
-    python analysis/platforms.py --gpu --quick     # CUDA/OpenCL beside Reference (exits 0 without)
-    python analysis/platforms.py --quick --no-tables --no-agreement --trees
+    python -m analysis.platforms --tiny            # the test: N = 24, seconds
+    python -m analysis.platforms --quick           # N = 200, 2000 (~10 min loaded, events included)
+    python -m analysis.platforms                   # N = 200, 2000, 20000 (~25 min loaded)
+    python -m analysis.platforms --gpu --quick     # CUDA/OpenCL beside Reference (exits 0 without)
+    python -m analysis.platforms --quick --no-tables --no-agreement --trees
         before=DIR_8a4a58a@quasistatic,finite_rate before_cg=DIR_b2be6f4@paper_cg engine=.
 
 Writes ``<out>/platforms.md`` and ``<out>/platforms.json`` (``--out``,
@@ -66,38 +66,38 @@ default analysis/output/).  Timings are wall clock on whatever else runs
 
 from __future__ import annotations
 
+import analysis.lib.single_thread_blas  # noqa: F401  (before NumPy)
+
 import os
 
-for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_variable, "1")
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import statistics  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
+import numpy as np
 
-import numpy as np  # noqa: E402
+import openmm
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.append(str(ROOT))  # appended: PYTHONPATH chooses the package measured
+from analysis.lib.machine import uptime
+from analysis.lib.openmm_platforms import usable
+from analysis.lib.paths import default_output
+from analysis.lib.tables import markdown_table
 
-import openmm  # noqa: E402
+from mdwrinkle.model import reference
+from mdwrinkle.model.engine import make_engine
+from mdwrinkle.errors import MdwrinkleError
+from mdwrinkle.model.geometry import ring, seeded_noise
+from mdwrinkle.config.schema import SystemParameters, default_system
+from mdwrinkle.theory.stability import circular_equilibrium
+from mdwrinkle.protocols import make_stepper
 
-from mdwrinkle.model import reference  # noqa: E402
-from mdwrinkle.model.engine import make_engine  # noqa: E402
-from mdwrinkle.errors import MdwrinkleError  # noqa: E402
-from mdwrinkle.model.geometry import ring, seeded_noise  # noqa: E402
-from mdwrinkle.config.schema import SystemParameters, default_system  # noqa: E402
-from mdwrinkle.theory.stability import circular_equilibrium  # noqa: E402
-from mdwrinkle.protocols import make_stepper  # noqa: E402
-
-OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ROOT / "analysis" / "output"))
+OUTPUT = default_output()
 
 #: The protocols measured: name -> protocol keys.
 PROTOCOLS = {
@@ -124,7 +124,7 @@ WORK_STRAIN = 0.07
 #: Seed of the kick added to the timed start.
 SEED = 7
 
-#: Events on CPU and Reference must agree this closely (issue 17: "within 1e-4").
+#: Events on CPU and Reference must agree this closely (the platforms' requirement: "within 1e-4").
 EVENT_STRAIN_TOLERANCE = 1e-4
 
 
@@ -194,17 +194,6 @@ def engines(gpu: bool) -> list[tuple[str, str]]:
     if gpu:  # the GPU platforms beside Reference, the baseline; none if no GPU platform works
         return [("openmm", "Reference"), *gpus] if gpus else []
     return [("openmm", p) for p in CPU_PLATFORMS] + gpus + [("reference", "NumPy")]
-
-
-def usable(platform: str) -> bool:
-    """Whether a context can be made on ``platform`` (a GPU platform without a device cannot)."""
-    try:
-        system = openmm.System()
-        system.addParticle(1.0)
-        openmm.Context(system, openmm.VerletIntegrator(1e-3), openmm.Platform.getPlatformByName(platform))
-        return True
-    except Exception:  # noqa: BLE001  (OpenMMException: no device, no driver)
-        return False
 
 
 def set_gpu_precision(platform: str, precision: str) -> None:
@@ -374,8 +363,11 @@ def compare_trees(trees: dict[str, tuple[Path, tuple[str, ...]]], n: int, timeou
                 env = {**os.environ, "PYTHONPATH": str(tree)}
                 folder = Path(scratch) / f"{name}_{path.stem}"
                 try:
+                    # in the scratch folder: the working directory comes first on sys.path, and
+                    # the tree on PYTHONPATH must be the package that runs
                     done = subprocess.run([sys.executable, "-c", WHOLE_RUN_DRIVER, str(path), str(folder)],
-                                          capture_output=True, text=True, timeout=timeout, env=env)
+                                          capture_output=True, text=True, timeout=timeout, env=env,
+                                          cwd=scratch)
                 except subprocess.TimeoutExpired:
                     results[protocol][name] = {"error": f"over {timeout} s"}
                     continue
@@ -404,44 +396,40 @@ def label(engine: str, platform: str) -> str:
 
 
 def markdown(results: dict) -> str:
+    """The report: force evaluations, run steps, events per platform, whole runs per tree."""
     pairs = [tuple(p) for p in results["engines"]]
+    names = [label(*p) for p in pairs]
     lines = [f"# Engines and platforms per protocol ({results['mode']})", "",
              f"Load: `{results['uptime']}`; {results['cpus']} CPUs; OpenMM {results['openmm']}."]
     if results["forces"]:
         lines += ["", "## One force evaluation (`energy_and_forces`, median; in brackets the largest force "
-                  "difference from the NumPy reference's, relative to the largest force)", "",
-                  "| N | " + " | ".join(label(*p) for p in pairs) + " |", "|---|" + "---|" * len(pairs)]
-    for n, row in results["forces"].items():
-        lines.append(f"| {int(n):,} | " + " | ".join(
-            f"{row[label(*p)]['ms']:.3g} ms ({row[label(*p)]['force_error']:.1g})" for p in pairs) + " |")
+                  "difference from the NumPy reference's, relative to the largest force)", ""]
+        lines += markdown_table(["N", *names], [
+            [f"{int(n):,}", *(f"{row[k]['ms']:.3g} ms ({row[k]['force_error']:.1g})" for k in names)]
+            for n, row in results["forces"].items()])
     if results["steps"]:
         lines += ["", "## One run step (`Stepper.advance` by the protocol's default delta, from the circle "
                   f"at s = {WORK_STRAIN}, each step kicked where the protocol takes kicks; mean of the timed "
-                  "steps; work per step in brackets)", "",
-                  "| protocol | N | " + " | ".join(label(*p) for p in pairs) + " | fastest |",
-                  "|---|---|" + "---|" * (len(pairs) + 1)]
-    for protocol, by_n in results["steps"].items():
-        for n, row in by_n.items():
-            timed = {k: v["ms"] for k, v in row.items() if "ms" in v}
-            best = min(timed, key=timed.get) if timed else "-"
-            lines.append(f"| {protocol} | {int(n):,} | " + " | ".join(cell(row[label(*p)]) for p in pairs)
-                         + f" | {best} |")
+                  "steps; work per step in brackets)", ""]
+        rows = []
+        for protocol, by_n in results["steps"].items():
+            for n, row in by_n.items():
+                timed = {k: v["ms"] for k, v in row.items() if "ms" in v}
+                rows.append([protocol, f"{int(n):,}", *(cell(row[k]) for k in names),
+                             min(timed, key=timed.get) if timed else "-"])
+        lines += markdown_table(["protocol", "N", *names, "fastest"], rows)
     if results.get("agreement"):
         compared = ["Reference", *results["agreement_platforms"]]
         lines += ["", f"## Events on OpenMM {' vs '.join(compared)} (N = {results['agreement_n']}; "
-                  f"strain within {EVENT_STRAIN_TOLERANCE:g}, same mode)", "",
-                  "| protocol | delta | " + " | ".join(compared) + " | verdict |",
-                  "|---|---|" + "---|" * (len(compared) + 1)]
-        for protocol, row in results["agreement"].items():
-            runs = row["runs"]
-            lines.append(f"| {protocol} | {row['delta']:g} | " + " | ".join(
-                event_cell(runs.get(k, {})) for k in compared) + f" | {row['verdict']} |")
+                  f"strain within {EVENT_STRAIN_TOLERANCE:g}, same mode)", ""]
+        lines += markdown_table(["protocol", "delta", *compared, "verdict"], [
+            [protocol, f"{row['delta']:g}", *(event_cell(row["runs"].get(k, {})) for k in compared),
+             row["verdict"]] for protocol, row in results["agreement"].items()])
     if results.get("trees"):
-        names = list(next(iter(results["trees"].values())))
-        lines += ["", f"## Whole runs per tree (run_shrink, N = {results['whole_run_n']}, Reference)", "",
-                  "| protocol | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-        for protocol, row in results["trees"].items():
-            lines.append(f"| {protocol} | " + " | ".join(tree_cell(r) for r in row.values()) + " |")
+        trees = list(next(iter(results["trees"].values())))
+        lines += ["", f"## Whole runs per tree (run_shrink, N = {results['whole_run_n']}, Reference)", ""]
+        lines += markdown_table(["protocol", *trees], [
+            [protocol, *(tree_cell(r) for r in row.values())] for protocol, row in results["trees"].items()])
     return "\n".join(lines) + "\n"
 
 
@@ -538,13 +526,6 @@ def parse_tree(item: str) -> tuple[str, tuple[Path, tuple[str, ...]]]:
     if not name or not folder or not (Path(folder) / "mdwrinkle").is_dir():
         raise SystemExit(f"--trees: {item!r} is not NAME=DIR[@KIND,...] with DIR holding mdwrinkle/")
     return name, (Path(folder).resolve(), tuple(k for k in kinds.split(",") if k))
-
-
-def uptime() -> str:
-    try:
-        return subprocess.run(["uptime"], capture_output=True, text=True, timeout=5).stdout.strip()
-    except OSError:
-        return "load %.2f %.2f %.2f" % os.getloadavg()
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ this writes to ``analysis/output/``:
 
 Usage::
 
-    .venv/bin/python analysis/stability_maps.py [--quick] [--out DIR]
+    .venv/bin/python -m analysis.stability_maps [--quick] [--out DIR]
 """
 
 from __future__ import annotations

@@ -15,8 +15,8 @@ the discrete rings, ``max_strain`` 0.99), no simulation:
 
 Usage::
 
-    .venv/bin/python analysis/stability_scans.py           # 13 J values per reading (~15 s)
-    .venv/bin/python analysis/stability_scans.py --quick   # 7 J values, fewer V3 (~10 s)
+    .venv/bin/python -m analysis.stability_scans           # 13 J values per reading (~15 s)
+    .venv/bin/python -m analysis.stability_scans --quick   # 7 J values, fewer V3 (~10 s)
 
 Writes analysis/output/stability_scans.txt (the printed tables).
 """
@@ -24,19 +24,13 @@ Writes analysis/output/stability_scans.txt (the printed tables).
 from __future__ import annotations
 
 import itertools
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-import common  # noqa: E402
-from mdwrinkle.config.schema import ModelParameters  # noqa: E402
-from mdwrinkle.theory.stability import linear_onset  # noqa: E402
+from analysis.lib import common
+from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.theory.stability import linear_onset
 
 #: Geometry shared by every scan (Fig. 5 caption).
 GEOMETRY = {"R0": 15.0, "a3": 0.3}
@@ -153,7 +147,7 @@ def main(argv=None) -> int:
     J_values = np.geomspace(1e-3, 10, 7 if args.quick else 13)
     inset_scan(V3_values, out)
     J_scan(J_values, out)
-    out(f"stability_scans.py ({'quick' if args.quick else 'full'} mode) took "
+    out(f"analysis.stability_scans ({'quick' if args.quick else 'full'} mode) took "
         f"{time.perf_counter() - started:.1f} s")
     common.OUTPUT.mkdir(parents=True, exist_ok=True)
     path = common.OUTPUT / "stability_scans.txt"

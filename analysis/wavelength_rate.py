@@ -1,11 +1,11 @@
-"""Wavelength of the first generation against J under the finite-rate shrink (issue 10 item 2).
+"""Wavelength of the first generation against J under the finite-rate shrink.
 
 The system is the default of ``mdwrinkle run`` (bond normals, V = 50, 2, 1,
 a3 = 0.3) at N = 600, R0 = 45 (the default's lattice spacing, three times
 its radius: three times as many modes, the same n/N), shrunk at a fixed rate
 (1e-4 and 1e-3 strain per unit time in --quick) for J = 0.01 .. 0.3 (1.5
 decades; the circle goes unstable below s = 0.5 for all of them).  The runs
-are one :func:`mdwrinkle.sweep.run_sweep` (analysis/common.py, cached).
+are one :func:`mdwrinkle.sweep.run_sweep` (analysis/lib/common.py, cached).
 
 For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
 ``lambda = 2 pi R1 / n``, R1 the outer radius the run measured there, for
@@ -16,22 +16,22 @@ For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
 * ``n_fast(s_eff)``, the same at the strain ``s_eff`` that the circular
   state has really reached (its circular equilibrium has the run's measured
   outer radius): the mean compression lags behind a2(t) by about
-  ``rate tau``, tau the breathing time ``~ R^2`` (:func:`fig5_rate.breathing_time`);
+  ``rate tau``, tau the breathing time ``~ R^2`` (:func:`rate_onset.breathing_time`);
 * ``n_acc``, the mode with the largest accumulated linear growth
-  ``int_0^s1 max(-lambda_n(s_eff(s)), 0) ds`` (:func:`fig5_rate.growth_table`,
-  lag model :func:`fig5_rate.lagged_strain`), what linear growth from a flat
+  ``int_0^s1 max(-lambda_n(s_eff(s)), 0) ds`` (:func:`rate_onset.growth_table`,
+  lag model :func:`rate_onset.lagged_strain`), what linear growth from a flat
   noise spectrum selects;
 * ``n_c`` at ``s_c``, the quasi-static linear onset
   (:func:`mdwrinkle.theory.stability.linear_onset`).
 
-Fits ``lambda = A J^beta`` (beta +- its standard error, analysis/common.py)
+Fits ``lambda = A J^beta`` (beta +- its standard error, analysis/lib/common.py)
 of each, over all J and over the J with ``n1 < N/4`` (wavelength at least 4
 lattice spacings).  The right panel gives the exponent that the linear-growth
-prediction alone (:func:`fig5_rate.predicted_onset`) gives at each rate,
+prediction alone (:func:`rate_onset.predicted_onset`) gives at each rate,
 with the simulated ones.  Paper: lambda ~ J^(1/2), not the Winkler J^(1/4).
 
-    .venv/bin/python analysis/wavelength_rate.py --quick --workers 1   # ~3 min
-    .venv/bin/python analysis/wavelength_rate.py --tiny --workers 1    # seconds (tests)
+    .venv/bin/python -m analysis.wavelength_rate --quick --workers 1   # ~3 min
+    .venv/bin/python -m analysis.wavelength_rate --tiny --workers 1    # seconds (tests)
 
 Writes OUTPUT/wavelength_rate.png (``--out``, default analysis/output/; analysis/figures/
 only with ``--update-figures``),
@@ -47,8 +47,8 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-import common
-import fig5_rate
+from analysis.lib import common
+from analysis.lib import rate_onset
 from mdwrinkle.detect.events import OnsetCriteria
 from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset, with_J
 
@@ -58,8 +58,8 @@ OFF_LATTICE = 0.25
 
 def setups(args) -> dict:
     """J values, rates, model changes and the rates of the theory curve, per mode."""
-    if args.tiny:  # the points of fig5_rate.py --tiny (reused when run after it)
-        tiny = fig5_rate.setups(args)[0]
+    if args.tiny:  # the points of analysis.fig5_rate --tiny (reused when run after it)
+        tiny = rate_onset.setups(args)[0]
         return {**tiny, "theory_rates": [1e-4, 1e-3]}  # same points: sweep.csv stays whole
     J = [0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3] if args.quick else \
         [float(j) for j in np.geomspace(0.01, 0.3, 11)]
@@ -98,7 +98,7 @@ def outer_radius_at(folder: str, strain: float) -> float:
 
 
 def accumulated_mode(growth, strain: float) -> int:
-    """The mode with the largest accumulated growth up to ``strain`` (fig5_rate.growth_table)."""
+    """The mode with the largest accumulated growth up to ``strain`` (rate_onset.growth_table)."""
     strains, growth = growth
     i = int(np.clip(np.searchsorted(strains, strain, side="right") - 1, 0, len(strains) - 1))
     return int(np.argmax(growth[i]))
@@ -123,21 +123,21 @@ MODE_KINDS = (("lambda_first", "o-", "simulated first generation $n_1$"),
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("wavelength_rate.py", args)
+    clock = common.Clock("analysis.wavelength_rate", args)
     setup = setups(args)
-    base = fig5_rate.base_system(setup["model"], setup["protocol"])
+    base = rate_onset.base_system(setup["model"], setup["protocol"])
     N = base.model.N
     models = {J: with_J(base.model, J) for J in setup["J"]}
-    tables = {J: fig5_rate.dispersion_table(models[J], fig5_rate.MAX_STRAIN_CAP) for J in setup["J"]}
-    taus = {J: fig5_rate.breathing_time(models[J]) for J in setup["J"]}
+    tables = {J: rate_onset.dispersion_table(models[J], rate_onset.MAX_STRAIN_CAP) for J in setup["J"]}
+    taus = {J: rate_onset.breathing_time(models[J]) for J in setup["J"]}
     lin = {J: linear_onset(models[J], max_strain=0.99) for J in setup["J"]}
     points = []
     for rate in setup["rates"]:
         for J in setup["J"]:
             system = base.replace(model={"J": J}, protocol={"rate": rate})
             points.append({"protocol.rate": rate, "model.J": J,
-                           "protocol.max_strain": fig5_rate.point_max_strain(system, tables[J],
-                                                                          fig5_rate.MARGIN)})
+                           "protocol.max_strain": rate_onset.point_max_strain(system, tables[J],
+                                                                          rate_onset.MARGIN)})
     name = ("fig5_rate_tiny" if args.tiny else f"wavelength_rate_{common.mode_name(args)}")
     rows = common.run(name, base, points, args)
 
@@ -159,7 +159,7 @@ def main(argv=None) -> int:
             row["fastest_mode"] = fastest_mode(model, s1)
             row["fastest_mode_lagged"] = fastest_mode(model, s_eff)
             row["accumulated_mode"] = accumulated_mode(
-                fig5_rate.growth_table(tables[J], rate, taus[J]), s1)
+                rate_onset.growth_table(tables[J], rate, taus[J]), s1)
             for key, n in (("lambda_first", n1), ("lambda_fastest", row["fastest_mode"]),
                            ("lambda_fastest_lagged", row["fastest_mode_lagged"]),
                            ("lambda_accumulated", row["accumulated_mode"])):
@@ -212,12 +212,12 @@ def main(argv=None) -> int:
             lines.append(f"rate {rate:g}: {key} / n1 - 1 over {len(seen)} runs: " + (
                 f"mean {np.mean(dev):+.3f}, range {min(dev):+.3f} .. {max(dev):+.3f}" if dev else "-"))
     # theory: exponent of the linear-growth prediction at each rate (no simulation)
-    gain = math.log(OnsetCriteria.of(base).threshold / fig5_rate.A0)
+    gain = math.log(OnsetCriteria.of(base).threshold / rate_onset.A0)
     theory = []
     for rate in setup["theory_rates"]:
         lam, Js = [], []
         for J in setup["J"]:
-            found = fig5_rate.predicted_onset(*fig5_rate.growth_table(tables[J], rate, taus[J]),
+            found = rate_onset.predicted_onset(*rate_onset.growth_table(tables[J], rate, taus[J]),
                                               rate, gain)
             if found is not None and found[1] < OFF_LATTICE * N:
                 Js.append(J)

@@ -11,11 +11,11 @@ strain (mdwrinkle.theory.stability.circular_equilibrium), for three modes:
 
 Fits lambda ~ J^beta (log-log least squares, beta +- its standard error),
 over the J values where the mode is finite (n < N/2).  Paper: beta = 1/2
-(simulations), 1/3 (inextensible theory).  Uses the sweeps of fig5.py for
+(simulations), 1/3 (inextensible theory).  Uses the sweeps of analysis.fig5 for
 the finite-mode variant (cached), plus a dense linear-stability curve for
 the other readings.
 
-    .venv/bin/python analysis/wavelength_vs_J.py --quick
+    .venv/bin/python -m analysis.wavelength_vs_J --quick
 
 Writes analysis/output/wavelength_vs_J.png and wavelength_fits.txt.
 """
@@ -26,8 +26,8 @@ import math
 
 import numpy as np
 
-import common
-import fig5
+from analysis.lib import common
+from analysis.lib import fig5_sweeps
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.theory.stability import circular_equilibrium, linear_onset
 
@@ -38,12 +38,12 @@ def wavelength(model: ModelParameters, strain: float, n: int) -> float:
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("wavelength_vs_J.py", args)
+    clock = common.Clock("analysis.wavelength_vs_J", args)
     plt = common.pyplot()
-    setups = fig5.setups(args)
+    setups = fig5_sweeps.setups(args)
     variant, J_values, protocol, model = setups[-1]  # the finite-mode variant (tiny: literal)
     base = common.base_system(variant, protocol=protocol, model=model)
-    rows = common.run(fig5.sweep_name(variant, protocol, common.mode_name(args)), base,
+    rows = common.run(fig5_sweeps.sweep_name(variant, protocol, common.mode_name(args)), base,
                       [{"model.J": J} for J in J_values], args)
     fig, ax = plt.subplots(figsize=(7, 5.2))
     lines = [f"lambda = 2 pi R1(s) / n at the first onset; fits lambda ~ J^beta (+- stderr); "
@@ -116,7 +116,7 @@ def main(argv=None) -> int:
     print(text)
     (common.OUTPUT / "wavelength_fits.txt").write_text(text + "\n")
     clock.done(common.estimate_full(rows, 13, common.PAPER_DELTA, args.workers),
-               " (the variant's sweep of fig5.py; shared)")
+               " (the variant's sweep of analysis.fig5; shared)")
     return 0
 
 

@@ -39,8 +39,15 @@ def kill_after_first_checkpoint(system, folder: Path, tmp_path: Path, wait: floa
     return command[3:]
 
 
-#: The analysis scripts' folder.
-ANALYSIS = Path(__file__).resolve().parent.parent / "analysis"
+#: The repository root: the analysis scripts run from it, ``python -m analysis.NAME``.
+ROOT = Path(__file__).resolve().parent.parent
+#: The analysis scripts' folder (the package ``analysis``).
+ANALYSIS = ROOT / "analysis"
+if str(ROOT) not in sys.path:  # ``import analysis`` in the tests, under any pytest runner
+    sys.path.insert(0, str(ROOT))
+
+#: A safety net only (a hung script), never what decides a test: seconds.
+SAFETY_NET_S = 3600
 
 
 def committed_files() -> dict[str, tuple[int, int]]:
@@ -55,15 +62,21 @@ def committed_files() -> dict[str, tuple[int, int]]:
     return {str(p): (p.stat().st_size, p.stat().st_mtime_ns) for p in paths if p.is_file()}
 
 
-def run_script(name: str, out: Path, timeout: int = 120) -> str:
-    """Run ``analysis/<name> --tiny --out <out>``; returns its stdout.
+def run_module(name: str, *args: str) -> subprocess.CompletedProcess:
+    """``python -m analysis.<name> ARGS`` from the repository root; its completed process."""
+    return subprocess.run([sys.executable, "-m", f"analysis.{name}", *args], capture_output=True, text=True,
+                          timeout=SAFETY_NET_S, cwd=ROOT)
+
+
+def run_script(name: str, out: Path) -> str:
+    """Run ``python -m analysis.<name> --tiny --workers 1 --out <out>`` from the repository
+    root; returns its stdout.
 
     Asserts exit 0, and that the script rewrote no committed file (its
     figures go to ``out``; analysis/figures/ only with ``--update-figures``).
     """
     before = committed_files()
-    done = subprocess.run([sys.executable, str(ANALYSIS / name), "--tiny", "--workers", "1", "--out", str(out)],
-                          capture_output=True, text=True, timeout=timeout, cwd=ANALYSIS)
+    done = run_module(name, "--tiny", "--workers", "1", "--out", str(out))
     assert done.returncode == 0, done.stdout + done.stderr
     assert committed_files() == before, f"{name} --tiny rewrote committed files"
     return done.stdout

@@ -25,7 +25,7 @@ def value(cell: str):
 
 
 def test_fig5_paper_cg_tiny(tmp_path):
-    text = run_script("fig5_paper_cg.py", tmp_path)
+    text = run_script("fig5_paper_cg", tmp_path)
     rows = table_rows(text)
     folders = sorted((tmp_path / "sweeps" / "fig5_paper_cg_default_tiny").glob("model.J_*"))
     assert len(rows) == len(folders) == 2

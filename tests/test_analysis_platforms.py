@@ -1,13 +1,11 @@
-"""analysis/platforms.py --tiny (issue 17 item 4): its tables against the runs it made, and
+"""python -m analysis.platforms --tiny: its tables against the runs it made, and
 the GPU benchmark skipping cleanly where OpenMM has no GPU platform with a device."""
 
 import json
-import subprocess
-import sys
 
 import openmm
 
-from runs import ANALYSIS, run_script
+from runs import ROOT, run_module, run_script
 from tolerances import PLATFORM_EVENT_STRAIN
 
 PROTOCOLS = {"quasistatic newton", "quasistatic lbfgs", "finite_rate implicit", "finite_rate explicit",
@@ -15,7 +13,7 @@ PROTOCOLS = {"quasistatic newton", "quasistatic lbfgs", "finite_rate implicit", 
 
 
 def test_platforms_tiny(tmp_path):
-    text = run_script("platforms.py", tmp_path)
+    text = run_script("platforms", tmp_path)
     results = json.loads((tmp_path / "platforms.json").read_text())
     assert "| N | OpenMM Reference | OpenMM CPU | NumPy reference |" in text
     labels = {"OpenMM Reference", "OpenMM CPU", "NumPy reference"}
@@ -50,8 +48,7 @@ def test_gpu_benchmark_skips_without_a_gpu(tmp_path):
     if has_gpu_platform():
         import pytest
         pytest.skip("a GPU platform is installed here: the GPU benchmark would run, not skip")
-    done = subprocess.run([sys.executable, str(ANALYSIS / "platforms.py"), "--gpu", "--tiny", "--out",
-                           str(tmp_path)], capture_output=True, text=True, timeout=60, cwd=ANALYSIS)
+    done = run_module("platforms", "--gpu", "--tiny", "--out", str(tmp_path))
     assert done.returncode == 0, done.stderr
     assert "GPU benchmark skipped" in done.stdout
     assert not (tmp_path / "platforms_gpu.md").exists()
@@ -62,16 +59,13 @@ def test_whole_runs_per_tree_tiny(tmp_path):
     system file in this process, events included; a kind the tree is limited away from is '-'."""
     import tomllib
 
-    sys.path.insert(0, str(ANALYSIS))
-    import platforms
+    from analysis import platforms
     from mdwrinkle.config.schema import system_from_dict
     from mdwrinkle.runner.shrink_run import run_shrink
 
-    root = ANALYSIS.parent
-    done = subprocess.run([sys.executable, str(ANALYSIS / "platforms.py"), "--tiny", "--no-tables",
-                           "--no-agreement", "--protocols", "finite_rate implicit", "paper_cg",
-                           "--trees", f"here={root}@finite_rate", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=120, cwd=ANALYSIS)
+    done = run_module("platforms", "--tiny", "--no-tables", "--no-agreement", "--protocols",
+                      "finite_rate implicit", "paper_cg", "--trees", f"here={ROOT}@finite_rate",
+                      "--out", str(tmp_path))
     assert done.returncode == 0, done.stdout + done.stderr
     trees = json.loads((tmp_path / "platforms.json").read_text())["trees"]
     assert trees["paper_cg"]["here"] == {"error": "not run in this tree"}

@@ -1,5 +1,5 @@
-"""The finite-rate figure scripts of issue 10 (analysis/fig5_rate.py, analysis/wavelength_rate.py)
-in their --tiny mode (N = 24, 3 J values, 2 rates: about 20 s together).
+"""The finite-rate figure scripts (python -m analysis.fig5_rate, python -m analysis.wavelength_rate)
+in their --tiny mode (N = 24, 3 J values, 2 rates).
 
 Every number the scripts print or tabulate is checked against an independent
 computation: the sweep's rows, the saved spectra, the dispersion of
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,12 +22,11 @@ from mdwrinkle import sweep
 from mdwrinkle.config.schema import load_system
 from mdwrinkle.theory.stability import circular_equilibrium, dispersion, with_J
 
-ROOT = Path(__file__).resolve().parent.parent
-ANALYSIS = ROOT / "analysis"
+from runs import ROOT, run_script
+
+from analysis.lib import rate_onset  # noqa: E402  (runs puts the repository root on sys.path)
+
 TINY_MODEL = {"N": 24, "R0": 1.8}
-sys.path.insert(0, str(ANALYSIS))
-import fig5_rate  # noqa: E402
-from runs import run_script
 
 
 def row_radius(row: dict, strain: float) -> float:
@@ -71,7 +69,7 @@ def check_fit(text: str, label: str, J, y) -> None:
 def outputs(tmp_path_factory):
     """Both scripts into one folder (the second reuses the first one's sweep)."""
     out = tmp_path_factory.mktemp("rate")
-    return out, run_script("fig5_rate.py", out), run_script("wavelength_rate.py", out)
+    return out, run_script("fig5_rate", out), run_script("wavelength_rate", out)
 
 
 def test_fig5_rate_table_is_the_sweep(outputs):
@@ -156,7 +154,7 @@ def test_wavelength_rate_modes_independently(outputs):
         assert t["fastest_mode"] == 2 + int(np.nanargmin(eig[2:]))
         # accumulated growth, independently: the lag ODE d s_eff/dt = (rate t - s_eff)/tau
         # integrated by scipy, then the trapezoid rule on a grid 4x finer than the script's
-        rate, tau = t["rate"], fig5_rate.breathing_time(model)
+        rate, tau = t["rate"], rate_onset.breathing_time(model)
         strains = np.linspace(0.0, s1, 4 * int(round(s1 / 1e-3)) + 1)
         lag = solve_ivp(lambda time, y: [(rate * time - y[0]) / tau], (0.0, s1 / rate), [0.0],
                         t_eval=strains / rate, rtol=1e-10, atol=1e-14).y[0]

@@ -1,4 +1,4 @@
-"""The finite-rate figure scripts of issue 10 items 3-5 in their --tiny mode.
+"""The finite-rate figure scripts of the inset, the defects and paper_cg in their --tiny mode.
 
 analysis/inset_rate.py, defects_vs_rate.py and paper_cg_rate.py: each runs
 in a temporary output folder (--out) on an N = 60 system,
@@ -47,7 +47,7 @@ def outer_power(folder) -> tuple[np.ndarray, np.ndarray]:
 
 def test_inset_rate_tiny(tmp_path):
     """Peaks are the argmax of the saved spectra; ratios are their quotients; s_c is linear_onset's."""
-    text = run_script("inset_rate.py", tmp_path)
+    text = run_script("inset_rate", tmp_path)
     (row,) = rows_of(tmp_path, "inset_rate_tiny")
     system = load_system(ANALYSIS.parent / "systems" / "fig5_inset_finite_mode.toml").replace(
         model={"N": 60, "R0": 1.5, "J": 0.05})
@@ -77,7 +77,7 @@ def test_inset_rate_tiny(tmp_path):
 
 def test_defects_vs_rate_tiny(tmp_path):
     """Per-run defects from the saved rings, band widths from the saved spectra, means over seeds."""
-    text = run_script("defects_vs_rate.py", tmp_path)
+    text = run_script("defects_vs_rate", tmp_path)
     rows = rows_of(tmp_path, "rate_defects_tiny")
     assert [r["protocol.rate"] for r in rows] == [3e-4, 3e-3]
     table = (tmp_path / "defects_vs_rate.txt").read_text().splitlines()
@@ -121,7 +121,7 @@ def growth_from_files(folder, s_c: float, growth: float):
 
 def test_paper_cg_rate_tiny(tmp_path):
     """Onsets from the spectra, CG work from observables.csv, equivalent rate brackets."""
-    text = run_script("paper_cg_rate.py", tmp_path)
+    text = run_script("paper_cg_rate", tmp_path)
     base = load_system(ANALYSIS.parent / "mdwrinkle" / "systems" / "default.toml").replace(
         model={"N": 60, "R0": 4.5})
     s_c = linear_onset(base.model, 0.2).onset_strain

@@ -19,17 +19,15 @@ from mdwrinkle.model.geometry import split_chains
 from mdwrinkle.detect.spectra import defect_measure
 from runs import run_script
 
-ANALYSIS = Path(__file__).resolve().parent.parent / "analysis"
-
 
 def test_fig5_and_wavelength_tiny(tmp_path):
-    text = run_script("fig5.py", tmp_path)
+    text = run_script("fig5", tmp_path)
     assert "took" in text and "estimated full mode" in text
     assert (tmp_path / "fig5.png").stat().st_size > 1000
     table = (tmp_path / "fig5_table.csv").read_text().splitlines()
     assert len(table) == 3 and table[0].startswith("variant,J,first_strain")
     # the second script reuses the first one's sweep
-    text = run_script("wavelength_vs_J.py", tmp_path)
+    text = run_script("wavelength_vs_J", tmp_path)
     assert "(reused)" in text and (tmp_path / "wavelength_vs_J.png").exists()
     assert (tmp_path / "wavelength_fits.txt").exists()
 
@@ -39,8 +37,7 @@ def test_committed_figures_are_rewritten_only_with_update_figures(tmp_path, monk
     written only with --update-figures, which --tiny refuses."""
     from matplotlib.figure import Figure
 
-    monkeypatch.syspath_prepend(str(ANALYSIS))
-    import common
+    from analysis.lib import common
 
     monkeypatch.setattr(common, "OUTPUT", common.OUTPUT)  # parse_args sets it; restored after
     monkeypatch.setattr(common, "FIGURES", tmp_path / "figures")
@@ -83,7 +80,7 @@ def same_number(text: str, value) -> bool:
 
 def test_defects_vs_delta_tiny(tmp_path):
     """The table is the sweep's rows, and its defects are recomputed from the saved rings."""
-    text = run_script("defects_vs_delta.py", tmp_path)
+    text = run_script("defects_vs_delta", tmp_path)
     assert "took" in text
     rows = sweep_rows(tmp_path, "delta_literal_J0.1_tiny")
     assert [r["protocol.delta"] for r in rows] == [1e-3, 5e-3]
@@ -111,7 +108,7 @@ def test_defects_vs_delta_tiny(tmp_path):
 
 def test_fig5_inset_tiny(tmp_path):
     """Each printed peak is the argmax of the saved spectrum at the printed strain."""
-    text = run_script("fig5_inset.py", tmp_path)
+    text = run_script("fig5_inset", tmp_path)
     (row,) = sweep_rows(tmp_path, "inset_literal_tiny")
     with np.load(Path(row["folder"]) / "spectra.npz") as data:
         strains, outer, modes = data["strain"], data["outer"], data["mode"]
@@ -131,7 +128,7 @@ def test_fig5_inset_tiny(tmp_path):
 
 def test_event_pictures_tiny(tmp_path):
     """Each copied picture is, byte for byte, its run folder's plots/rings.png."""
-    text = run_script("event_pictures.py", tmp_path)
+    text = run_script("event_pictures", tmp_path)
     copies = re.findall(r"^wrote (\S+) \(from (\S+)\)$", text, flags=re.M)
     names = {Path(copy).name for copy, _ in copies}
     assert "events_literal_J0.1.png" in names
@@ -146,7 +143,7 @@ def test_event_pictures_tiny(tmp_path):
 
 def test_extensions_tiny_runs_with_and_without_the_excluded_volume(tmp_path):
     """analysis/extensions.py --tiny: Eq. (sim) and Eq. (sim) + excluded volume, judged."""
-    text = run_script("extensions.py", tmp_path)
+    text = run_script("extensions", tmp_path)
     rows = [line for line in text.splitlines() if line.startswith("| none") or line.startswith("| excluded_volume")]
     assert len(rows) == 4  # each printed as it finishes, then the table
     summary = json.loads((tmp_path / "extensions" / "excluded_volume_rate0.001" / "summary.json").read_text())

@@ -241,12 +241,17 @@ def test_every_module_imports_only_from_its_layer_or_below():
     assert wrong == []
 
 
+#: The packages whose private names no analysis script may take.
+PUBLIC_ONLY = ("mdwrinkle", "analysis")
+
+
 def _private_uses(path: Path) -> list[str]:
-    """Names starting with ``_`` that ``path`` takes from the mdwrinkle package."""
+    """Names starting with ``_`` that ``path`` takes from the mdwrinkle package or from the
+    analysis package (another script, analysis.lib)."""
     tree = ast.parse(path.read_text())
     modules, found = set(), []
     for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("mdwrinkle"):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(PUBLIC_ONLY):
             for alias in node.names:
                 if alias.name.startswith("_"):
                     found.append(f"{node.module}.{alias.name}")
@@ -254,7 +259,7 @@ def _private_uses(path: Path) -> list[str]:
                     modules.add(alias.asname or alias.name)
         elif isinstance(node, ast.Import):
             for alias in node.names:
-                if alias.name.startswith("mdwrinkle"):
+                if alias.name.startswith(PUBLIC_ONLY):
                     modules.add((alias.asname or alias.name).split(".")[0])
     for node in ast.walk(tree):
         if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
@@ -266,9 +271,50 @@ def _private_uses(path: Path) -> list[str]:
     return found
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "analysis").glob("*.py")), ids=lambda p: p.name)
+ANALYSIS_FILES = sorted((ROOT / "analysis").glob("**/*.py"))
+
+
+@pytest.mark.parametrize("path", ANALYSIS_FILES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_analysis_uses_only_public_names(path):
     assert _private_uses(path) == []
+
+
+def test_the_analysis_checks_cover_the_package():
+    names = {str(p.relative_to(ROOT / "analysis")) for p in ANALYSIS_FILES}
+    assert {"__init__.py", "lib/__init__.py", "lib/common.py", "benchmark.py"} <= names
+
+
+def _script_imports(path: Path) -> list[str]:
+    """What ``path`` does that a module of the analysis package must not: edit ``sys.path``,
+    or import another script (a module of analysis/ that is not analysis.lib)."""
+    tree = ast.parse(path.read_text())
+    scripts = {p.stem for p in (ROOT / "analysis").glob("*.py")} - {"__init__"}
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and node.attr == "path" and \
+                isinstance(node.value, ast.Name) and node.value.id == "sys":
+            found.append(f"sys.path (line {node.lineno})")
+        elif isinstance(node, ast.Import):
+            found += [alias.name for alias in node.names if alias.name.split(".")[0] in scripts]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            parts = node.module.split(".")
+            if parts[0] in scripts:
+                found.append(node.module)
+            elif parts[0] == "analysis" and len(parts) > 1 and parts[1] in scripts and \
+                    path.parent.name == "lib":
+                found.append(node.module)  # analysis.lib depends on no script
+    return found
+
+
+@pytest.mark.parametrize("path", ANALYSIS_FILES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_analysis_scripts_do_not_edit_sys_path_or_import_scripts_bare(path):
+    assert _script_imports(path) == []
+
+
+def test_the_script_import_check_can_fail(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("import sys\nsys.path.insert(0, '.')\nimport fig5\nfrom goals import markdown\n")
+    assert len(_script_imports(bad)) == 3
 
 
 def test_the_private_name_check_can_fail(tmp_path):

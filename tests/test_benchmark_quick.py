@@ -1,18 +1,14 @@
-"""analysis/benchmark.py --quick end to end (no timing assertions): it runs, writes its
+"""python -m analysis.benchmark --quick end to end (no timing assertions): it runs, writes its
 tables, skips absent accelerators (and an absent LAMMPS) cleanly, and every method met the
 stated convergence."""
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
-BENCHMARK = Path(__file__).resolve().parent.parent / "analysis" / "benchmark.py"
+from runs import run_module
 
 
 def test_quick_benchmark_writes_its_tables(tmp_path):
-    done = subprocess.run([sys.executable, str(BENCHMARK), "--quick", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=120)
+    done = run_module("benchmark", "--quick", "--out", str(tmp_path))
     assert done.returncode == 0, done.stdout + done.stderr
     results = json.loads((tmp_path / "benchmark.json").read_text())
     text = (tmp_path / "benchmark.md").read_text()
@@ -31,7 +27,7 @@ def test_quick_benchmark_writes_its_tables(tmp_path):
         assert case["worst_rms"] <= tolerance * (1 + 1e-9), case  # checked with the reference forces
         assert len(case["ms_per_step"]) == results["repeats"]
     assert len(results["memory"]["samples"]) >= 2
-    # finite rate (issue 12): the OpenMM explicit engines and the implicit stepper, LAMMPS or why not
+    # finite rate: the OpenMM explicit engines and the implicit stepper, LAMMPS or why not
     finite = results["finite_rate"]
     engines = {w["engine"] for w in finite["windows"]}
     assert {"openmm-Reference", "openmm-CPU", "implicit"} <= engines
@@ -39,7 +35,7 @@ def test_quick_benchmark_writes_its_tables(tmp_path):
     assert (finite["lammps"] is None) == bool(finite["lammps_skipped"])
     for window in finite["windows"]:
         assert window["steps"] >= 20 and window["steps_per_s"] > 0, window
-    # quasi-static whole runs (issue 12): circle, kick and post-onset steps, every engine at the tolerance
+    # quasi-static whole runs: circle, kick and post-onset steps, every engine at the tolerance
     assert "## Quasi-static whole runs against LAMMPS CG" in text
     whole = results["whole_run"]
     assert (whole["lammps"] is None) == bool(whole["lammps_skipped"])

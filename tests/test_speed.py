@@ -175,8 +175,8 @@ def test_events_do_not_move_with_how_often_the_run_looks(tmp_path):
 
 
 def test_goals_script_measures_every_goal(tmp_path):
-    """analysis/goals.py --tiny: every goal's whole process runs and is tabulated."""
-    text = run_script("goals.py", tmp_path, timeout=600)
+    """python -m analysis.goals --tiny: every goal's whole process runs and is tabulated."""
+    text = run_script("goals", tmp_path)
     results = json.loads((tmp_path / "goals.json").read_text())
     assert {"finite", "quasistatic", "default_run"} <= set(results)
     assert [r["delta"] for r in results["finite"]["mdwrinkle"]][0] == 5e-4

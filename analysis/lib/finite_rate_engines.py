@@ -1,4 +1,4 @@
-"""Finite-rate engines behind one small interface, and the event loop that runs them (issue 12).
+"""Finite-rate engines behind one small interface, and the event loop that runs them.
 
 Every engine integrates the overdamped flow of Eq. (sim) while a2 shrinks,
 ``x_{k+1} = x_k + dt F(x_k; a2_0 (1 - rate dt k)) + noise``, and offers
@@ -15,7 +15,8 @@ and ``strain``:
   K = V), ``angle_style cosine`` (``K (1 + cos theta)`` = ``-J n_{i+1}.n_i + J``
   for bond normals: K = J), the inner rest length set every step by
   ``fix adapt ... bond harmonic r0`` from ``a2_0 (1 - rate dt step)``.
-  Optional (``pip install lammps mpich``); :func:`lammps_available` says why not.
+  Optional (``pip install lammps mpich``);
+  :func:`analysis.lib.lammps.lammps_available` says why not.
 
 :func:`run_events` reads the run's events (:class:`mdwrinkle.detect.events.EventDetector`)
 every ``CHECK_STRAIN`` of strain.
@@ -23,8 +24,6 @@ every ``CHECK_STRAIN`` of strain.
 
 from __future__ import annotations
 
-import ctypes
-import sys
 from dataclasses import asdict
 import tempfile
 import time
@@ -32,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.lib.lammps import load_lammps, write_data_file
 from mdwrinkle.errors import RunFailure
 from mdwrinkle.detect.events import EventDetector
 from mdwrinkle.model.geometry import initial_positions, seeded_noise, split_chains
@@ -39,7 +39,7 @@ from mdwrinkle.protocols.finite_rate.integrators import ExplicitEulerStepper, Li
 from mdwrinkle.config.schema import ModelParameters, SystemParameters
 from mdwrinkle.detect.spectra import dominant_mode
 
-#: Issue 9's finite-mode system (N = 200); other N scale R0 with N (same spacing).
+#: The finite-mode system of the finite-rate benchmarks (N = 200); other N scale R0 with N (same spacing).
 MODEL = dict(N=200, R0=15.0, a3=0.3, V1=50.0, V2=2.0, V3=1.0, J=0.01, bending="bond")
 RATE = 2e-4
 TEMPERATURE = 1.6667e-16
@@ -93,60 +93,16 @@ class OpenMMExplicit:
         return x
 
 
-def _load_lammps():
-    """``lammps.lammps`` or an error; preloads the venv's MPICH (``pip install mpich``)."""
-    for lib in (Path(sys.prefix) / "lib" / "libmpi.so.12", Path(sys.prefix) / "lib" / "libmpi.so"):
-        if lib.exists():
-            ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
-            break
-    from lammps import lammps
-
-    return lammps
-
-
-def lammps_available() -> tuple[bool, str]:
-    """``(True, version)`` or ``(False, why not)``."""
-    try:
-        lmp = _load_lammps()(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
-    except Exception as error:  # ImportError, OSError (no libmpi), LAMMPS errors
-        return False, f"{type(error).__name__}: {str(error).splitlines()[0][:100]}"
-    try:
-        missing = [f"{kind} {style}" for kind, style in (("fix", "brownian"), ("fix", "adapt"),
-                                                         ("angle", "cosine"), ("bond", "harmonic"))
-                   if not lmp.has_style(kind, style)]
-        version = lmp.version()
-    finally:
-        lmp.close()
-    return (False, "missing " + ", ".join(missing)) if missing else (True, str(version))
-
-
-def _data_file(model: ModelParameters, positions: np.ndarray, path: Path) -> None:
-    n = model.N
-    half = float(np.max(np.abs(positions))) * 1.5 + 5.0
-    lines = ["rings of Eq. (sim)", "", f"{2 * n} atoms", "1 atom types", f"{3 * n} bonds",
-             "3 bond types", f"{n} angles", "1 angle types", "",
-             f"{-half} {half} xlo xhi", f"{-half} {half} ylo yhi", "-0.5 0.5 zlo zhi", "",
-             "Masses", "", "1 1.0", "", "Atoms # angle", ""]
-    lines += [f"{i + 1} {1 if i < n else 2} 1 {float(x)!r} {float(y)!r} 0.0" for i, (x, y) in enumerate(positions)]
-    lines += ["", "Bonds", ""]
-    bonds = ([(1, i, (i + 1) % n) for i in range(n)] + [(2, n + i, n + (i + 1) % n) for i in range(n)]
-             + [(3, i, n + i) for i in range(n)])
-    lines += [f"{k + 1} {t} {a + 1} {b + 1}" for k, (t, a, b) in enumerate(bonds)]
-    lines += ["", "Angles", ""]
-    lines += [f"{i + 1} 1 {i + 1} {(i + 1) % n + 1} {(i + 2) % n + 1}" for i in range(n)]
-    path.write_text("\n".join(lines) + "\n")
-
-
 class LammpsBrownian:
     """LAMMPS ``fix brownian`` on the rings (module docstring), one MPI rank, one thread."""
 
     def __init__(self, model, positions, *, rate, dt, temperature, seed):
-        lammps = _load_lammps()
+        lammps = load_lammps()
         self.model, self.rate_dt, self.step = model, rate * dt, 0
         self.lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
         with tempfile.TemporaryDirectory() as folder:
             data = Path(folder) / "rings.data"
-            _data_file(model, np.asarray(positions, dtype=float), data)
+            write_data_file(model, np.asarray(positions, dtype=float), data)
             self.lmp.commands_list([
                 "units lj", "dimension 2", "atom_style angle", "boundary p p p",
                 "atom_modify map array sort 0 0.0", f"read_data {data}",
@@ -210,8 +166,8 @@ def run_events(engine, model: ModelParameters, *, stop_after: str = "second",
     followed within 15 %, a second generation at n <= 0.8 n1 above the
     band's peak; breakdown = chains crossing).  Also recorded, and waited
     for: the *long-wave takeover*, the first state whose dominant outer mode
-    (over all n >= 2) is at most ``LONG_WAVE * n1`` (the n = 2-5 pattern of
-    issue 9; a robust reading of the second generation that a peak drifting
+    (over all n >= 2) is at most ``LONG_WAVE * n1`` (the n = 2-5 pattern the
+    finite-mode system shows; a robust reading of the second generation that a peak drifting
     or hopping inside the first band, e.g. 95 -> 71, cannot trigger).  The
     *end of the first generation* (``end_strain``, ``end_mode``,
     ``end_kind``) is the earlier of the long-wave takeover and the breakdown

@@ -1,4 +1,4 @@
-"""Shared helpers of the figure scripts of analysis/ (issue 5).
+"""Shared helpers of the figure scripts of analysis/.
 
 * the model readings compared (``VARIANTS``): the literal model of Fig. 5 and
   the variants that do give finite-mode wrinkles;
@@ -20,25 +20,19 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from mdwrinkle import sweep  # noqa: E402
-from mdwrinkle.cli.sweep import format_row  # noqa: E402
-from mdwrinkle.config.schema import SystemParameters, load_system  # noqa: E402
+from analysis.lib.paths import FIGURES, ROOT, default_output
+from mdwrinkle import sweep
+from mdwrinkle.cli.sweep import format_row
+from mdwrinkle.config.schema import SystemParameters, load_system
 
 #: Output folder of the scripts: ``--out`` (:class:`AnalysisParser` sets it), default
 #: ``$MDWRINKLE_ANALYSIS_OUT`` or analysis/output/.
-OUTPUT = Path(os.environ.get("MDWRINKLE_ANALYSIS_OUT", ROOT / "analysis" / "output"))
-#: The committed figures (shown by REPORT.md): written only with ``--update-figures``.
-FIGURES = ROOT / "analysis" / "figures"
+OUTPUT = default_output()
 
 #: The paper's shrink step (section "Second Generation Wrinkling").
 PAPER_DELTA = 1e-5
@@ -178,6 +172,7 @@ def parser(description: str) -> AnalysisParser:
 
 
 def mode_name(args) -> str:
+    """The script's mode: ``"tiny"``, ``"quick"`` or ``"full"``."""
     return "tiny" if args.tiny else "quick" if args.quick else "full"
 
 

@@ -1,4 +1,4 @@
-"""Whole quasi-static runs, step by step, on several engines from the same starting states (issue 12).
+"""Whole quasi-static runs, step by step, on several engines from the same starting states.
 
 The system: the bond-normal finite-mode reading of Eq. (sim) of
 ``tests/test_run.py::ONSET_SYSTEMS["finite_mode"]`` (N = 200, R0 = 15,
@@ -39,8 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-import finite_rate_engines as finite  # analysis/: LAMMPS loader and data file
-
+from analysis.lib.lammps import load_lammps, write_data_file
 from mdwrinkle.model import reference
 from mdwrinkle.errors import RunFailure
 from mdwrinkle.detect.events import EventDetector, chains_cross
@@ -161,12 +160,12 @@ class LammpsCG:
     """
 
     def __init__(self, model: ModelParameters, positions: np.ndarray, tolerance: float):
-        lammps = finite._load_lammps()
+        lammps = load_lammps()
         self.model, self.tolerance = model, float(tolerance)
         self.lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
         with tempfile.TemporaryDirectory() as folder:
             data = Path(folder) / "rings.data"
-            finite._data_file(model, np.asarray(positions, dtype=float), data)
+            write_data_file(model, np.asarray(positions, dtype=float), data)
             self.lmp.commands_list([
                 "units lj", "dimension 2", "atom_style angle", "boundary p p p",
                 "atom_modify map array sort 0 0.0", f"read_data {data}",
