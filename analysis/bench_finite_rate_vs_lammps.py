@@ -37,7 +37,7 @@ from analysis.lib import benchmark_report
 from analysis.lib import finite_rate_engines as finite
 from analysis.lib.lammps import lammps_available
 from analysis.lib.paths import default_output
-from analysis.lib.tables import fmt
+from analysis.lib.tables import fmt, markdown_table
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.protocols.finite_rate.integrators import automatic_time_step
 
@@ -172,37 +172,34 @@ def markdown_lines(result: dict) -> list[str]:
                   "the breakdown, chains crossing; nE the dominant mode then). Wall time: setup plus "
                   "the run to the end (breakdown, or both s2 and the long-wave takeover), event "
                   "checks included (the same work for every engine).", "",
-                  "| N | engine | seed | dt | steps | s1 | n1 | s2 | n2 | sE | nE | kind | wall s | x LAMMPS |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  ]
         peer = {(r["n"], r["seed"]): r["total_s"] for r in result["runs"] if r["engine"] == "lammps-brownian"}
-        for r in result["runs"]:
-            ratio = r["total_s"] / peer[(r["n"], r["seed"])] if (r["n"], r["seed"]) in peer else math.nan
-            def show(value, digits=4):
-                return "-" if value is None else (str(value) if isinstance(value, (int, str))
-                                                  else fmt(value, digits))
-            lines.append(f"| {r['n']} | {r['engine']} | {r['seed']} | {r['dt']:.4g} | {r['steps']} | "
-                         f"{show(r['first_strain'])} | {show(r['first_mode'])} | "
-                         f"{show(r['second_strain'])} | {show(r['second_mode'])} | "
-                         f"{show(r['end_strain'])} | {show(r['end_mode'])} | {show(r['end_kind'])} | "
-                         f"{r['total_s']:.2f} | {fmt(ratio)} |")
+
+        def show(value, digits=4):
+            return "-" if value is None else (str(value) if isinstance(value, (int, str)) else fmt(value, digits))
+
+        lines += markdown_table(
+            ["N", "engine", "seed", "dt", "steps", "s1", "n1", "s2", "n2", "sE", "nE", "kind", "wall s", "x LAMMPS"],
+            [[r["n"], r["engine"], r["seed"], f"{r['dt']:.4g}", r["steps"], show(r["first_strain"]),
+              show(r["first_mode"]), show(r["second_strain"]), show(r["second_mode"]), show(r["end_strain"]),
+              show(r["end_mode"]), show(r["end_kind"]), f"{r['total_s']:.2f}",
+              fmt(r["total_s"] / peer[(r["n"], r["seed"])] if (r["n"], r["seed"]) in peer else math.nan)]
+             for r in result["runs"]])
     lines += ["", "### Cost per step and time to the second generation", "",
               f"Timed window from the start (first step excluded); time to s = {s2:.4f} (the whole "
               "runs' mean sE, else 0.17) = setup + steps to it x time per step, "
               "extrapolated for N > 200 (the cost of a step does not depend on the state for these "
-              "engines).", "",
-              "| N | engine | dt | steps/s | us per particle-step | setup s | steps to s2 | est. s to s2 "
-              "| x LAMMPS |", "|---|---|---|---|---|---|---|---|---|"]
-    estimates = {}
-    for w in result["windows"]:
-        steps = s2 / (result["rate"] * w["dt"])
-        estimates[(w["n"], w["engine"])] = w["setup_s"] + steps / w["steps_per_s"]
-    for w in result["windows"]:
-        est = estimates[(w["n"], w["engine"])]
-        peer = estimates.get((w["n"], "lammps-brownian"), math.nan)
-        steps = s2 / (result["rate"] * w["dt"])
-        lines.append(f"| {w['n']} | {w['engine']} | {w['dt']:.4g} | {fmt(w['steps_per_s'], 4)} | "
-                     f"{fmt(w['us_per_particle_step'])} | {fmt(w['setup_s'])} | {steps:.0f} | "
-                     f"{fmt(est, 4)} | {fmt(est / peer)} |")
+              "engines).", ""]
+    steps = {(w["n"], w["engine"]): s2 / (result["rate"] * w["dt"]) for w in result["windows"]}
+    estimates = {key: w["setup_s"] + steps[key] / w["steps_per_s"]
+                 for w in result["windows"] for key in [(w["n"], w["engine"])]}
+    lines += markdown_table(
+        ["N", "engine", "dt", "steps/s", "us per particle-step", "setup s", "steps to s2", "est. s to s2",
+         "x LAMMPS"],
+        [[w["n"], w["engine"], f"{w['dt']:.4g}", fmt(w["steps_per_s"], 4), fmt(w["us_per_particle_step"]),
+          fmt(w["setup_s"]), f"{steps[(w['n'], w['engine'])]:.0f}", fmt(estimates[(w["n"], w["engine"])], 4),
+          fmt(estimates[(w["n"], w["engine"])] / estimates.get((w["n"], "lammps-brownian"), math.nan))]
+         for w in result["windows"]])
     return lines
 
 

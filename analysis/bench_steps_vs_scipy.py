@@ -79,7 +79,7 @@ from analysis.lib import benchmark_report
 from analysis.lib.machine import resident_kib
 from analysis.lib.paths import default_output
 from analysis.lib.scipy_baseline import BaselineRelaxer
-from analysis.lib.tables import fmt
+from analysis.lib.tables import fmt, markdown_table
 from analysis.lib.timing import mean_ms
 from mdwrinkle.config.schema import ModelParameters, NoiseParameters, ProtocolParameters, SystemParameters
 from mdwrinkle.model import reference
@@ -421,19 +421,31 @@ def _platform_comparison(cases: list[Case], kicks: list[dict]) -> list[str]:
     """Markdown lines: time on CPU over time on Reference, per N, for steps and kicks."""
     if not any(c.method == "openmm-CPU" for c in cases):
         return []
-    lines = ["", "## OpenMM CPU against Reference", "",
-             "Time on CPU divided by time on Reference (> 1: Reference is faster).", "",
-             "| N | consecutive steps (median over regimes and deltas) | kick relaxation (median over regimes) |",
-             "|---|---|---|"]
-    for n in sorted({c.n for c in cases}):
-        def ratio(values):
-            ref = [v for m, v in values if m == "openmm-Reference"]
-            cpu = [v for m, v in values if m == "openmm-CPU"]
-            return float(np.median(cpu) / np.median(ref)) if ref and cpu else math.nan
-        steps = ratio([(c.method, c.median_ms) for c in cases if c.n == n and not c.error])
-        kick = ratio([(k["method"], k["seconds"]) for k in kicks if k["n"] == n and not k["error"]])
-        lines.append(f"| {n} | {fmt(steps)} | {fmt(kick)} |")
-    return lines
+
+    def ratio(values):
+        ref = [v for m, v in values if m == "openmm-Reference"]
+        cpu = [v for m, v in values if m == "openmm-CPU"]
+        return float(np.median(cpu) / np.median(ref)) if ref and cpu else math.nan
+
+    rows = [[n, fmt(ratio([(c.method, c.median_ms) for c in cases if c.n == n and not c.error])),
+             fmt(ratio([(k["method"], k["seconds"]) for k in kicks if k["n"] == n and not k["error"]]))]
+            for n in sorted({c.n for c in cases})]
+    return ["", "## OpenMM CPU against Reference", "",
+            "Time on CPU divided by time on Reference (> 1: Reference is faster).", ""] + markdown_table(
+        ["N", "consecutive steps (median over regimes and deltas)", "kick relaxation (median over regimes)"], rows)
+
+
+def _case_row(c: Case, tolerance: float, baseline: dict) -> list[str]:
+    """A row of the consecutive-steps table."""
+    head = [c.n, f"{c.regime} ({c.strain:g})", f"{c.delta:g}", c.method]
+    if c.error:
+        return head + [f"failed: {c.error[:90]}"] + [""] * 6
+    ratio = baseline.get((c.n, c.regime, c.delta), math.nan) / c.median_ms
+    converged = "" if c.worst_rms <= tolerance * (1 + 1e-9) else " (above tol)"
+    return head + [fmt(1e3 / c.median_ms),
+                   f"{fmt(c.median_ms)} ({fmt(min(c.ms_per_step))}-{fmt(max(c.ms_per_step))})",
+                   fmt(c.evaluations_per_step), fmt(c.calls_per_step), f"{fmt(c.worst_rms)}{converged}",
+                   fmt(c.worst_max), fmt(ratio)]
 
 
 def markdown_lines(results: dict) -> list[str]:
@@ -448,67 +460,50 @@ def markdown_lines(results: dict) -> list[str]:
         f"Start: circular equilibrium + one kick of RMS {NoiseParameters().kick_amplitude:g} relaxed by the "
         f"method, history forgotten; repeats: {results['repeats']} (median, range).", "",
         "## Consecutive shrink steps", "",
-        "| N | regime (s) | delta | method | steps/s | ms/step (range) | evals/step | minimizer calls/step "
-        f"| worst RMS | worst max | x {BASELINE} |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     cases = [Case(**c) for c in results["cases"]]
     baseline = {(c.n, c.regime, c.delta): c.median_ms for c in cases if c.method == BASELINE and not c.error}
-    for c in cases:
-        if c.error:
-            lines.append(f"| {c.n} | {c.regime} ({c.strain:g}) | {c.delta:g} | {c.method} | failed: "
-                         f"{c.error[:90]} | | | | | | |")
-            continue
-        ratio = baseline.get((c.n, c.regime, c.delta), math.nan) / c.median_ms
-        converged = "" if c.worst_rms <= tol * (1 + 1e-9) else " (above tol)"
-        lines.append(
-            f"| {c.n} | {c.regime} ({c.strain:g}) | {c.delta:g} | {c.method} | {fmt(1e3 / c.median_ms)} "
-            f"| {fmt(c.median_ms)} ({fmt(min(c.ms_per_step))}-{fmt(max(c.ms_per_step))}) "
-            f"| {fmt(c.evaluations_per_step)} | {fmt(c.calls_per_step)} | {fmt(c.worst_rms)}{converged} "
-            f"| {fmt(c.worst_max)} | {fmt(ratio)} |")
+    lines += markdown_table(
+        ["N", "regime (s)", "delta", "method", "steps/s", "ms/step (range)", "evals/step", "minimizer calls/step",
+         "worst RMS", "worst max", f"x {BASELINE}"], [_case_row(c, tol, baseline) for c in cases])
     lines += ["", f"{len(cases)} cases; steps per case: "
               + ", ".join(f"N = {n}: {s}" for n, s in results["steps"].items())
               + f" (fewer where the strain would come within {ONSET_MARGIN} of s_c).", "",
               "## Relaxing one kick (the start of every case)", "",
               f"Median of up to {results['repeats']} repeats (one where the first took over "
-              f"{results['kick_repeat_limit']:g} s).", "",
-              "| N | regime | method | seconds | force evaluations | final RMS |", "|---|---|---|---|---|---|"]
-    for k in results["kicks"]:
-        status = f" ({k['error'][:80]})" if k["error"] else ""
-        lines.append(f"| {k['n']} | {k['regime']} | {k['method']} | {fmt(k['seconds'])} "
-                     f"| {fmt(k['evaluations'], 5)} | {fmt(k['rms'])}{status} |")
+              f"{results['kick_repeat_limit']:g} s).", ""]
+    lines += markdown_table(
+        ["N", "regime", "method", "seconds", "force evaluations", "final RMS"],
+        [[k["n"], k["regime"], k["method"], fmt(k["seconds"]), fmt(k["evaluations"], 5),
+          fmt(k["rms"]) + (f" ({k['error'][:80]})" if k["error"] else "")] for k in results["kicks"]])
     lines += _platform_comparison(cases, results["kicks"])
     if results["scaling"]:
         lines += ["", "## Cost per step against N", "",
-                  "Least-squares exponent b of ms/step ~ N^b over the sizes measured.", "",
-                  "| method, regime, delta | b |", "|---|---|"]
-        lines += [f"| {k} | {v:.2f} |" for k, v in results["scaling"].items()]
+                  "Least-squares exponent b of ms/step ~ N^b over the sizes measured.", ""]
+        lines += markdown_table(["method, regime, delta", "b"], [[k, f"{v:.2f}"] for k, v in results["scaling"].items()])
     parts = list(PROFILE_PARTS) + ["rest"]
     lines += ["", "## Where the OpenMM loop's time goes (cProfile, Reference)", "",
               "Share of the profiled time (cumulative) per part; then the cost of one OpenMM force "
-              "evaluation (`getState`), one NumPy force evaluation and one `set_a2`.", "",
-              "| N | what | ms | " + " | ".join(parts) + " | OpenMM forces (ms) | NumPy forces (ms) | set_a2 (ms) |",
-              "|---|---|---|" + "---|" * len(parts) + "---|---|---|"]
-    for n, p in results["profile"].items():
-        for label in ("steps", "kick"):
-            shares = p[label]["shares"]
-            lines.append(f"| {n} | {'per step (far, 1e-5)' if label == 'steps' else 'one kick'} "
-                         f"| {fmt(p[label]['ms_per_step'])} | "
-                         + " | ".join(f"{shares.get(part, 0.0):.0%}" for part in parts)
-                         + f" | {fmt(p['openmm_force_ms'])} | {fmt(p['numpy_force_ms'])} | {fmt(p['set_a2_ms'])} |")
+              "evaluation (`getState`), one NumPy force evaluation and one `set_a2`.", ""]
+    lines += markdown_table(
+        ["N", "what", "ms", *parts, "OpenMM forces (ms)", "NumPy forces (ms)", "set_a2 (ms)"],
+        [[n, "per step (far, 1e-5)" if label == "steps" else "one kick", fmt(p[label]["ms_per_step"]),
+          *(f"{p[label]['shares'].get(part, 0.0):.0%}" for part in parts),
+          fmt(p["openmm_force_ms"]), fmt(p["numpy_force_ms"]), fmt(p["set_a2_ms"])]
+         for n, p in results["profile"].items() for label in ("steps", "kick")])
     mem = results["memory"]
     first, last = mem["samples"][0][1], mem["samples"][-1][1]
     lines += ["", "## Memory (OpenMM loop, Reference, N = 200)", "",
               f"{mem['steps']} steps of delta = {mem['delta']:.3g} from s = 0.02 to 0.07, a kick every 1000 steps, "
               f"{mem['seconds']:.1f} s: resident set {first / 1024:.1f} MiB after step 1, "
-              f"{last / 1024:.1f} MiB at the end ({last - first:+.0f} KiB).", "",
-              "| step | RSS (MiB) |", "|---|---|"]
-    lines += [f"| {k} | {v / 1024:.2f} |" for k, v in mem["samples"]]
+              f"{last / 1024:.1f} MiB at the end ({last - first:+.0f} KiB).", ""]
+    lines += markdown_table(["step", "RSS (MiB)"], [[k, f"{v / 1024:.2f}"] for k, v in mem["samples"]])
     if results.get("floor"):
-        lines += ["", "## Lowest RMS force OpenMM's L-BFGS reaches (Reference, asked for 1e-12)", "",
-                  "| N | after 1, 2 calls | automatic tolerance of the run |", "|---|---|---|"]
-        lines += [f"| {f['n']} | {', '.join(fmt(r) for r in f['rms_after_calls'])} "
-                  f"| {fmt(f['automatic_tolerance'])} |" for f in results["floor"]]
+        lines += ["", "## Lowest RMS force OpenMM's L-BFGS reaches (Reference, asked for 1e-12)", ""]
+        lines += markdown_table(
+            ["N", "after 1, 2 calls", "automatic tolerance of the run"],
+            [[f["n"], ", ".join(fmt(r) for r in f["rms_after_calls"]), fmt(f["automatic_tolerance"])]
+             for f in results["floor"]])
     return lines
 
 

@@ -37,7 +37,7 @@ from analysis.lib import benchmark_report
 from analysis.lib import quasistatic_engines as qs_engines
 from analysis.lib.lammps import lammps_available
 from analysis.lib.paths import default_output
-from analysis.lib.tables import fmt
+from analysis.lib.tables import fmt, markdown_table
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.theory.stability import linear_onset
 
@@ -198,14 +198,11 @@ def markdown_lines(result: dict) -> list[str]:
              "Whole-run steps per second (estimated from the replayed steps) and, in brackets, the ratio "
              "to the faster LAMMPS loop:", ""]
     engines = list(dict.fromkeys(e for size in result["sizes"] for e in size["engines"]))
-    lines += ["| N | steps (circle, kick, post-onset) | " + " | ".join(engines) + " |",
-              "|---|---|" + "---|" * len(engines)]
-    for size in result["sizes"]:
-        peer = best_lammps(size)
-        cells = [(f"{size['engines'][e]['steps_per_s']:.4g} ({fmt(size['engines'][e]['steps_per_s'] / peer)})"
-                  if e in size["engines"] else "-") for e in engines]
-        counts = ", ".join(str(size["counts"][c]) for c in CATEGORIES)
-        lines.append(f"| {size['n']} | {counts} | " + " | ".join(cells) + " |")
+    lines += markdown_table(
+        ["N", "steps (circle, kick, post-onset)", *engines],
+        [[size["n"], ", ".join(str(size["counts"][c]) for c in CATEGORIES),
+          *((f"{size['engines'][e]['steps_per_s']:.4g} ({fmt(size['engines'][e]['steps_per_s'] / best_lammps(size))})"
+             if e in size["engines"] else "-") for e in engines)] for size in result["sizes"]])
     lines.append("")
     for size in result["sizes"]:
         counts = size["counts"]
@@ -215,34 +212,33 @@ def markdown_lines(result: dict) -> list[str]:
                   f"Path (Newton, all steps): relaxation {size['path_relax_s']:.3g} s "
                   f"({size['steps'] / size['path_relax_s']:.4g} steps/s), wall with the event checks "
                   f"{size['path_wall_s']:.3g} s; worst RMS {size['path_worst_rms']:.3g}; mean ms by category "
-                  + ", ".join(f"{c} {v:.3g}" for c, v in size["path_category_ms"].items()) + ".", "",
-                  "| engine | category | steps in run | replayed | mean ms | max ms | worst RMS | "
-                  "other minimum | whole run s (est.) | steps/s | x best LAMMPS steps/s |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  + ", ".join(f"{c} {v:.3g}" for c, v in size["path_category_ms"].items()) + ".", ""]
         peer = best_lammps(size)
+        rows = []
         for engine, data in size["engines"].items():
             for i, (category, v) in enumerate(data["categories"].items()):
-                whole = (f"{data['estimated_s']:.3g} | {data['steps_per_s']:.4g} | "
-                         f"{fmt(data['steps_per_s'] / peer)}") if i == 0 else " | | "
+                whole = ([f"{data['estimated_s']:.3g}", f"{data['steps_per_s']:.4g}",
+                          fmt(data["steps_per_s"] / peer)] if i == 0 else ["", "", ""])
                 errors = f" ({len(v['errors'])} failed)" if v["errors"] else ""
-                lines.append(f"| {engine} | {category} | {counts[category]} | {v['sampled']}{errors} | "
-                             f"{v['mean_ms']:.3g} | {v['max_ms']:.3g} | {v['worst_rms']:.3g} | "
-                             f"{v['other_minimum']} | {whole} |")
+                rows.append([engine, category, counts[category], f"{v['sampled']}{errors}", f"{v['mean_ms']:.3g}",
+                             f"{v['max_ms']:.3g}", f"{v['worst_rms']:.3g}", v["other_minimum"], *whole])
+        lines += markdown_table(
+            ["engine", "category", "steps in run", "replayed", "mean ms", "max ms", "worst RMS", "other minimum",
+             "whole run s (est.)", "steps/s", "x best LAMMPS steps/s"], rows)
         lines.append("")
         lp = size.get("lbfgs_path")
         if lp:
             lines += [f"Post-onset before/after on the same states (N = {size['n']}): the schedule run by the "
                       f"L-BFGS relaxer (first generation {lp['first_generation']}, chains crossed at s = "
                       f"{lp['crossed']}, worst RMS {lp['worst_rms']:.3g}); its {lp['steps']} post-onset steps as "
-                      "it ran them, and replayed from its states:", "",
-                      "| engine | mean ms/step | median | max | worst RMS | other minimum (of which lower energy) |",
-                      "|---|---|---|---|---|---|",
-                      f"| lbfgs (its own run) | {np.mean(lp['lbfgs_ms']):.4g} | {np.median(lp['lbfgs_ms']):.4g} | "
-                      f"{np.max(lp['lbfgs_ms']):.4g} | {lp['worst_rms']:.3g} | - |"]
-            for engine, r in lp["replays"].items():
-                lines.append(f"| {engine} | {np.mean(r['ms']):.4g} | {np.median(r['ms']):.4g} | "
-                             f"{np.max(r['ms']):.4g} | {r['worst_rms']:.3g} | {r['other_minimum']} "
-                             f"({r['lower_energy']}) |")
+                      "it ran them, and replayed from its states:", ""]
+            rows = [["lbfgs (its own run)", f"{np.mean(lp['lbfgs_ms']):.4g}", f"{np.median(lp['lbfgs_ms']):.4g}",
+                     f"{np.max(lp['lbfgs_ms']):.4g}", f"{lp['worst_rms']:.3g}", "-"]]
+            rows += [[engine, f"{np.mean(r['ms']):.4g}", f"{np.median(r['ms']):.4g}", f"{np.max(r['ms']):.4g}",
+                      f"{r['worst_rms']:.3g}", f"{r['other_minimum']} ({r['lower_energy']})"]
+                     for engine, r in lp["replays"].items()]
+            lines += markdown_table(
+                ["engine", "mean ms/step", "median", "max", "worst RMS", "other minimum (of which lower energy)"], rows)
             lines.append("")
     return lines
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import common, plotting, readings
 from mdwrinkle.runner.summary import RunSummary
 from mdwrinkle.plots import draw_rings
 
@@ -50,13 +50,13 @@ def setups(args):
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
     clock = common.Clock("analysis.defects_vs_delta", args)
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
     ring_fig, ring_axes = plt.subplots(len(setups(args)), 2, figsize=(7, 3.5 * len(setups(args))),
                                        squeeze=False)
     lines, estimate = [], 0.0
     for k, (variant, J, deltas, protocol, model) in enumerate(setups(args)):
-        base = common.base_system(variant, protocol=protocol, model={"J": J, **model})
+        base = readings.base_system(variant, protocol=protocol, model={"J": J, **model})
         rows = common.run(f"delta_{variant}_J{J:g}_{common.mode_name(args)}", base,
                           [{"protocol.delta": d} for d in deltas], args)
         estimate += common.estimate_full(rows[:1], 1, 1e-5, 1)
@@ -98,8 +98,8 @@ def main(argv=None) -> int:
         ax.legend(fontsize=6)
     fig.tight_layout()
     ring_fig.tight_layout()
-    common.save(fig, "defects_vs_delta.png", args)
-    common.save(ring_fig, "defects_rings.png", args)
+    plotting.save(fig, "defects_vs_delta.png", args)
+    plotting.save(ring_fig, "defects_rings.png", args)
     text = "\n".join(lines)
     print(text)
     (common.OUTPUT / "defects_table.txt").write_text(text + "\n")

@@ -40,7 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import common, paths, plotting
+from analysis.lib.tables import fmt_spec
 from mdwrinkle.model.geometry import split_chains
 from mdwrinkle.config.schema import load_system
 from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE, defect_measure, local_mode_number, radial_displacement
@@ -55,7 +56,7 @@ PROTOCOL = {"max_strain": 0.35, "report_every": 1, "trajectory_every": 50,
 
 def setups(args):
     """(base system, rates, seeds) of the mode."""
-    base = load_system(common.ROOT / "mdwrinkle" / "systems" / "default.toml")
+    base = load_system(paths.ROOT / "mdwrinkle" / "systems" / "default.toml")
     if args.tiny:  # N = 60 with the base lattice spacing (R0 = 15 * 60 / 200)
         base = base.replace(model={"N": 60, "R0": 4.5}, protocol={**PROTOCOL, "max_strain": 0.3})
         return base, [3e-4, 3e-3], [0]
@@ -95,13 +96,14 @@ def measures(row: dict) -> dict:
 
 
 def fmt(value, spec: str) -> str:
-    return "None" if value is None or (isinstance(value, float) and np.isnan(value)) else format(value, spec)
+    """``value`` in ``spec``, ``None`` where there is none (None or NaN)."""
+    return fmt_spec(value, spec, missing="None")
 
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
     clock = common.Clock("analysis.defects_vs_rate", args)
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     base, rates, seeds = setups(args)
     points = [{"protocol.rate": r, "noise.seed": s} for r in rates for s in seeds]
     rows = common.run(f"rate_defects_{common.mode_name(args)}", base, points, args)
@@ -194,7 +196,7 @@ def main(argv=None) -> int:
     for ax in axes[1]:
         ax.legend(fontsize=7)
     fig.tight_layout()
-    common.save(fig, "defects_vs_rate.png", args)
+    plotting.save(fig, "defects_vs_rate.png", args)
     clock.done(None)
     return 0
 

@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import shutil
 
-from analysis.lib import common
-from analysis.lib import fig5_sweeps
+from analysis.lib import common, fig5_sweeps, plotting, readings
 from mdwrinkle.plots import plot_run
 
 CHOSEN = {"literal": [1.0], "bond_stiff_soft": [0.1, 1.0]}
@@ -29,10 +28,10 @@ def main(argv=None) -> int:
     estimate = 0.0
     for variant, J_values, protocol, model in fig5_sweeps.setups(args):
         wanted = [J for J in J_values if args.tiny or J in CHOSEN.get(variant, [])]
-        base = common.base_system(variant, protocol=protocol, model=model)
+        base = readings.base_system(variant, protocol=protocol, model=model)
         rows = common.run(fig5_sweeps.sweep_name(variant, protocol, common.mode_name(args)), base,
                           [{"model.J": J} for J in J_values if J in wanted], args)
-        estimate += common.estimate_full(rows, len(wanted), common.PAPER_DELTA, args.workers)
+        estimate += common.estimate_full(rows, len(wanted), readings.PAPER_DELTA, args.workers)
         for row in rows:
             paths = plot_run(row["folder"])
             rings = next(p for p in paths if p.name == "rings.png")
@@ -41,9 +40,9 @@ def main(argv=None) -> int:
             shutil.copy(rings, common.OUTPUT / name)
             print(f"wrote {common.OUTPUT / name} (from {rings})")
             if args.update_figures and rings.stat().st_size < 200_000:
-                common.FIGURES.mkdir(parents=True, exist_ok=True)
-                shutil.copy(rings, common.FIGURES / name)
-                print(f"updated {common.FIGURES / name}")
+                plotting.FIGURES.mkdir(parents=True, exist_ok=True)
+                shutil.copy(rings, plotting.FIGURES / name)
+                print(f"updated {plotting.FIGURES / name}")
     clock.done(estimate, " (delta = 1e-5, upper bound)")
     return 0
 

@@ -43,6 +43,7 @@ import numpy as np
 
 from analysis.lib.localization import localization
 from analysis.lib.paths import default_output
+from analysis.lib.tables import markdown_table
 from mdwrinkle.config.schema import default_system
 from mdwrinkle.runner.shrink_run import run_shrink
 
@@ -108,15 +109,15 @@ def _event(e: dict | None) -> str:
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| extra terms | rate | first generation | second generation | breakdown | end (pr / spread) | verdict | wall |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for r in rows:
-        m = r["measures"]
-        lines.append(f"| {r['extra']} | {r['rate']:g} | {_event(m['first_generation'])} | "
-                     f"{_event(m['second_generation'])} | {_event(m['breakdown'])} | "
-                     f"{m['final_strain']:.4f} ({m['end']['pr']:.2f} / {m['end']['spread']:.2f}) | "
-                     f"{m['verdict']} | {r['seconds']:.0f} s |")
-    return "\n".join(lines)
+    """The systems' events and verdicts, a markdown table."""
+    return "\n".join(markdown_table(
+        ["extra terms", "rate", "first generation", "second generation", "breakdown", "end (pr / spread)",
+         "verdict", "wall"],
+        [[r["extra"], f"{r['rate']:g}", _event(r["measures"]["first_generation"]),
+          _event(r["measures"]["second_generation"]), _event(r["measures"]["breakdown"]),
+          f"{r['measures']['final_strain']:.4f} ({r['measures']['end']['pr']:.2f} / "
+          f"{r['measures']['end']['spread']:.2f})", r["measures"]["verdict"], f"{r['seconds']:.0f} s"]
+         for r in rows]))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,7 +3,7 @@
 For the literal model (systems/fig5.toml: bending "neighbor", equation's V
 pairing, N = 200, a3 = 0.3, R0 = 15, V = 50, 2, 30) and for a variant that
 does give finite-mode wrinkles ("bond_stiff_soft": bending "bond",
-V1 = V2 = 50, V3 = 1; see analysis/lib/common.py), each J is a shrink run
+V1 = V2 = 50, V3 = 1; see analysis/lib/readings.py), each J is a shrink run
 (mdwrinkle.sweep, cached in analysis/output/sweeps/); beside the simulated
 first onset the linear-stability onset s_c(J) is drawn as a line.
 
@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import common, plotting, readings
 from analysis.lib.fig5_sweeps import setups, sweep_name
+from analysis.lib.fits import fit_power
 from mdwrinkle.runner.summary import RunSummary
 from mdwrinkle.theory.stability import linear_onset
 
@@ -43,15 +44,15 @@ def growing_eigenvalue(row: dict) -> float | None:
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
     clock = common.Clock("analysis.fig5", args)
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     cases = setups(args)
     fig, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4.8), squeeze=False)
     table, estimate, fits = [], 0.0, []
     for ax, (variant, J_values, protocol, model) in zip(axes[0], cases):
-        base = common.base_system(variant, protocol=protocol, model=model)
+        base = readings.base_system(variant, protocol=protocol, model=model)
         rows = common.run(sweep_name(variant, protocol, common.mode_name(args)), base,
                           [{"model.J": J} for J in J_values], args)
-        estimate += common.estimate_full(rows, 13, common.PAPER_DELTA, args.workers)
+        estimate += common.estimate_full(rows, 13, readings.PAPER_DELTA, args.workers)
         for r in rows:
             table.append({"variant": variant, "J": r["point"]["model.J"], **{
                 k: r[k] for k in ("first_strain", "first_mode", "first_growing_mode",
@@ -79,11 +80,11 @@ def main(argv=None) -> int:
                             xytext=(3, -10), textcoords="offset points")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        common.plain_ticks(ax)
+        plotting.plain_ticks(ax)
         ax.set_xlabel("bending constant J")
         ax.set_ylabel(r"strain $\Delta a_2 / a_2^0$ at the event")
         m = base.model
-        ax.set_title(common.reading_title(variant, m) + f"; quasi-static, $\\delta$ = {base.protocol.delta:g}",
+        ax.set_title(readings.reading_title(variant, m) + f"; quasi-static, $\\delta$ = {base.protocol.delta:g}",
                      fontsize=8)
         ax.legend(fontsize=7, loc="upper left")
         n_second = int(np.isfinite(second).sum())
@@ -92,14 +93,14 @@ def main(argv=None) -> int:
         s_c = np.array([np.nan if r["linear_onset_strain"] is None else r["linear_onset_strain"] for r in rows])
         for label, values in (("first onset s1", first), ("linear s_c", s_c)):
             ok = np.isfinite(values)
-            beta, err, _ = common.fit_power(J[ok], values[ok])
+            beta, err, _ = fit_power(J[ok], values[ok])
             fits.append(f"{variant}: {label} ~ J^beta: beta = {beta:.3f} +- {err:.3f} over "
                         f"{int(ok.sum())} J values" if ok.sum() >= 2 else f"{variant}: {label}: fewer than 2 values")
             print(fits[-1])
     fig.suptitle("Onsets against J, cf. Fig. 5 (its values are not in the paper's text: none drawn). "
                  "Labels: n = mode of the relaxed state / mode that grew", fontsize=8, color="0.3")
     fig.tight_layout()
-    common.save(fig, "fig5.png", args)
+    plotting.save(fig, "fig5.png", args)
     out = common.OUTPUT / "fig5_table.csv"
     with out.open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(table[0]))

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import common, paths, plotting, readings
 from mdwrinkle.config.schema import load_system
 
 
@@ -36,8 +36,8 @@ QUICK_DELTA = 5e-4
 
 
 def setups(args):
-    root = common.ROOT / "systems"
-    P = dict(common.QUICK_PROTOCOL)
+    root = paths.ROOT / "systems"
+    P = dict(readings.QUICK_PROTOCOL)
     if args.tiny:
         s = load_system(root / "fig5_inset.toml").replace(
             model={"N": 24, "R0": 3.0, "V3": 1.0}, protocol={**P, "max_strain": 0.025})
@@ -61,7 +61,7 @@ def pick(strains, target, before):
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
     clock = common.Clock("analysis.fig5_inset", args)
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     cases = setups(args)
     fig, axes = plt.subplots(1, len(cases), figsize=(6 * len(cases), 4.2), squeeze=False)
     estimate = 0.0
@@ -92,11 +92,11 @@ def main(argv=None) -> int:
             ax.axvline(r["linear_mode"], color="0.5", ls=":", label=f"linear stability $n_c$ = {r['linear_mode']}")
         m = system.model
         if m.N == 600 and m.J == 0.5:  # the paper's inset: N = 600, J = 0.5
-            ax.axvline(common.PAPER_INSET_MODE, color="black", ls="--", lw=1,
-                       label=f"paper's inset: first-generation peak n $\\approx$ {common.PAPER_INSET_MODE}")
+            ax.axvline(readings.PAPER_INSET_MODE, color="black", ls="--", lw=1,
+                       label=f"paper's inset: first-generation peak n $\\approx$ {readings.PAPER_INSET_MODE}")
         reading = "literal" if m.bending == "neighbor" else "bond_stiff_soft"
         second = "none" if r["second_strain"] is None else f"s = {r['second_strain']}"
-        ax.set_title(common.reading_title(reading, m).replace("both chains stiff, soft rungs", "both chains stiff")
+        ax.set_title(readings.reading_title(reading, m).replace("both chains stiff, soft rungs", "both chains stiff")
                      + f", J = {m.J:g}\nquasi-static, $\\delta$ = {delta:g}; first generation s = {r['first_strain']}, "
                      f"n = {r['first_mode']} (mode that grew {r['first_growing_mode']}); second: {second}",
                      fontsize=7.5)
@@ -104,7 +104,7 @@ def main(argv=None) -> int:
         ax.set_ylabel("power of the outer chain's radial displacement")
         ax.legend(fontsize=7)
     fig.tight_layout()
-    common.save(fig, "fig5_inset.png", args)
+    plotting.save(fig, "fig5_inset.png", args)
     clock.done(estimate, " (delta = 1e-5, upper bound)")
     return 0
 

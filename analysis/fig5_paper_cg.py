@@ -42,7 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import common, fits, paths, plotting
+from analysis.lib.tables import fmt_spec
 from mdwrinkle.config.schema import load_system
 from mdwrinkle.runner.summary import RunSummary
 
@@ -52,9 +53,9 @@ PROMINENCE = {"detector": "prominence"}
 
 def setups(args):
     """[(name, base system, points)]: sweeps of (J or nothing) x ftol x delta."""
-    default = load_system(common.ROOT / "systems" / "paper_cg.toml").replace(
+    default = load_system(paths.ROOT / "systems" / "paper_cg.toml").replace(
         protocol={"max_strain": 0.3}, events=PROMINENCE)
-    inset = load_system(common.ROOT / "systems" / "fig5_inset_finite_mode.toml").replace(
+    inset = load_system(paths.ROOT / "systems" / "fig5_inset_finite_mode.toml").replace(
         protocol={"kind": "paper_cg", "max_strain": 0.3, "report_every": 100,
                   "trajectory_every": 1000, "checkpoint_every": 2000},
         noise={"symmetry_breaking": "auto"}, events=PROMINENCE)
@@ -124,7 +125,8 @@ def peak_power_ratio(later: dict | None, earlier: dict | None) -> float | None:
 
 
 def fmt(value, spec) -> str:
-    return "-" if value is None else format(value, spec)
+    """``value`` in ``spec``, ``-`` where there is none (None or NaN)."""
+    return fmt_spec(value, spec)
 
 
 TABLE_HEADER = ("J       N    ftol    delta   s_c     n_c  s1      n1   s1_amp  n1a  s2      n2   "
@@ -150,7 +152,7 @@ def exponents(rows: list[dict]) -> list[str]:
         for name in ("s1", "s2"):
             pts = [(r["J"], r[name]) for r in group if r[name]]
             if len(pts) >= 2:
-                beta, err, _ = common.fit_power(*zip(*pts))
+                beta, err, _ = fits.fit_power(*zip(*pts))
                 parts.append(f"{name} ~ J^{beta:.3f} +- {err:.3f} ({len(pts)} J)")
             else:
                 parts.append(f"{name}: {len(pts)} point(s), no fit")
@@ -160,7 +162,7 @@ def exponents(rows: list[dict]) -> list[str]:
 
 def inset_figure(r: dict, args):
     """The spectra just before and just after the event of ``r["ratio_of"]``, on a log scale."""
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     event = RunSummary.read(r["folder"]).events[r["ratio_of"]]
     fig, ax = plt.subplots(figsize=(6, 4))
     after = np.array(event["spectrum_after"])
@@ -176,11 +178,11 @@ def inset_figure(r: dict, args):
                  f"peak power ratio {fmt(ratio, '.2e')}", fontsize=8)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    common.save(fig, "fig5_paper_cg_inset.png", args)
+    plotting.save(fig, "fig5_paper_cg_inset.png", args)
 
 
 def onsets_figure(rows: list[dict], args):
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for (ftol, delta), marker in zip(sorted({(r["ftol"], r["delta"]) for r in rows}), "osd^v<>p"):
         group = sorted((r for r in rows if (r["ftol"], r["delta"]) == (ftol, delta)), key=lambda r: r["J"])
@@ -199,7 +201,7 @@ def onsets_figure(rows: list[dict], args):
     ax.set_title("paper_cg (NR frprmn/linmin), prominence detector; black: breakdown", fontsize=8)
     ax.legend(fontsize=6)
     fig.tight_layout()
-    common.save(fig, "fig5_paper_cg.png", args)
+    plotting.save(fig, "fig5_paper_cg.png", args)
 
 
 def main(argv=None) -> int:

@@ -17,7 +17,7 @@ rings, events of mdwrinkle.detect.events), the second generation where any, the
 breakdown, the quasi-static linear onset ``s_c(J)`` of
 :func:`mdwrinkle.theory.stability.linear_onset` (the zero-rate limit), and the
 first-generation mode beside ``n_c(J)``.  Fits ``s = A J^beta`` (log-log
-least squares, beta +- its standard error; analysis/lib/common.py) per rate, over
+least squares, beta +- its standard error; analysis/lib/fits.py) per rate, over
 all J and over the J whose first-generation mode is off the lattice limit
 (``n < 0.45 N``).  The paper (section "Second Generation Wrinkling", Fig. 5):
 both onsets follow "very similar quasi-power laws" in J.
@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import common, fits, plotting, readings
 from analysis.lib.rate_onset import (LATTICE_FRACTION, MAX_STRAIN_CAP, READING_TITLES, base_system,
                                      dispersion_table, point_max_strain, setups)
 from mdwrinkle.config.schema import SystemParameters
@@ -65,7 +65,7 @@ def fit_line(label: str, J, s) -> str:
     ok = np.isfinite(s)
     if ok.sum() < 3:
         return f"{label}: fewer than 3 points ({int(ok.sum())}), no fit"
-    beta, err, A = common.fit_power(J[ok], s[ok])
+    beta, err, A = fits.fit_power(J[ok], s[ok])
     return (f"{label}: s = {A:.4g} J^beta, beta = {beta:.4f} +- {err:.4f} "
             f"({int(ok.sum())} points, J {J[ok].min():g} .. {J[ok].max():g})")
 
@@ -151,13 +151,13 @@ def draw_reading(ax, bx, base, reading, table, lines) -> None:
     first_rate = [t for t in table if t["rate"] == reading["rates"][0] and t["first_mode"] is not None]
     if first_rate:
         anchor = max(first_rate, key=lambda t: t["J"])
-        common.paper_slope(bx, J_all, (anchor["J"], anchor["first_mode"]), -common.PAPER_WAVELENGTH_EXPONENT,
+        plotting.paper_slope(bx, J_all, (anchor["J"], anchor["first_mode"]), -readings.PAPER_WAVELENGTH_EXPONENT,
                            "paper: $\\lambda \\propto J^{1/2}$, i.e. $n \\propto J^{-1/2}$ (law only)")
     for axis in (ax, bx):
         axis.set_xscale("log")
         axis.set_yscale("log")
         axis.set_xlabel("bending constant J")
-        common.plain_ticks(axis)
+        plotting.plain_ticks(axis)
     ax.set_ylabel(r"strain $s = 1 - a_2/a_2^0$ at the event")
     bx.set_ylabel("mode n at the event")
     title = READING_TITLES[tag] + f": N = {N}, a3 = {m.a3:g}, V1, V2, V3 = {m.V1:g}, {m.V2:g}, {m.V3:g}"
@@ -172,10 +172,10 @@ def draw_reading(ax, bx, base, reading, table, lines) -> None:
     from matplotlib.lines import Line2D
 
     s_c = Line2D([], [], color="0.4", label="quasi-static limit: linear $s_c$")
-    common.key_legend(ax, rates, events, extra=[s_c], fontsize=7, loc="upper left")
+    plotting.key_legend(ax, rates, events, extra=[s_c], fontsize=7, loc="upper left")
     n_c = Line2D([], [], color="0.4", label="quasi-static limit: linear $n_c$")
     lattice = Line2D([], [], color="0.7", ls=":", label="lattice limit N/2")
-    common.key_legend(bx, rates, {k: v for k, v in events.items() if not k.startswith("breakdown")},
+    plotting.key_legend(bx, rates, {k: v for k, v in events.items() if not k.startswith("breakdown")},
                       extra=[n_c, lattice] + [line for line in bx.get_lines() if line.get_label().startswith("paper")],
                       fontsize=7, loc="upper right")
 
@@ -184,7 +184,7 @@ def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
     clock = common.Clock("analysis.fig5_rate", args)
     readings = setups(args)
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     fig, axes = plt.subplots(len(readings), 2, figsize=(11.5, 4.8 * len(readings)), squeeze=False)
     table, lines = [], [f"fig5_rate ({common.mode_name(args)}): fits s = A J^beta (+- stderr)"]
     for (ax, bx), reading in zip(axes, readings):
@@ -204,7 +204,7 @@ def main(argv=None) -> int:
     fits.write_text("\n".join(lines) + "\n")
     print(f"wrote {fits}")
     fig.tight_layout()
-    common.save(fig, "fig5_rate.png", args)
+    plotting.save(fig, "fig5_rate.png", args)
     clock.done(None)
     return 0
 

@@ -46,6 +46,7 @@ import numpy as np
 from analysis.lib.finite_rate_engines import (AMPLITUDE, MODEL, RATE, TEMPERATURE, make_engine, model_for,
                                               run_events)
 from analysis.lib.paths import default_output
+from analysis.lib.tables import markdown_table
 
 OUTPUT = default_output()
 
@@ -162,25 +163,21 @@ def markdown(table: list[dict], command: str, seeds, reference) -> str:
         f"|d s1|, |d sE| <= {STRAIN_TOLERANCE} and |d n1|, |d nE| <= the reference's seed range "
         "(at least 1).",
         "",
-        "| scheme | dt | J every | steps | wall s/run | s1 | n1 | s2 | n2 | sE (sd) | nE | kind "
-        "| d s1 | d n1 | d sE +- se | d nE | failures | equal accuracy |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "",
     ]
 
     def d(v, digits):
         return "-" if v is None else f"{v:+.{digits}f}"
 
-    for e in table:
-        lines.append(
-            f"| {e['scheme']} | {e['dt']:g} | {e['jacobian_every']} | {e['steps']:.0f} | "
-            f"{e['wall_s']:.2f} | {_fmt(e['first_strain'], 4)} | {_fmt(e['first_mode'], 1)} | "
-            f"{_fmt(e['second_strain'], 4)} | {_fmt(e['second_mode'], 1)} | "
-            f"{_fmt(e['end_strain'], 4)} ({_sd(e['end_strain_std'])}) | "
-            f"{_fmt(e['end_mode'], 1)} | {', '.join(e['end_kinds'])} | "
-            f"{d(e['d_first_strain'], 4)} | {d(e['d_first_mode'], 1)} | "
-            f"{d(e['d_end_strain'], 4)}{_se(e.get('d_end_strain_se'))}{' (bias)' if e['end_bias'] else ''} | "
-            f"{d(e['d_end_mode'], 1)} | {e['failures']} | "
-            f"{'yes' if e['equal_accuracy'] else 'no'} |")
+    lines += markdown_table(
+        ["scheme", "dt", "J every", "steps", "wall s/run", "s1", "n1", "s2", "n2", "sE (sd)", "nE", "kind",
+         "d s1", "d n1", "d sE +- se", "d nE", "failures", "equal accuracy"],
+        [[e["scheme"], f"{e['dt']:g}", e["jacobian_every"], f"{e['steps']:.0f}", f"{e['wall_s']:.2f}",
+          _fmt(e["first_strain"], 4), _fmt(e["first_mode"], 1), _fmt(e["second_strain"], 4),
+          _fmt(e["second_mode"], 1), f"{_fmt(e['end_strain'], 4)} ({_sd(e['end_strain_std'])})",
+          _fmt(e["end_mode"], 1), ", ".join(e["end_kinds"]), d(e["d_first_strain"], 4), d(e["d_first_mode"], 1),
+          f"{d(e['d_end_strain'], 4)}{_se(e.get('d_end_strain_se'))}{' (bias)' if e['end_bias'] else ''}",
+          d(e["d_end_mode"], 1), e["failures"], "yes" if e["equal_accuracy"] else "no"] for e in table])
     good = [e for e in table if e["equal_accuracy"] and e["scheme"] == "implicit"]
     clean = [e for e in good if not e["end_bias"]]
     lines += ["", "d sE: difference +- its standard error (seed scatter of both means); (bias): "

@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import common, paths, plotting, readings
 from mdwrinkle.config.schema import load_system
 from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE
 from mdwrinkle.theory.stability import linear_onset
@@ -62,7 +62,7 @@ FIXED_DT = 0.25
 
 def setups(args):
     """(base system, rates, chosen rate)."""
-    base = load_system(common.ROOT / "systems" / "fig5_inset_finite_mode.toml")
+    base = load_system(paths.ROOT / "systems" / "fig5_inset_finite_mode.toml")
     protocol = {"kind": "finite_rate", "scheme": "auto", "dt": FIXED_DT, "delta": 2.5e-4,
                 "max_strain": 0.36, "report_every": 1, "trajectory_every": 100,
                 "checkpoint_every": 400}
@@ -116,7 +116,7 @@ def short(strain) -> str:
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
     clock = common.Clock("analysis.inset_rate", args)
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     base, rates, chosen_rate = setups(args)
     m = base.model
     prediction = linear_onset(m, base.protocol.max_strain)
@@ -160,8 +160,8 @@ def main(argv=None) -> int:
         if prediction.mode is not None:
             ax.axvline(prediction.mode, color="0.5", ls=":", label=f"linear stability $n_c$ = {prediction.mode}")
         if m.N == 600 and m.J == 0.5:  # the paper's inset system
-            ax.axvline(common.PAPER_INSET_MODE, color="k", ls="--", lw=0.8,
-                       label=f"paper's inset: first-generation peak n $\\approx$ {common.PAPER_INSET_MODE}")
+            ax.axvline(readings.PAPER_INSET_MODE, color="k", ls="--", lw=0.8,
+                       label=f"paper's inset: first-generation peak n $\\approx$ {readings.PAPER_INSET_MODE}")
         ax.set_title(f"rate {rate:g}{' (chosen)' if rate == chosen_rate else ''}: first gen. "
                      f"s = {short(row['first_strain'])}, n = {row['first_mode']}\nsecond gen.: "
                      f"{short(row['second_strain'])}, breakdown: {short(row['breakdown_strain'])}",
@@ -185,7 +185,7 @@ def main(argv=None) -> int:
     print(text)
     common.OUTPUT.mkdir(parents=True, exist_ok=True)
     (common.OUTPUT / "inset_rate.txt").write_text(text + "\n")
-    common.save(fig, "inset_rate.png", args)
+    plotting.save(fig, "inset_rate.png", args)
     clock.done(None)
     return 0
 

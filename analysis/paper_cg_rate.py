@@ -44,7 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import common, fits, paths, plotting, readings
+from analysis.lib.tables import fmt_spec
 from mdwrinkle.model import reference
 from mdwrinkle.model.geometry import ring, seeded_noise
 from mdwrinkle.config.schema import load_system
@@ -57,7 +58,7 @@ from mdwrinkle.theory.stability import circular_equilibrium, linear_onset
 GROWTH = 30.0
 
 #: The paper's shrink step.
-PAPER_DELTA = common.PAPER_DELTA
+PAPER_DELTA = readings.PAPER_DELTA
 
 #: Strain of the circle the per-step CG cost is measured on (below s_c = 0.089).
 CIRCLE_STRAIN = 0.05
@@ -68,7 +69,7 @@ CIRCLE_STEPS = 20
 
 def setups(args):
     """(base, cg points, finite rates, deltas of the circle cost, ftols of the circle cost)."""
-    base = load_system(common.ROOT / "mdwrinkle" / "systems" / "default.toml")
+    base = load_system(paths.ROOT / "mdwrinkle" / "systems" / "default.toml")
     protocol = {"max_strain": 0.2, "report_every": 1, "trajectory_every": 100,
                 "checkpoint_every": 200}
     noise = {"symmetry_breaking": "initial"}
@@ -150,13 +151,14 @@ def equivalent_rate(rates, values, target) -> float | None:
 
 
 def fmt(value, spec=".4f") -> str:
-    return "None" if value is None else format(value, spec)
+    """``value`` in ``spec``, ``None`` where there is none (None or NaN)."""
+    return fmt_spec(value, spec, missing="None")
 
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
     clock = common.Clock("analysis.paper_cg_rate", args)
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     base, cg_points, rates, deltas, ftols = setups(args)
     m = base.model
     prediction = linear_onset(m, base.protocol.max_strain)
@@ -179,7 +181,7 @@ def main(argv=None) -> int:
         its = [cost[ftol, d][0] for d in deltas]
         secs = [cost[ftol, d][1] / max(cost[ftol, d][0], 1) for d in deltas]
         if min(its) > 0:
-            beta, err, amp = common.fit_power(deltas, its)
+            beta, err, amp = fits.fit_power(deltas, its)
             at = max(1.0, amp * PAPER_DELTA ** beta)  # a CG call does at least one iteration
         else:
             beta, err, at = float("nan"), float("nan"), 0.0
@@ -284,13 +286,13 @@ def main(argv=None) -> int:
     ax.set_ylabel("growth-onset strain")
     ax.legend(fontsize=6)
     for axis in (axes[0], ax):
-        common.plain_ticks(axis)
+        plotting.plain_ticks(axis)
     axes[0].set_xlabel("shrink step delta")
     axes[1].set_xlabel("strain s")
     fig.suptitle("the paper's conjugate-gradient loop (Numerical Recipes' frprmn rule) against finite rates: "
                  "default system (bond normals, V1, V2, V3 = 50, 2, 1, J = 0.01)", fontsize=8)
     fig.tight_layout()
-    common.save(fig, "paper_cg_rate.png", args)
+    plotting.save(fig, "paper_cg_rate.png", args)
     clock.done(None)
     return 0
 

@@ -2,7 +2,7 @@
 
 Measured on the literal Fig. 5 system (systems/fig5.toml: N = 200, J = 0.5,
 "neighbor", V = 50, 2, 30) with the protocol of the sweeps
-(``common.QUICK_PROTOCOL``, platform Reference) at delta = 1e-5.  "run" is
+(``readings.QUICK_PROTOCOL``, platform Reference) at delta = 1e-5.  "run" is
 ``ShrinkRun.run`` (mdwrinkle.runner.shrink_run): the relaxer's starting guesses, OpenMM
 L-BFGS where they are not converged, the kicks, events and observables.
 
@@ -56,7 +56,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import common, readings
 from mdwrinkle import sweep
 from mdwrinkle.model.geometry import initial_positions, ring, seeded_noise, split_chains
 from mdwrinkle.config.schema import SystemParameters
@@ -96,8 +96,8 @@ def post_onset_source(output: Path) -> Path | None:
 
 
 def paper_system(variant: str = "literal", J: float = 0.5) -> SystemParameters:
-    """The sweeps' system of a reading at delta = 1e-5 (``common.base_system``)."""
-    return common.base_system(variant, protocol={"delta": common.PAPER_DELTA, "max_strain": 0.2},
+    """The sweeps' system of a reading at delta = 1e-5 (``readings.base_system``)."""
+    return readings.base_system(variant, protocol={"delta": readings.PAPER_DELTA, "max_strain": 0.2},
                               model={"J": J})
 
 
@@ -292,8 +292,8 @@ def full_sweep_steps(margin: dict[str, tuple[float, float]]) -> dict[str, tuple[
             s_c = linear_onset(paper_system(variant, J).model, max_strain=max_strain).onset_strain
             onset = max_strain if s_c is None else min(max_strain, s_c + lag)
             end = min(max_strain, onset + post)
-            circular += int(math.ceil(onset / common.PAPER_DELTA))
-            after += int(math.ceil((end - onset) / common.PAPER_DELTA))
+            circular += int(math.ceil(onset / readings.PAPER_DELTA))
+            after += int(math.ceil((end - onset) / readings.PAPER_DELTA))
         steps[variant] = (circular, after)
     return steps
 

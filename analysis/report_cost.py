@@ -130,7 +130,7 @@ def breakdown(system: SystemParameters) -> None:
     for label, seconds in sorted(spent.items(), key=lambda item: -item[1]):
         print(f"  {label:32s} {seconds:.3f} s  {100 * seconds / stepping:5.1f} %")
     rest = total - stepping - sum(spent.values())
-    print(f"  {'the rest (the loop, the profiler)':32s} {rest:.3f} s  {100 * rest / stepping:5.1f} %")
+    print(f"  {'the rest (loop, profiler)':32s} {rest:.3f} s  {100 * rest / stepping:5.1f} %")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
+from analysis.lib.tables import markdown_table
 from mdwrinkle.theory import stability
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.plots.stability import plot_dispersion, plot_onset_map
@@ -139,38 +140,37 @@ def timings() -> dict:
 
 
 def markdown(table: dict) -> str:
-    lines = ["| case | N | J | bending | pairing (V1 outer/V2 inner) | s_c (max 0.2) | "
-             "s_c (max 0.99) | n_c | softest 3<=n<N/2 at s=0.2 |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for row in table["onsets"]:
-        lines.append("| {case} | {N} | {J:g} | {bending} | {pairing} ({V1:g}/{V2:g}) | {s02} | "
-                     "{s099} | {mode} | {softest} |".format(**row))
-    lines += ["", "| bending | pairing | N | V3 | J grid | J with onset (< 0.99) | n_c exponent | "
-              "n_c exponent (n_c < N/2) | s_c exponent |", "|---|---|---|---|---|---|---|---|---|"]
-    for row in table["fits"]:
-        def fmt(key):
-            return f"{row[key]:.3f}" if key in row else "-"
-        js = row["J_with_onset"]
-        span = f"{min(js):.3g} .. {max(js):.3g} ({len(js)})" if js else "none"
-        lines.append(f"| {row['bending']} | {row['pairing']} | {row['N']} | {row['V3']:g} | "
-                     f"{row['grid']} | {span} | "
-                     f"{fmt('n_c_exponent')} | {fmt('n_c_exponent_below_zigzag')} | "
-                     f"{fmt('s_c_exponent')} |")
-    lines += ["", "| bending | J | FD step / R0 | max block error | s_c(FD) - s_c |",
-              "|---|---|---|---|---|"]
-    for row in table["fd_steps"]:
-        lines.append(f"| {row['bending']} | {row['J']:g} | {row['step']:g} | "
-                     f"{row['block_error']:.2e} | {row['onset_error']:.2e} |")
-    lines += ["", "| bending | pairing | N | onset below | largest J with an onset |",
-              "|---|---|---|---|---|"]
-    lines += [f"| {r['bending']} | {r['pairing']} | {r['N']} | {r['max_strain']:g} | "
-              f"{r['J_max']:.4g} |" for r in table["thresholds"]]
-    lines += ["", "| bending | N | J | n_c | eigenvector / outer radial "
-              "(outer r, outer t, inner r, inner t) |", "|---|---|---|---|---|"]
-    lines += [f"| {r['bending']} | {r['N']} | {r['J']:g} | {r['mode']} | "
-              f"{', '.join(r['v_over_outer_radial'])} |" for r in table["shapes"]]
-    lines += ["", "| timing | seconds |", "|---|---|"]
-    lines += [f"| {k} | {v:.3f} |" for k, v in table["timings"].items()]
+    """The report: onsets, fits, finite-difference checks, thresholds, shapes, timings."""
+    def fmt(row, key):
+        return f"{row[key]:.3f}" if key in row else "-"
+
+    def span(js):
+        return f"{min(js):.3g} .. {max(js):.3g} ({len(js)})" if js else "none"
+
+    lines = markdown_table(
+        ["case", "N", "J", "bending", "pairing (V1 outer/V2 inner)", "s_c (max 0.2)", "s_c (max 0.99)", "n_c",
+         "softest 3<=n<N/2 at s=0.2"],
+        [[r["case"], r["N"], f"{r['J']:g}", r["bending"], f"{r['pairing']} ({r['V1']:g}/{r['V2']:g})",
+          r["s02"], r["s099"], r["mode"], r["softest"]] for r in table["onsets"]])
+    lines += [""] + markdown_table(
+        ["bending", "pairing", "N", "V3", "J grid", "J with onset (< 0.99)", "n_c exponent",
+         "n_c exponent (n_c < N/2)", "s_c exponent"],
+        [[r["bending"], r["pairing"], r["N"], f"{r['V3']:g}", r["grid"], span(r["J_with_onset"]),
+          fmt(r, "n_c_exponent"), fmt(r, "n_c_exponent_below_zigzag"), fmt(r, "s_c_exponent")]
+         for r in table["fits"]])
+    lines += [""] + markdown_table(
+        ["bending", "J", "FD step / R0", "max block error", "s_c(FD) - s_c"],
+        [[r["bending"], f"{r['J']:g}", f"{r['step']:g}", f"{r['block_error']:.2e}", f"{r['onset_error']:.2e}"]
+         for r in table["fd_steps"]])
+    lines += [""] + markdown_table(
+        ["bending", "pairing", "N", "onset below", "largest J with an onset"],
+        [[r["bending"], r["pairing"], r["N"], f"{r['max_strain']:g}", f"{r['J_max']:.4g}"]
+         for r in table["thresholds"]])
+    lines += [""] + markdown_table(
+        ["bending", "N", "J", "n_c", "eigenvector / outer radial (outer r, outer t, inner r, inner t)"],
+        [[r["bending"], r["N"], f"{r['J']:g}", r["mode"], ", ".join(r["v_over_outer_radial"])]
+         for r in table["shapes"]])
+    lines += [""] + markdown_table(["timing", "seconds"], [[k, f"{v:.3f}"] for k, v in table["timings"].items()])
     return "\n".join(lines) + "\n"
 
 

@@ -29,6 +29,7 @@ import time
 import numpy as np
 
 from analysis.lib import common
+from analysis.lib.fits import fit_power
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.theory.stability import linear_onset
 
@@ -121,8 +122,8 @@ def J_scan(J_values, out) -> None:
         head = f"{bending} {V1:g}/{V2:g}/{V3:g}"
         if len(finite) >= 3:
             J, s, n = map(np.array, zip(*finite))
-            beta, beta_err, _ = common.fit_power(J, n)
-            gamma, gamma_err, _ = common.fit_power(J, s)
+            beta, beta_err, _ = fit_power(J, n)
+            gamma, gamma_err, _ = fit_power(J, s)
             fits = (f"beta = {beta:.3f} +- {beta_err:.3f}, gamma = {gamma:.3f} +- {gamma_err:.3f} "
                     f"(J = {J.min():.3g} .. {J.max():.3g}, n_c = {n.max()} .. {n.min()})")
         else:

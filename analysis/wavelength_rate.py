@@ -24,7 +24,7 @@ For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
 * ``n_c`` at ``s_c``, the quasi-static linear onset
   (:func:`mdwrinkle.theory.stability.linear_onset`).
 
-Fits ``lambda = A J^beta`` (beta +- its standard error, analysis/lib/common.py)
+Fits ``lambda = A J^beta`` (beta +- its standard error, analysis/lib/fits.py)
 of each, over all J and over the J with ``n1 < N/4`` (wavelength at least 4
 lattice spacings).  The right panel gives the exponent that the linear-growth
 prediction alone (:func:`rate_onset.predicted_onset`) gives at each rate,
@@ -47,8 +47,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from analysis.lib import common
-from analysis.lib import rate_onset
+from analysis.lib import common, fits, plotting, rate_onset, readings
 from mdwrinkle.detect.events import OnsetCriteria
 from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset, with_J
 
@@ -109,7 +108,7 @@ def fit_text(label, J, lam) -> tuple[str, float, float]:
     ok = np.isfinite(lam)
     if ok.sum() < 3:
         return f"{label}: fewer than 3 points ({int(ok.sum())}), no fit", math.nan, math.nan
-    beta, err, A = common.fit_power(J[ok], lam[ok])
+    beta, err, A = fits.fit_power(J[ok], lam[ok])
     return (f"{label}: lambda = {A:.4g} J^beta, beta = {beta:.4f} +- {err:.4f} "
             f"({int(ok.sum())} points, J {J[ok].min():g} .. {J[ok].max():g})", beta, err)
 
@@ -185,7 +184,7 @@ def main(argv=None) -> int:
     J_all = np.array(setup["J"])
     lines.append(fit_text("quasi-static n_c at s_c", J_all,
                           [t["lambda_c"] for t in table if t["rate"] == setup["rates"][0]])[0])
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 4.3))
     lam_c = np.array([t["lambda_c"] for t in table if t["rate"] == setup["rates"][0]])
     ax.plot(J_all, lam_c, "-", color="0.4")
@@ -233,14 +232,14 @@ def main(argv=None) -> int:
     print(f"wrote {fits}")
 
     ref = np.array([J_all.min(), J_all.max()])
-    for slope, style, name in ((common.PAPER_WAVELENGTH_EXPONENT, "--", "paper: $\\lambda \\propto J^{1/2}$ (law only)"),
+    for slope, style, name in ((readings.PAPER_WAVELENGTH_EXPONENT, "--", "paper: $\\lambda \\propto J^{1/2}$ (law only)"),
                                (0.25, ":", "Winkler foundation: $J^{1/4}$")):
         ax.plot(ref, lam_c[0] * 0.8 * (ref / ref[0]) ** slope, style, color="k", lw=0.8, label=name)
     ax.axhline(2 * math.pi * circular_equilibrium(base.model, 0.0)[0] / (N / 2), color="0.7",
                ls="-.", lw=0.8, label="lattice limit (n = N/2, s = 0)")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    common.plain_ticks(ax)
+    plotting.plain_ticks(ax)
     ax.set_xlabel("bending constant J")
     ax.set_ylabel(r"wavelength $\lambda = 2\pi R_1 / n$")
     ax.set_title(f"first generation at a finite rate: default system's springs (bond normals),\n"
@@ -251,7 +250,7 @@ def main(argv=None) -> int:
     extra += [line for line in ax.get_lines() if line.get_label() and not line.get_label().startswith("_")]
     kinds = {label: {"marker": marker[0], "ls": "-" if marker.endswith("-") else "none",
                      "mfc": "black" if marker.endswith("-") else "none"} for _, marker, label in MODE_KINDS}
-    common.key_legend(ax, {f"rate {rate:g}": f"C{k}" for k, rate in enumerate(setup["rates"])}, kinds,
+    plotting.key_legend(ax, {f"rate {rate:g}": f"C{k}" for k, rate in enumerate(setup["rates"])}, kinds,
                       extra=extra, fontsize=6.5, ncol=2)
     r, b, e = (np.array(v, float) for v in zip(*theory))
     ok = np.isfinite(b)
@@ -263,7 +262,7 @@ def main(argv=None) -> int:
             bx.errorbar([rate], [beta], yerr=[err], fmt="o", color=f"C{k}",
                         label=f"simulated, rate {rate:g}")
     bx.set_xlim(min(setup["theory_rates"]) / 2, max(setup["theory_rates"]) * 2)
-    for slope, style, name in ((common.PAPER_WAVELENGTH_EXPONENT, "--", "paper: 1/2"), (0.25, ":", "Winkler: 1/4")):
+    for slope, style, name in ((readings.PAPER_WAVELENGTH_EXPONENT, "--", "paper: 1/2"), (0.25, ":", "Winkler: 1/4")):
         bx.axhline(slope, ls=style, color="k", lw=0.8, label=name)
     bx.set_xscale("log")
     bx.set_xlabel("rate (strain per unit time)")
@@ -271,7 +270,7 @@ def main(argv=None) -> int:
     bx.set_title(f"exponent against rate (n < {OFF_LATTICE:g} N)", fontsize=9)
     bx.legend(fontsize=7)
     fig.tight_layout()
-    common.save(fig, "wavelength_rate.png", args)
+    plotting.save(fig, "wavelength_rate.png", args)
     clock.done(None)
     return 0
 

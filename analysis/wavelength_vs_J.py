@@ -26,8 +26,7 @@ import math
 
 import numpy as np
 
-from analysis.lib import common
-from analysis.lib import fig5_sweeps
+from analysis.lib import common, fig5_sweeps, fits, plotting, readings
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.theory.stability import circular_equilibrium, linear_onset
 
@@ -39,10 +38,10 @@ def wavelength(model: ModelParameters, strain: float, n: int) -> float:
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
     clock = common.Clock("analysis.wavelength_vs_J", args)
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     setups = fig5_sweeps.setups(args)
     variant, J_values, protocol, model = setups[-1]  # the finite-mode variant (tiny: literal)
-    base = common.base_system(variant, protocol=protocol, model=model)
+    base = readings.base_system(variant, protocol=protocol, model=model)
     rows = common.run(fig5_sweeps.sweep_name(variant, protocol, common.mode_name(args)), base,
                       [{"model.J": J} for J in J_values], args)
     fig, ax = plt.subplots(figsize=(7, 5.2))
@@ -68,7 +67,7 @@ def main(argv=None) -> int:
         if args.tiny and name != variant:
             continue
         pts = []
-        reading = base.to_dict()["model"] if args.tiny else common.base_system(name).to_dict()["model"]
+        reading = base.to_dict()["model"] if args.tiny else readings.base_system(name).to_dict()["model"]
         for J in np.geomspace(1e-3, 10, 9 if args.tiny else 25):
             p = linear_onset(ModelParameters(**{**reading, "J": J}), max_strain=0.99)
             if p.mode is not None and 2 <= p.mode < half:
@@ -82,12 +81,12 @@ def main(argv=None) -> int:
             lines.append(f"{label}: no finite mode")
             continue
         J, lam, n = map(np.array, zip(*pts))
-        beta, err, _ = common.fit_power(J, lam)
+        beta, err, _ = fits.fit_power(J, lam)
         lines.append(f"{label}: beta = {beta:.3f} +- {err:.3f} over J = {J.min():.3g} .. {J.max():.3g}"
                      f" ({len(J)} points, n = {int(n.max())} .. {int(n.min())})")
         if "dense" in label:
             reading = label.split(", ")[1].split(" (")[0]
-            ax.plot(J, lam, "-", lw=1, label=f"linear stability $n_c$, {common.READING_NAMES[reading]}: "
+            ax.plot(J, lam, "-", lw=1, label=f"linear stability $n_c$, {readings.READING_NAMES[reading]}: "
                     f"$\\beta$={beta:.2f}")
         else:
             ax.plot(J, lam, next(markers), ms=7, mfc="none",
@@ -95,7 +94,7 @@ def main(argv=None) -> int:
     finite = [pt for pts in series.values() for pt in pts]
     if finite:
         J_ref, lam_ref, _ = max(finite, key=lambda pt: pt[0])
-        common.paper_slope(ax, [1e-3, 10], (J_ref, lam_ref), common.PAPER_WAVELENGTH_EXPONENT,
+        plotting.paper_slope(ax, [1e-3, 10], (J_ref, lam_ref), readings.PAPER_WAVELENGTH_EXPONENT,
                            "paper: $\\lambda \\propto J^{1/2}$ (its text gives the law, no points)")
         for power, style, name in ((1 / 3, "--", "Eq. (lambda), inextensible strip"),
                                    (0.25, "-.", "Winkler foundation")):
@@ -103,19 +102,19 @@ def main(argv=None) -> int:
                     lw=0.8, label=f"$J^{{{power:.2g}}}$: {name}")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    common.plain_ticks(ax)
+    plotting.plain_ticks(ax)
     ax.set_xlabel("bending constant J")
     ax.set_ylabel(r"wavelength $\lambda = 2\pi R_1/n$")
     m = base.model
-    ax.set_title("simulated: " + common.reading_title(variant, m)
+    ax.set_title("simulated: " + readings.reading_title(variant, m)
                  + f"\nquasi-static, $\\delta$ = {base.protocol.delta:g}", fontsize=8)
     ax.legend(fontsize=6.5, loc="lower right")
     fig.tight_layout()
-    common.save(fig, "wavelength_vs_J.png", args)
+    plotting.save(fig, "wavelength_vs_J.png", args)
     text = "\n".join(lines)
     print(text)
     (common.OUTPUT / "wavelength_fits.txt").write_text(text + "\n")
-    clock.done(common.estimate_full(rows, 13, common.PAPER_DELTA, args.workers),
+    clock.done(common.estimate_full(rows, 13, readings.PAPER_DELTA, args.workers),
                " (the variant's sweep of analysis.fig5; shared)")
     return 0
 

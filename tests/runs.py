@@ -9,6 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+#: A safety net only (a hung process), never what decides a test: seconds.
+SAFETY_NET_S = 3600
+
 
 def write_system(system, path: Path) -> Path:
     """``system`` as a TOML system file at ``path``."""
@@ -27,7 +30,7 @@ def kill_after_first_checkpoint(system, folder: Path, tmp_path: Path, wait: floa
                "--quiet", "--no-plots"]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     checkpoint = folder / "checkpoint.npz"
-    deadline = time.time() + 120
+    deadline = time.time() + SAFETY_NET_S
     while not checkpoint.exists() and time.time() < deadline:
         time.sleep(0.02)
     time.sleep(wait)
@@ -45,9 +48,6 @@ ROOT = Path(__file__).resolve().parent.parent
 ANALYSIS = ROOT / "analysis"
 if str(ROOT) not in sys.path:  # ``import analysis`` in the tests, under any pytest runner
     sys.path.insert(0, str(ROOT))
-
-#: A safety net only (a hung script), never what decides a test: seconds.
-SAFETY_NET_S = 3600
 
 
 def committed_files() -> dict[str, tuple[int, int]]:

@@ -37,17 +37,17 @@ def test_committed_figures_are_rewritten_only_with_update_figures(tmp_path, monk
     written only with --update-figures, which --tiny refuses."""
     from matplotlib.figure import Figure
 
-    from analysis.lib import common
+    from analysis.lib import common, plotting
 
     monkeypatch.setattr(common, "OUTPUT", common.OUTPUT)  # parse_args sets it; restored after
-    monkeypatch.setattr(common, "FIGURES", tmp_path / "figures")
+    monkeypatch.setattr(plotting, "FIGURES", tmp_path / "figures")
     out = tmp_path / "out"
     args = common.parser("test").parse_args(["--quick", "--out", str(out)])
     assert common.OUTPUT == out
-    common.save(Figure(), "plain.png", args)
+    plotting.save(Figure(), "plain.png", args)
     assert (out / "plain.png").is_file() and not (tmp_path / "figures").exists()
     args = common.parser("test").parse_args(["--quick", "--out", str(out), "--update-figures"])
-    common.save(Figure(), "updated.png", args)
+    plotting.save(Figure(), "updated.png", args)
     assert (out / "updated.png").is_file() and (tmp_path / "figures" / "updated.png").is_file()
     with pytest.raises(SystemExit):
         common.parser("test").parse_args(["--tiny", "--update-figures"])

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import readings
 
 
 #: The model of the tiny mode (the tests): 24 particles per chain.
@@ -26,8 +26,8 @@ def setups(args):
                 ("bond_stiff_soft", [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0],
                  {"delta": 5e-4, "max_strain": 0.3}, {})]
     J = [float(j) for j in np.geomspace(0.01, 10, 13)]
-    return [("literal", J, {"delta": common.PAPER_DELTA, "max_strain": 0.2}, {}),
-            ("bond_stiff_soft", J, {"delta": common.PAPER_DELTA, "max_strain": 0.3}, {})]
+    return [("literal", J, {"delta": readings.PAPER_DELTA, "max_strain": 0.2}, {}),
+            ("bond_stiff_soft", J, {"delta": readings.PAPER_DELTA, "max_strain": 0.3}, {})]
 
 
 def sweep_name(variant: str, protocol: dict, mode: str) -> str:

@@ -5,10 +5,12 @@ A *part* is a function (a method of a class, a module's function); its key is
 the one :mod:`pstats` uses, ``(file, first line, name)`` of its code.  cProfile
 records, for every function, its own time by direct caller; :func:`exclusive_times`
 hands each function's own time up the call graph to the innermost part above
-it, splitting a function called from several places in proportion to the time
-each caller spent in it (the rule of gprof: a function's callers are assumed to
-cost alike per call).  Time under no part is left out; the caller of
-:func:`exclusive_times` compares the sum with the profiled total.
+it.  A function's own time is split among its callers exactly (cProfile keeps it
+by caller); further up, the time a function spent in the functions it called is
+split among its own callers in proportion to what each caller's calls spent in
+callees (the rule of gprof, one level at a time: exact where a function's
+callees cost alike from every caller).  Time under no part is left out; the
+caller of :func:`exclusive_times` compares the sum with the profiled total.
 """
 
 from __future__ import annotations
@@ -46,19 +48,22 @@ def exclusive_times(stats: dict, parts: dict[Key, str]) -> dict[str, float]:
     enclosing: dict[Key, dict[str, float]] = {}
 
     def fractions(key: Key) -> dict[str, float]:
-        """Fractions of ``key``'s time under each innermost part (gprof's rule)."""
+        """Fractions of the time ``key`` spent in its callees under each innermost part: by the
+        callee time (cumulative less own) of each caller's calls of ``key``."""
         if key in parts:
             return {parts[key]: 1.0}
         if key in enclosing:
             return enclosing[key]
         enclosing[key] = {}  # a cycle: its time counts once, on the first path
         callers = stats[key][4] if key in stats else {}
-        total = sum(numbers[3] for numbers in callers.values())
+        weights = {caller: max(numbers[3] - numbers[2], 0.0) for caller, numbers in callers.items()
+                   if caller in stats}
+        total = sum(weights.values())
         found: collections.Counter = collections.Counter()
-        for caller, numbers in callers.items():
-            if total > 0 and caller in stats:
+        for caller, weight in weights.items():
+            if total > 0:
                 for label, fraction in fractions(caller).items():
-                    found[label] += fraction * numbers[3] / total
+                    found[label] += fraction * weight / total
         enclosing[key] = dict(found)
         return enclosing[key]
 

@@ -15,14 +15,14 @@ import math
 
 import numpy as np
 
-from analysis.lib import common
+from analysis.lib import paths
 from mdwrinkle.config.schema import ModelParameters, SystemParameters, load_system
 from mdwrinkle.detect.events import OnsetCriteria
 from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE
 from mdwrinkle.theory.stability import dispersion, mode_eigenvalues
 
 #: The system every reading starts from: the packaged default.
-SYSTEM = common.ROOT / "mdwrinkle" / "systems" / "default.toml"
+SYSTEM = paths.ROOT / "mdwrinkle" / "systems" / "default.toml"
 
 #: Amplitude each mode starts from in the linear-growth prediction (initial
 #: noise RMS 1e-6 per coordinate spread over ~N/2 modes); used only to place

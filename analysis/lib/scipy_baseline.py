@@ -1,4 +1,4 @@
-"""A hand-written relaxation loop on NumPy and SciPy: the baseline of ``analysis/benchmark.py``.
+"""A hand-written relaxation loop on NumPy and SciPy: the baseline of ``analysis.bench_steps_vs_scipy``.
 
 What a user without OpenMM would write for the shrink protocol of Eq. (sim):
 the vectorized NumPy energy and forces of :mod:`mdwrinkle.model.reference`
