@@ -256,7 +256,7 @@ def main(argv=None) -> int:
         {"command": command, "rows": rows, "table": table, "model": MODEL, "rate": RATE,
          "temperature": TEMPERATURE, "amplitude": AMPLITUDE}, indent=1))
     print(text)
-    print(f"finite_rate_schemes.py took {time.perf_counter() - began:.1f} s; "
+    print(f"analysis.finite_rate_schemes took {time.perf_counter() - began:.1f} s; "
           f"wrote {args.out / 'finite_rate_schemes.md'}")
     return 0
 

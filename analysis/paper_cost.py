@@ -374,7 +374,7 @@ def main(argv=None) -> int:
         f"{1 / post_s:.1f} steps/s after the onset{'' if post else ' (circular rate: not measured)'}; "
         f"CG {1 / cg_s:.0f} steps/s (circle only, minimizer only, one kick step every "
         f"{kick_every(system)}); measured on the literal system, applied to both readings")
-    out(f"paper_cost.py ({'quick' if args.quick else 'full'} mode) took {time.perf_counter() - started:.1f} s")
+    out(f"analysis.paper_cost ({'quick' if args.quick else 'full'} mode) took {time.perf_counter() - started:.1f} s")
     common.OUTPUT.mkdir(parents=True, exist_ok=True)
     path = common.OUTPUT / "paper_cost.txt"
     path.write_text("\n".join(lines) + "\n")
