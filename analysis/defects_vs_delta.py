@@ -14,8 +14,8 @@ The table also gives the Hessian eigenvalue of the growing mode
 it was computed at was stable, so that "growing mode" is only the softest
 stable mode.
 
-    .venv/bin/python analysis/defects_vs_delta.py --quick   # delta 1e-4 .. 5e-3 (literal: 5e-4 ..)
-    .venv/bin/python analysis/defects_vs_delta.py           # delta 1e-5 .. 1e-2
+    .venv/bin/python -m analysis.defects_vs_delta --quick   # delta 1e-4 .. 5e-3 (literal: 5e-4 ..)
+    .venv/bin/python -m analysis.defects_vs_delta           # delta 1e-5 .. 1e-2
 
 Writes analysis/output/defects_vs_delta.png, defects_rings.png, defects_table.txt.
 """
@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-import common
-from mdwrinkle.runner.summary import RunSummary  # noqa: E402
+from analysis.lib import common, plotting, readings
+from mdwrinkle.runner.summary import RunSummary
 from mdwrinkle.plots import draw_rings
 
 
@@ -49,14 +49,14 @@ def setups(args):
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("defects_vs_delta.py", args)
-    plt = common.pyplot()
+    clock = common.Clock("analysis.defects_vs_delta", args)
+    plt = plotting.pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
     ring_fig, ring_axes = plt.subplots(len(setups(args)), 2, figsize=(7, 3.5 * len(setups(args))),
                                        squeeze=False)
     lines, estimate = [], 0.0
     for k, (variant, J, deltas, protocol, model) in enumerate(setups(args)):
-        base = common.base_system(variant, protocol=protocol, model={"J": J, **model})
+        base = readings.base_system(variant, protocol=protocol, model={"J": J, **model})
         rows = common.run(f"delta_{variant}_J{J:g}_{common.mode_name(args)}", base,
                           [{"protocol.delta": d} for d in deltas], args)
         estimate += common.estimate_full(rows[:1], 1, 1e-5, 1)
@@ -98,8 +98,8 @@ def main(argv=None) -> int:
         ax.legend(fontsize=6)
     fig.tight_layout()
     ring_fig.tight_layout()
-    common.save(fig, "defects_vs_delta.png", args)
-    common.save(ring_fig, "defects_rings.png", args)
+    plotting.save(fig, "defects_vs_delta.png", args)
+    plotting.save(ring_fig, "defects_rings.png", args)
     text = "\n".join(lines)
     print(text)
     (common.OUTPUT / "defects_table.txt").write_text(text + "\n")

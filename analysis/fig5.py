@@ -3,12 +3,12 @@
 For the literal model (systems/fig5.toml: bending "neighbor", equation's V
 pairing, N = 200, a3 = 0.3, R0 = 15, V = 50, 2, 30) and for a variant that
 does give finite-mode wrinkles ("bond_stiff_soft": bending "bond",
-V1 = V2 = 50, V3 = 1; see analysis/common.py), each J is a shrink run
+V1 = V2 = 50, V3 = 1; see analysis/lib/readings.py), each J is a shrink run
 (mdwrinkle.sweep, cached in analysis/output/sweeps/); beside the simulated
 first onset the linear-stability onset s_c(J) is drawn as a line.
 
-    .venv/bin/python analysis/fig5.py --quick   # delta = 5e-4, 4 + 7 J values
-    .venv/bin/python analysis/fig5.py           # delta = 1e-5 (paper), 13 J values each
+    .venv/bin/python -m analysis.fig5 --quick   # delta = 5e-4, 4 + 7 J values
+    .venv/bin/python -m analysis.fig5           # delta = 1e-5 (paper), 13 J values each
 
 Writes OUTPUT/fig5.png, fig5_table.csv and fig5_fits.txt (power laws in J; ``--out``, default analysis/output/; the
 committed analysis/figures/fig5.png only with ``--update-figures``); the table's
@@ -22,25 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-import common
+from analysis.lib import common, plotting, readings
+from analysis.lib.fig5_sweeps import setups, sweep_name
+from analysis.lib.fits import fit_power
 from mdwrinkle.runner.summary import RunSummary
 from mdwrinkle.theory.stability import linear_onset
-
-TINY_MODEL = {"N": 24, "R0": 3.0, "V3": 1.0}
-
-
-def setups(args):
-    """[(variant, J values, protocol, model overrides)]."""
-    if args.tiny:
-        return [("literal", [0.1, 1.0], {"delta": 1e-3, "max_strain": 0.025}, TINY_MODEL)]
-    if args.quick:
-        return [("literal", [0.01, 0.1, 1.0, 10.0], {"delta": 5e-4, "max_strain": 0.2}, {}),
-                ("bond_stiff_soft", [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0],
-                 {"delta": 5e-4, "max_strain": 0.3}, {})]
-    J = [float(j) for j in np.geomspace(0.01, 10, 13)]
-    return [("literal", J, {"delta": common.PAPER_DELTA, "max_strain": 0.2}, {}),
-            ("bond_stiff_soft", J, {"delta": common.PAPER_DELTA, "max_strain": 0.3}, {})]
-
 
 def growing_eigenvalue(row: dict) -> float | None:
     """Hessian eigenvalue of the first generation's growing mode (summary.json), or None.
@@ -55,22 +41,18 @@ def growing_eigenvalue(row: dict) -> float | None:
     return event.get("growing_eigenvalue")
 
 
-def sweep_name(variant, protocol, mode):
-    return f"J_{variant}_{mode}"
-
-
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("fig5.py", args)
-    plt = common.pyplot()
+    clock = common.Clock("analysis.fig5", args)
+    plt = plotting.pyplot()
     cases = setups(args)
     fig, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4.8), squeeze=False)
     table, estimate, fits = [], 0.0, []
     for ax, (variant, J_values, protocol, model) in zip(axes[0], cases):
-        base = common.base_system(variant, protocol=protocol, model=model)
+        base = readings.base_system(variant, protocol=protocol, model=model)
         rows = common.run(sweep_name(variant, protocol, common.mode_name(args)), base,
                           [{"model.J": J} for J in J_values], args)
-        estimate += common.estimate_full(rows, 13, common.PAPER_DELTA, args.workers)
+        estimate += common.estimate_full(rows, 13, readings.PAPER_DELTA, args.workers)
         for r in rows:
             table.append({"variant": variant, "J": r["point"]["model.J"], **{
                 k: r[k] for k in ("first_strain", "first_mode", "first_growing_mode",
@@ -98,11 +80,11 @@ def main(argv=None) -> int:
                             xytext=(3, -10), textcoords="offset points")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        common.plain_ticks(ax)
+        plotting.plain_ticks(ax)
         ax.set_xlabel("bending constant J")
         ax.set_ylabel(r"strain $\Delta a_2 / a_2^0$ at the event")
         m = base.model
-        ax.set_title(common.reading_title(variant, m) + f"; quasi-static, $\\delta$ = {base.protocol.delta:g}",
+        ax.set_title(readings.reading_title(variant, m) + f"; quasi-static, $\\delta$ = {base.protocol.delta:g}",
                      fontsize=8)
         ax.legend(fontsize=7, loc="upper left")
         n_second = int(np.isfinite(second).sum())
@@ -111,14 +93,14 @@ def main(argv=None) -> int:
         s_c = np.array([np.nan if r["linear_onset_strain"] is None else r["linear_onset_strain"] for r in rows])
         for label, values in (("first onset s1", first), ("linear s_c", s_c)):
             ok = np.isfinite(values)
-            beta, err, _ = common.fit_power(J[ok], values[ok])
+            beta, err, _ = fit_power(J[ok], values[ok])
             fits.append(f"{variant}: {label} ~ J^beta: beta = {beta:.3f} +- {err:.3f} over "
                         f"{int(ok.sum())} J values" if ok.sum() >= 2 else f"{variant}: {label}: fewer than 2 values")
             print(fits[-1])
     fig.suptitle("Onsets against J, cf. Fig. 5 (its values are not in the paper's text: none drawn). "
                  "Labels: n = mode of the relaxed state / mode that grew", fontsize=8, color="0.3")
     fig.tight_layout()
-    common.save(fig, "fig5.png", args)
+    plotting.save(fig, "fig5.png", args)
     out = common.OUTPUT / "fig5_table.csv"
     with out.open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(table[0]))

@@ -2,7 +2,7 @@
 
 Measured on the literal Fig. 5 system (systems/fig5.toml: N = 200, J = 0.5,
 "neighbor", V = 50, 2, 30) with the protocol of the sweeps
-(``common.QUICK_PROTOCOL``, platform Reference) at delta = 1e-5.  "run" is
+(``readings.QUICK_PROTOCOL``, platform Reference) at delta = 1e-5.  "run" is
 ``ShrinkRun.run`` (mdwrinkle.runner.shrink_run): the relaxer's starting guesses, OpenMM
 L-BFGS where they are not converged, the kicks, events and observables.
 
@@ -37,8 +37,8 @@ at its circular rate only (not measured after the onset).
 
 Usage::
 
-    .venv/bin/python analysis/paper_cost.py --quick   # 500 + 500 + 300 run steps, 20 + 20 CG steps
-    .venv/bin/python analysis/paper_cost.py           # 2000 + 2000 + 1000 run steps, 100 + 100 CG steps
+    .venv/bin/python -m analysis.paper_cost --quick   # 500 + 500 + 300 run steps, 20 + 20 CG steps
+    .venv/bin/python -m analysis.paper_cost           # 2000 + 2000 + 1000 run steps, 100 + 100 CG steps
 
 Writes analysis/output/paper_cost.txt (the printed tables).  Timings are wall
 clock on whatever else the machine is running.
@@ -50,26 +50,21 @@ import csv
 import math
 import os
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-import common  # noqa: E402
-from mdwrinkle import sweep  # noqa: E402
-from mdwrinkle.model.geometry import initial_positions, ring, seeded_noise, split_chains  # noqa: E402
-from mdwrinkle.config.schema import SystemParameters  # noqa: E402
-from mdwrinkle.runner.shrink_run import ShrinkRun, kick_every  # noqa: E402
-from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance  # noqa: E402
-from mdwrinkle.model.reference import conjugate_gradient  # noqa: E402
-from mdwrinkle.detect.spectra import dominant_mode  # noqa: E402
-from mdwrinkle.theory.stability import circular_equilibrium, linear_onset  # noqa: E402
+from analysis.lib import common, readings
+from mdwrinkle import sweep
+from mdwrinkle.model.geometry import initial_positions, ring, seeded_noise, split_chains
+from mdwrinkle.config.schema import SystemParameters
+from mdwrinkle.runner.shrink_run import ShrinkRun, kick_every
+from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance
+from mdwrinkle.model.reference import conjugate_gradient
+from mdwrinkle.detect.spectra import dominant_mode
+from mdwrinkle.theory.stability import circular_equilibrium, linear_onset
 
 #: Strain steps left between the end of the near-onset run and s_c.
 ONSET_MARGIN_STEPS = 20
@@ -101,8 +96,8 @@ def post_onset_source(output: Path) -> Path | None:
 
 
 def paper_system(variant: str = "literal", J: float = 0.5) -> SystemParameters:
-    """The sweeps' system of a reading at delta = 1e-5 (``common.base_system``)."""
-    return common.base_system(variant, protocol={"delta": common.PAPER_DELTA, "max_strain": 0.2},
+    """The sweeps' system of a reading at delta = 1e-5 (``readings.base_system``)."""
+    return readings.base_system(variant, protocol={"delta": readings.PAPER_DELTA, "max_strain": 0.2},
                               model={"J": J})
 
 
@@ -297,8 +292,8 @@ def full_sweep_steps(margin: dict[str, tuple[float, float]]) -> dict[str, tuple[
             s_c = linear_onset(paper_system(variant, J).model, max_strain=max_strain).onset_strain
             onset = max_strain if s_c is None else min(max_strain, s_c + lag)
             end = min(max_strain, onset + post)
-            circular += int(math.ceil(onset / common.PAPER_DELTA))
-            after += int(math.ceil((end - onset) / common.PAPER_DELTA))
+            circular += int(math.ceil(onset / readings.PAPER_DELTA))
+            after += int(math.ceil((end - onset) / readings.PAPER_DELTA))
         steps[variant] = (circular, after)
     return steps
 
@@ -379,7 +374,7 @@ def main(argv=None) -> int:
         f"{1 / post_s:.1f} steps/s after the onset{'' if post else ' (circular rate: not measured)'}; "
         f"CG {1 / cg_s:.0f} steps/s (circle only, minimizer only, one kick step every "
         f"{kick_every(system)}); measured on the literal system, applied to both readings")
-    out(f"paper_cost.py ({'quick' if args.quick else 'full'} mode) took {time.perf_counter() - started:.1f} s")
+    out(f"analysis.paper_cost ({'quick' if args.quick else 'full'} mode) took {time.perf_counter() - started:.1f} s")
     common.OUTPUT.mkdir(parents=True, exist_ok=True)
     path = common.OUTPUT / "paper_cost.txt"
     path.write_text("\n".join(lines) + "\n")

@@ -1,11 +1,11 @@
-"""Wavelength of the first generation against J under the finite-rate shrink (issue 10 item 2).
+"""Wavelength of the first generation against J under the finite-rate shrink.
 
 The system is the default of ``mdwrinkle run`` (bond normals, V = 50, 2, 1,
 a3 = 0.3) at N = 600, R0 = 45 (the default's lattice spacing, three times
 its radius: three times as many modes, the same n/N), shrunk at a fixed rate
 (1e-4 and 1e-3 strain per unit time in --quick) for J = 0.01 .. 0.3 (1.5
 decades; the circle goes unstable below s = 0.5 for all of them).  The runs
-are one :func:`mdwrinkle.sweep.run_sweep` (analysis/common.py, cached).
+are one :func:`mdwrinkle.sweep.run_sweep` (analysis/lib/common.py, cached).
 
 For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
 ``lambda = 2 pi R1 / n``, R1 the outer radius the run measured there, for
@@ -16,22 +16,22 @@ For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
 * ``n_fast(s_eff)``, the same at the strain ``s_eff`` that the circular
   state has really reached (its circular equilibrium has the run's measured
   outer radius): the mean compression lags behind a2(t) by about
-  ``rate tau``, tau the breathing time ``~ R^2`` (:func:`fig5_rate.breathing_time`);
+  ``rate tau``, tau the breathing time ``~ R^2`` (:func:`rate_onset.breathing_time`);
 * ``n_acc``, the mode with the largest accumulated linear growth
-  ``int_0^s1 max(-lambda_n(s_eff(s)), 0) ds`` (:func:`fig5_rate.growth_table`,
-  lag model :func:`fig5_rate.lagged_strain`), what linear growth from a flat
+  ``int_0^s1 max(-lambda_n(s_eff(s)), 0) ds`` (:func:`rate_onset.growth_table`,
+  lag model :func:`rate_onset.lagged_strain`), what linear growth from a flat
   noise spectrum selects;
 * ``n_c`` at ``s_c``, the quasi-static linear onset
   (:func:`mdwrinkle.theory.stability.linear_onset`).
 
-Fits ``lambda = A J^beta`` (beta +- its standard error, analysis/common.py)
+Fits ``lambda = A J^beta`` (beta +- its standard error, analysis/lib/fits.py)
 of each, over all J and over the J with ``n1 < N/4`` (wavelength at least 4
 lattice spacings).  The right panel gives the exponent that the linear-growth
-prediction alone (:func:`fig5_rate.predicted_onset`) gives at each rate,
+prediction alone (:func:`rate_onset.predicted_onset`) gives at each rate,
 with the simulated ones.  Paper: lambda ~ J^(1/2), not the Winkler J^(1/4).
 
-    .venv/bin/python analysis/wavelength_rate.py --quick --workers 1   # ~3 min
-    .venv/bin/python analysis/wavelength_rate.py --tiny --workers 1    # seconds (tests)
+    .venv/bin/python -m analysis.wavelength_rate --quick --workers 1   # ~3 min
+    .venv/bin/python -m analysis.wavelength_rate --tiny --workers 1    # seconds (tests)
 
 Writes OUTPUT/wavelength_rate.png (``--out``, default analysis/output/; analysis/figures/
 only with ``--update-figures``),
@@ -47,8 +47,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-import common
-import fig5_rate
+from analysis.lib import common, fits, plotting, rate_onset, readings
 from mdwrinkle.detect.events import OnsetCriteria
 from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset, with_J
 
@@ -58,8 +57,8 @@ OFF_LATTICE = 0.25
 
 def setups(args) -> dict:
     """J values, rates, model changes and the rates of the theory curve, per mode."""
-    if args.tiny:  # the points of fig5_rate.py --tiny (reused when run after it)
-        tiny = fig5_rate.setups(args)[0]
+    if args.tiny:  # the points of analysis.fig5_rate --tiny (reused when run after it)
+        tiny = rate_onset.setups(args)[0]
         return {**tiny, "theory_rates": [1e-4, 1e-3]}  # same points: sweep.csv stays whole
     J = [0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3] if args.quick else \
         [float(j) for j in np.geomspace(0.01, 0.3, 11)]
@@ -98,7 +97,7 @@ def outer_radius_at(folder: str, strain: float) -> float:
 
 
 def accumulated_mode(growth, strain: float) -> int:
-    """The mode with the largest accumulated growth up to ``strain`` (fig5_rate.growth_table)."""
+    """The mode with the largest accumulated growth up to ``strain`` (rate_onset.growth_table)."""
     strains, growth = growth
     i = int(np.clip(np.searchsorted(strains, strain, side="right") - 1, 0, len(strains) - 1))
     return int(np.argmax(growth[i]))
@@ -109,7 +108,7 @@ def fit_text(label, J, lam) -> tuple[str, float, float]:
     ok = np.isfinite(lam)
     if ok.sum() < 3:
         return f"{label}: fewer than 3 points ({int(ok.sum())}), no fit", math.nan, math.nan
-    beta, err, A = common.fit_power(J[ok], lam[ok])
+    beta, err, A = fits.fit_power(J[ok], lam[ok])
     return (f"{label}: lambda = {A:.4g} J^beta, beta = {beta:.4f} +- {err:.4f} "
             f"({int(ok.sum())} points, J {J[ok].min():g} .. {J[ok].max():g})", beta, err)
 
@@ -123,21 +122,21 @@ MODE_KINDS = (("lambda_first", "o-", "simulated first generation $n_1$"),
 
 def main(argv=None) -> int:
     args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
-    clock = common.Clock("wavelength_rate.py", args)
+    clock = common.Clock("analysis.wavelength_rate", args)
     setup = setups(args)
-    base = fig5_rate.base_system(setup["model"], setup["protocol"])
+    base = rate_onset.base_system(setup["model"], setup["protocol"])
     N = base.model.N
     models = {J: with_J(base.model, J) for J in setup["J"]}
-    tables = {J: fig5_rate.dispersion_table(models[J], fig5_rate.MAX_STRAIN_CAP) for J in setup["J"]}
-    taus = {J: fig5_rate.breathing_time(models[J]) for J in setup["J"]}
+    tables = {J: rate_onset.dispersion_table(models[J], rate_onset.MAX_STRAIN_CAP) for J in setup["J"]}
+    taus = {J: rate_onset.breathing_time(models[J]) for J in setup["J"]}
     lin = {J: linear_onset(models[J], max_strain=0.99) for J in setup["J"]}
     points = []
     for rate in setup["rates"]:
         for J in setup["J"]:
             system = base.replace(model={"J": J}, protocol={"rate": rate})
             points.append({"protocol.rate": rate, "model.J": J,
-                           "protocol.max_strain": fig5_rate.point_max_strain(system, tables[J],
-                                                                          fig5_rate.MARGIN)})
+                           "protocol.max_strain": rate_onset.point_max_strain(system, tables[J],
+                                                                          rate_onset.MARGIN)})
     name = ("fig5_rate_tiny" if args.tiny else f"wavelength_rate_{common.mode_name(args)}")
     rows = common.run(name, base, points, args)
 
@@ -159,7 +158,7 @@ def main(argv=None) -> int:
             row["fastest_mode"] = fastest_mode(model, s1)
             row["fastest_mode_lagged"] = fastest_mode(model, s_eff)
             row["accumulated_mode"] = accumulated_mode(
-                fig5_rate.growth_table(tables[J], rate, taus[J]), s1)
+                rate_onset.growth_table(tables[J], rate, taus[J]), s1)
             for key, n in (("lambda_first", n1), ("lambda_fastest", row["fastest_mode"]),
                            ("lambda_fastest_lagged", row["fastest_mode_lagged"]),
                            ("lambda_accumulated", row["accumulated_mode"])):
@@ -185,7 +184,7 @@ def main(argv=None) -> int:
     J_all = np.array(setup["J"])
     lines.append(fit_text("quasi-static n_c at s_c", J_all,
                           [t["lambda_c"] for t in table if t["rate"] == setup["rates"][0]])[0])
-    plt = common.pyplot()
+    plt = plotting.pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 4.3))
     lam_c = np.array([t["lambda_c"] for t in table if t["rate"] == setup["rates"][0]])
     ax.plot(J_all, lam_c, "-", color="0.4")
@@ -212,12 +211,12 @@ def main(argv=None) -> int:
             lines.append(f"rate {rate:g}: {key} / n1 - 1 over {len(seen)} runs: " + (
                 f"mean {np.mean(dev):+.3f}, range {min(dev):+.3f} .. {max(dev):+.3f}" if dev else "-"))
     # theory: exponent of the linear-growth prediction at each rate (no simulation)
-    gain = math.log(OnsetCriteria.of(base).threshold / fig5_rate.A0)
+    gain = math.log(OnsetCriteria.of(base).threshold / rate_onset.A0)
     theory = []
     for rate in setup["theory_rates"]:
         lam, Js = [], []
         for J in setup["J"]:
-            found = fig5_rate.predicted_onset(*fig5_rate.growth_table(tables[J], rate, taus[J]),
+            found = rate_onset.predicted_onset(*rate_onset.growth_table(tables[J], rate, taus[J]),
                                               rate, gain)
             if found is not None and found[1] < OFF_LATTICE * N:
                 Js.append(J)
@@ -233,14 +232,14 @@ def main(argv=None) -> int:
     print(f"wrote {fits}")
 
     ref = np.array([J_all.min(), J_all.max()])
-    for slope, style, name in ((common.PAPER_WAVELENGTH_EXPONENT, "--", "paper: $\\lambda \\propto J^{1/2}$ (law only)"),
+    for slope, style, name in ((readings.PAPER_WAVELENGTH_EXPONENT, "--", "paper: $\\lambda \\propto J^{1/2}$ (law only)"),
                                (0.25, ":", "Winkler foundation: $J^{1/4}$")):
         ax.plot(ref, lam_c[0] * 0.8 * (ref / ref[0]) ** slope, style, color="k", lw=0.8, label=name)
     ax.axhline(2 * math.pi * circular_equilibrium(base.model, 0.0)[0] / (N / 2), color="0.7",
                ls="-.", lw=0.8, label="lattice limit (n = N/2, s = 0)")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    common.plain_ticks(ax)
+    plotting.plain_ticks(ax)
     ax.set_xlabel("bending constant J")
     ax.set_ylabel(r"wavelength $\lambda = 2\pi R_1 / n$")
     ax.set_title(f"first generation at a finite rate: default system's springs (bond normals),\n"
@@ -251,7 +250,7 @@ def main(argv=None) -> int:
     extra += [line for line in ax.get_lines() if line.get_label() and not line.get_label().startswith("_")]
     kinds = {label: {"marker": marker[0], "ls": "-" if marker.endswith("-") else "none",
                      "mfc": "black" if marker.endswith("-") else "none"} for _, marker, label in MODE_KINDS}
-    common.key_legend(ax, {f"rate {rate:g}": f"C{k}" for k, rate in enumerate(setup["rates"])}, kinds,
+    plotting.key_legend(ax, {f"rate {rate:g}": f"C{k}" for k, rate in enumerate(setup["rates"])}, kinds,
                       extra=extra, fontsize=6.5, ncol=2)
     r, b, e = (np.array(v, float) for v in zip(*theory))
     ok = np.isfinite(b)
@@ -263,7 +262,7 @@ def main(argv=None) -> int:
             bx.errorbar([rate], [beta], yerr=[err], fmt="o", color=f"C{k}",
                         label=f"simulated, rate {rate:g}")
     bx.set_xlim(min(setup["theory_rates"]) / 2, max(setup["theory_rates"]) * 2)
-    for slope, style, name in ((common.PAPER_WAVELENGTH_EXPONENT, "--", "paper: 1/2"), (0.25, ":", "Winkler: 1/4")):
+    for slope, style, name in ((readings.PAPER_WAVELENGTH_EXPONENT, "--", "paper: 1/2"), (0.25, ":", "Winkler: 1/4")):
         bx.axhline(slope, ls=style, color="k", lw=0.8, label=name)
     bx.set_xscale("log")
     bx.set_xlabel("rate (strain per unit time)")
@@ -271,7 +270,7 @@ def main(argv=None) -> int:
     bx.set_title(f"exponent against rate (n < {OFF_LATTICE:g} N)", fontsize=9)
     bx.legend(fontsize=7)
     fig.tight_layout()
-    common.save(fig, "wavelength_rate.png", args)
+    plotting.save(fig, "wavelength_rate.png", args)
     clock.done(None)
     return 0
 
