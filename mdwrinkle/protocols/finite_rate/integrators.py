@@ -1,6 +1,6 @@
 """Stiffness-aware finite-rate stepping: linearly implicit Euler on Eq. (sim).
 
-The finite-rate shrink (issue 9) is the overdamped Langevin flow of the
+The finite-rate shrink is the overdamped Langevin flow of the
 energy F of Eq. (sim) (section "Second Generation Wrinkling" of the paper),
 
 .. math::
@@ -67,8 +67,8 @@ except ImportError:  # pragma: no cover - depends on the environment
 SCHEME = "linearly_implicit_euler"
 
 #: Automatic step: ``dt sigma_max = ACCURACY`` (relative growth-rate error of the fastest
-#: mode about ``ACCURACY / 2``); see :func:`automatic_time_step`.  0.3 gives dt = 0.30 for
-#: issue 9's system, where dt = 0.3 and 0.5 both kept explicit Euler's events (BENCHMARK.md).
+#: mode about ``ACCURACY / 2``); see :func:`automatic_time_step`.  Its accuracy against
+#: explicit Euler is measured in analysis/BENCHMARK.md.
 ACCURACY = 0.3
 
 #: Automatic step: at most this strain per step (a tenth of the events' 1e-3 resolution).
@@ -93,7 +93,7 @@ def _one_blas_thread():
 
 def automatic_time_step(model: ModelParameters, rate: float, max_strain: float,
                         accuracy: float = ACCURACY) -> float:
-    """The linearly implicit step that the accuracy, not the springs, sets (issue 12).
+    """The linearly implicit step that the accuracy, not the springs, sets.
 
     ``dt = accuracy / sigma_max``, ``sigma_max`` the fastest growth rate of
     the circular state at ``max_strain`` (minus the lowest eigenvalue of
@@ -101,9 +101,9 @@ def automatic_time_step(model: ModelParameters, rate: float, max_strain: float,
     it bounds the rates met before), and at most
     ``MAX_STRAIN_PER_STEP / rate``.  A mode growing at ``sigma`` then has its
     rate off by about ``dt sigma / 2 <= accuracy / 2`` and ``I + dt H``
-    stays positive definite on the circle (``dt sigma < 1``).  For issue 9's
+    stays positive definite on the circle (``dt sigma < 1``).  For the default
     system (rate 2e-4, ``max_strain = 0.2``: ``sigma_max = 0.99``) this is
-    dt = 0.30; analysis/BENCHMARK.md shows events equal to explicit Euler's
+    dt = 0.30; analysis/BENCHMARK.md compares its events with explicit Euler's
     (dt = 0.003) up to dt = 0.5 there, and a first bias at dt = 1.
 
     Raises
@@ -163,7 +163,7 @@ class LinearlyImplicitStepper:
     strain_offset : float
         Strain at step 0 (default 0): ``s = strain_offset + (rate dt) step``;
         with ``rate = 0`` it holds the rings at a fixed strain (the growth-rate
-        test of issue 9).
+        test).
     engine : mdwrinkle.model.engine.Engine, optional
         Where the forces come from (the run's engine); by default the NumPy reference.
     max_displacement : float, optional
