@@ -58,8 +58,8 @@ LINE_ENERGY_RTOL = 1e-12
 CLOSED_FORM_ENERGY_FTOLS = 500
 
 #: Events of one run on OpenMM CPU (single-precision forces) vs Reference
-#: (double): issue 17 asks for the same events within 1e-4 of strain.  The
-#: tiny run's grid (delta = 1e-3) is coarser, so this means the same step.
+#: (double): the platforms must give the same events within 1e-4 of strain.
+#: The tiny run's grid (delta = 1e-3) is coarser, so this means the same step.
 PLATFORM_EVENT_STRAIN = 1e-4
 
 #: Reference forces of the [model.extra] terms vs central differences of the
@@ -77,10 +77,10 @@ EXTRA_FD_RTOL = 1e-6
 #: block, which the test checks is there.
 EXTRA_HESSIAN_RTOL = 1e-6
 
-#: Events of one protocol on the OpenMM engine vs the NumPy reference engine
-#: (issue 17): the two differ by round-off only (FORCE_RTOL), far below the
-#: strain grid (delta >= 1e-3 in those tests), so the same step fires; 1e-4 as
-#: the issue asks.
+#: Events of one protocol on the OpenMM engine vs the NumPy reference engine:
+#: the two differ by round-off only (FORCE_RTOL), far below the strain grid
+#: (delta >= 1e-3 in those tests), so the same step fires; 1e-4 of strain, as
+#: between the platforms (PLATFORM_EVENT_STRAIN).
 EVENT_STRAIN_ATOL = 1e-4
 
 #: Explicit Euler positions, OpenMM CustomIntegrator vs NumPy, no noise, after

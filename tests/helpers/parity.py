@@ -1,6 +1,6 @@
 """Parity measures between independent computations of Eq. (sim).
 
-Each returns a relative deviation that tests compare with tests/tolerances.py;
+Each returns a relative deviation that tests compare with tests/helpers/tolerances.py;
 the mutation tests check that a planted error pushes them far above it.
 """
 
@@ -8,7 +8,7 @@ import numpy as np
 
 from mdwrinkle.model import reference
 from mdwrinkle.model.openmm_system import OpenMMRings
-from tolerances import FD_STEP
+from helpers.tolerances import FD_STEP
 
 
 def energy_deviation(rings: OpenMMRings, positions, model, a2) -> float:
