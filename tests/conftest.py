@@ -1,21 +1,23 @@
-import sys
-from pathlib import Path
+"""Fixtures the test modules share; the code behind them is in tests/helpers/."""
 
-import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))  # tests/tolerances.py, tests/parity.py
-
-from mdwrinkle.model.geometry import initial_positions  # noqa: E402
-from mdwrinkle.config.schema import ModelParameters  # noqa: E402
-
-
-def perturbed_rings(model: ModelParameters, scale: float, seed: int) -> np.ndarray:
-    """The stress-free rings moved by seeded Gaussian noise of ``scale`` per coordinate."""
-    rng = np.random.default_rng(seed)
-    return initial_positions(model) + rng.normal(scale=scale, size=(2 * model.N, 2))
+from helpers.rings import perturbed_rings
+from helpers.sample_runs import finite_rate_run_with_reporters, wrinkling_quasistatic_run
 
 
 @pytest.fixture
 def make_rings():
     return perturbed_rings
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """A small quasi-static run that wrinkles, made by ``mdwrinkle run`` without plots."""
+    return wrinkling_quasistatic_run(tmp_path_factory.mktemp("outputs") / "run")
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """A small finite-rate run with two user reporters: ``(run, every_ten, dict_shape, folder)``."""
+    return finite_rate_run_with_reporters(tmp_path_factory.mktemp("api") / "run")

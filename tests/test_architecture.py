@@ -41,7 +41,7 @@ class Prescribed(Protocol):
     kind = "prescribed"
     options = PrescribedOptions
     default_delta = 1e-3
-    stepper = "toy_stepper:PrescribedWrinkleStepper"
+    stepper = "helpers.toy_stepper:PrescribedWrinkleStepper"
 
     def title(self, table):
         return f"prescribed wrinkle n = {table.get('wrinkle_mode')}"
@@ -57,7 +57,7 @@ def prescribed():
 def test_a_protocol_is_a_package_plus_one_registry_line(tmp_path, prescribed):
     """A new kind, declared only through the contract, gets its keys validated, and events,
     outputs, checkpoints, resume, the summary and the figures' title from the run machinery."""
-    import toy_stepper
+    from helpers import toy_stepper
 
     system = system_from_dict({"model": {"N": 40, "R0": 5.0},
                                "protocol": {"kind": "prescribed", "wrinkle_mode": toy_stepper.MODE,

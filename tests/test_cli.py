@@ -88,7 +88,7 @@ def test_traceback_on_request(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("signum, status, words", [
     (signal.SIGINT, 130, "interrupted (Ctrl-C)"),
-    (signal.SIGTERM, 143, "terminated (SIGTERM)"),  # as Ctrl-C (issue 20)
+    (signal.SIGTERM, 143, "terminated (SIGTERM)"),  # handled as Ctrl-C is
 ])
 def test_ctrl_c_exits_130_with_one_line(tmp_path, signum, status, words):
     """SIGINT (or SIGTERM) while the command waits on its input: one line, status 130 (143).
@@ -144,7 +144,7 @@ def test_every_subcommand_is_listed():
         assert command in text
 
 
-# ------------------------------------------------ one-line errors of issue 11, item 5
+# ------------------------------------------------ a path that is a folder or a file: one line
 @pytest.mark.parametrize("command", ["run", "stability", "sweep"])
 def test_system_path_that_is_a_folder(tmp_path, capsys, command):
     argv = [command, str(tmp_path)]

@@ -1,4 +1,4 @@
-"""Configuration (issue 19): one source of defaults, --set on every command, mdwrinkle show,
+"""Configuration: one source of defaults, --set on every command, mdwrinkle show,
 warnings for a run that cannot show wrinkles."""
 
 import json
@@ -52,8 +52,8 @@ def test_toml_values_round_trip_exactly():
 
 
 def test_set_on_stability_is_the_default_system_with_that_key(tmp_path, capsys):
-    """Issue 19's numbers: J = 0.05 on the default system gives s_c = 0.1998, n = 21 (the
-    dataclass defaults' model would give 0.0780, n = 100), by --set and by a file."""
+    """J = 0.05 on the default system gives s_c = 0.1998, n = 21 (the dataclass defaults'
+    model would give 0.0780, n = 100), by --set and by a file."""
     assert main(["stability", "--json", *sets("model.J=0.05")]) == 0
     by_set = json.loads(capsys.readouterr().out)
     assert by_set["mode"] == 21 and by_set["onset_strain"] == pytest.approx(0.19976, abs=1e-5)

@@ -9,7 +9,7 @@ import pytest
 from mdwrinkle.model.engine import OpenMMEngine, ReferenceEngine, make_engine
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.config.schema import ModelParameters, system_from_dict
-from tolerances import ENERGY_RTOL, FORCE_RTOL
+from helpers.tolerances import ENERGY_RTOL, FORCE_RTOL
 
 PLATFORMS = ("Reference", "CPU")
 #: Constants unlike the defaults (as in test_parity.py): a swapped V or a missing factor shows.
@@ -23,7 +23,7 @@ def _system(engine="openmm", platform="Reference", **model):
 
 def _states(model, seed=3):
     """A nearly circular state and a wrinkled one, at two inner rest lengths."""
-    from conftest import perturbed_rings
+    from helpers.rings import perturbed_rings
 
     return [(perturbed_rings(model, scale * model.a3, seed), model.a2_at(strain))
             for scale in (1e-6, 0.3) for strain in (0.0, 0.07)]

@@ -17,8 +17,8 @@ from mdwrinkle.config.schema import (ExcludedVolumeParameters, ExtraTerms, Model
                                   QuarticRungParameters, system_from_dict)
 from mdwrinkle.theory.stability import circular_equilibrium
 from mdwrinkle.model.geometry import ring
-from parity import finite_difference_deviation, finite_difference_hessian
-from tolerances import ENERGY_RTOL, EXTRA_FD_RTOL, EXTRA_HESSIAN_RTOL, FORCE_RTOL
+from helpers.parity import finite_difference_deviation, finite_difference_hessian
+from helpers.tolerances import ENERGY_RTOL, EXTRA_FD_RTOL, EXTRA_HESSIAN_RTOL, FORCE_RTOL
 
 VOLUME = ExcludedVolumeParameters(epsilon=0.7, sigma=0.2, window=2)
 QUARTIC = QuarticRungParameters(V4=40.0)
@@ -35,7 +35,7 @@ MODEL = ModelParameters(N=13, R0=3.0, a3=0.4, J=1.7, V1=50.0, V2=2.5, V3=31.0, b
 def crowded(model, seed=5):
     """Rings with the inner chain pushed out towards the outer one: many particle-segment
     distances inside the repulsion's range (and none at zero)."""
-    from conftest import perturbed_rings
+    from helpers.rings import perturbed_rings
 
     x = perturbed_rings(model, 0.04, seed)
     n = model.N

@@ -1,96 +1,23 @@
-"""The finite-rate protocol: its dynamics against the exact linear stability, its
-convergence in dt, its trend with the rate, and bit-identical resume."""
+"""The finite-rate protocol end to end: the shrink of a2, its convergence in dt, its trend
+with the rate, events that do not move with the looks, and bit-identical resume (its
+steppers alone: tests/test_finite_rate_stepper.py)."""
 
 import json
-import math
 
 import numpy as np
-import openmm
 import pytest
 
+from helpers.systems import finite_rate
 from mdwrinkle.cli import main
 from runs import kill_after_first_checkpoint
-from mdwrinkle.model.geometry import ring
-from mdwrinkle.config.schema import system_from_dict
+from mdwrinkle.model.geometry import initial_positions
 from mdwrinkle.runner.shrink_run import run_shrink
-from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset, lowest_mode
-from mdwrinkle.protocols.finite_rate.explicit_stepper import FiniteRateStepper, automatic_time_step, requested_time_step
+from mdwrinkle.theory.stability import linear_onset
+from mdwrinkle.protocols.finite_rate.explicit_stepper import automatic_time_step
 
-#: The finite-mode reading of issue 9 (bond normals, soft rungs): linear onset
-#: s_c = 0.089 at n_c = 33; under the finite rate a first generation n ~ 70.
-MODEL = {"N": 200, "R0": 15.0, "a3": 0.3, "V1": 50.0, "V2": 2.0, "V3": 1.0, "J": 0.01,
-         "bending": "bond"}
-
-#: Growth rate of the unstable mode measured in the dynamics vs minus the
-#: Hessian eigenvalue: explicit Euler multiplies the mode by (1 - dt lambda)
-#: per step, a relative error |dt lambda| / 2 ~ 1e-4 here, and the nonlinearity
-#: at amplitude <= 1e-6 is ~1e-6 relative.  Seen (s = 0.11, n = 67, lambda =
-#: -0.05609): 0.0565 over the first interval (+0.7 %: the start's small stable
-#: components, from the local-frame mapping, decay in it) and 0.05613 over the
-#: second (+0.08 %).  The issue asks 2 %.
-GROWTH_RATE_RTOL = 0.02
-
-#: Halving dt moves the first-generation strain by less than this (issue 9).
+#: Halving dt moves the first-generation strain by less than this (the accuracy asked of
+#: the finite-rate protocol).
 DT_STRAIN_SHIFT = 0.002
-
-
-def finite_rate(**protocol):
-    return system_from_dict({
-        "model": MODEL,
-        "protocol": {"kind": "finite_rate", "scheme": "explicit", "rate": 1e-3, "delta": 1e-3,
-                     "max_strain": 0.2,
-                     "report_every": 5, "trajectory_every": 20, "checkpoint_every": 25,
-                     "platform": "Reference", **protocol},
-    })
-
-
-def mode_shape(model, strain, n):
-    """Lowest eigenpair of mode n as a (2N, 2) Cartesian displacement (stability's local frames)."""
-    eigenvalue, v = lowest_mode(model, strain, n)
-    phi = 2 * np.pi * np.arange(model.N) / model.N
-    e_r = np.column_stack((np.cos(phi), np.sin(phi)))
-    e_t = np.column_stack((-np.sin(phi), np.cos(phi)))
-    phase = np.exp(1j * n * phi)
-    chains = [np.real(v[2 * c] * phase)[:, None] * e_r + np.real(v[2 * c + 1] * phase)[:, None] * e_t
-              for c in (0, 1)]
-    shape = np.vstack(chains)
-    return eigenvalue, shape / np.linalg.norm(shape)
-
-
-def test_growth_rate_of_the_unstable_mode_is_minus_its_eigenvalue():
-    system = finite_rate(dt=0.0).replace(noise={"temperature": 0.0})
-    model = system.model
-    strain = 0.11  # past s_c = 0.089
-    n = int(np.nanargmin(dispersion(model, strain)))
-    eigenvalue, shape = mode_shape(model, strain, n)
-    assert eigenvalue < 0
-    r1, r2 = circular_equilibrium(model, strain)
-    circle = np.vstack((ring(r1, model.N), ring(r2, model.N)))
-    stepper = FiniteRateStepper(system, circle + 1e-9 * shape)
-    # hold the strain: a2 = a2_0' (1 - 0 * nstep)
-    stepper.integrator.setGlobalVariableByName("a2_0", model.a2_at(strain))
-    stepper.integrator.setGlobalVariableByName("rate_dt", 0.0)
-    stepper.rings.set_a2(model.a2_at(strain))
-    growth_time = 4.0 / abs(eigenvalue)
-    steps = int(growth_time / 2 / stepper.dt)
-    amplitudes = []
-    for _ in range(3):
-        amplitudes.append(float(np.vdot(stepper.rings.positions() - circle, shape)))
-        stepper.integrator.step(steps)
-    rates = np.diff(np.log(amplitudes)) / (steps * stepper.dt)
-    np.testing.assert_allclose(rates, -eigenvalue, rtol=GROWTH_RATE_RTOL)
-    assert amplitudes[-1] > 20 * amplitudes[0]  # it grew, as exp(4)
-
-
-def test_automatic_time_step_is_stable_and_set_by_the_springs_alone():
-    system = finite_rate(dt=0.0)
-    dt = FiniteRateStepper(system, _start(system)).dt
-    assert dt == automatic_time_step(system.model)
-    # the look interval is not a whole number of steps, and dt does not depend on it
-    assert FiniteRateStepper(finite_rate(dt=0.0, delta=7e-4), _start(system)).dt == dt
-    # k = 2 V1 = 100 springs: lambda_max ~ 4 k = 400, dt ~ 1 / 400
-    assert 0.002 < dt < 0.003
-    assert requested_time_step(finite_rate(dt=0.001)) == 0.001
 
 
 def test_integrator_shrinks_a2_exactly_and_stays_in_the_plane(tmp_path):
@@ -158,39 +85,6 @@ def test_killed_finite_rate_run_resumes_bit_identically(tmp_path):
     assert killed["events"] == whole["events"] and killed["finished"]
 
 
-def test_same_seed_same_platform_is_bit_identical_and_another_seed_is_not(tmp_path):
-    """One stepper after the other, as runs are (OpenMM's Reference platform draws
-    from one generator per process, seeded when a context is made)."""
-    system = finite_rate(max_strain=0.01)
-    finals = []
-    for seed in (0, 0, 1):
-        stepper = FiniteRateStepper(system.replace(noise={"seed": seed}), _start(system))
-        stepper.advance(0.01)
-        finals.append(stepper.positions)
-        del stepper
-    np.testing.assert_array_equal(finals[0], finals[1])
-    assert not np.array_equal(finals[0], finals[2])
-
-
-def _start(system):
-    from mdwrinkle.model.geometry import initial_positions
-
-    return initial_positions(system.model)
-
-
-@pytest.mark.parametrize("platform", ["CPU"])
-def test_other_platforms_run_the_same_dynamics(platform):
-    if platform not in [openmm.Platform.getPlatform(i).getName() for i in range(openmm.Platform.getNumPlatforms())]:
-        pytest.skip(f"no {platform} platform")
-    reference = FiniteRateStepper(finite_rate(max_strain=0.01), _start(finite_rate()))
-    other = FiniteRateStepper(finite_rate(max_strain=0.01, platform=platform), _start(finite_rate()))
-    for stepper in (reference, other):
-        stepper.advance(0.005)
-    # the same equation, other noise streams (kT 1.7e-16: RMS 1e-9 per step) and round-off
-    assert np.max(np.abs(reference.positions - other.positions)) < 1e-6
-    assert math.isclose(reference.a2, other.a2, rel_tol=1e-14)
-
-
 def test_how_often_a_run_reports_does_not_change_its_dynamics(tmp_path):
     finals = []
     for every in (1, 3, 1000):
@@ -219,7 +113,7 @@ def test_auto_scheme_is_the_implicit_one_and_resumes_bit_identically(tmp_path):
     assert (tmp_path / "whole" / "observables.csv").read_bytes() == \
         (tmp_path / "split" / "observables.csv").read_bytes()
     from mdwrinkle.protocols import make_stepper
-    assert isinstance(make_stepper(system, _start(system)), ImplicitFiniteRateStepper)
+    assert isinstance(make_stepper(system, initial_positions(system.model)), ImplicitFiniteRateStepper)
 
 
 def test_implicit_step_is_halved_where_a_fold_outgrows_it(tmp_path, monkeypatch):
@@ -253,3 +147,20 @@ def test_implicit_step_is_halved_where_a_fold_outgrows_it(tmp_path, monkeypatch)
     assert split["stepper"]["dt_reductions"] == reductions
     with np.load(tmp_path / "whole" / "final_state.npz") as a, np.load(tmp_path / "split" / "final_state.npz") as b:
         np.testing.assert_array_equal(a["positions"], b["positions"])
+
+
+def test_events_do_not_move_with_how_often_the_run_looks(tmp_path):
+    """The default system at its automatic dt, looked at every 5e-4 and every 2e-4 of
+    strain: the same trajectory, so its events agree within the coarser look (5e-4)."""
+    from mdwrinkle.config.schema import default_system
+    from mdwrinkle.runner.shrink_run import run_shrink
+
+    events = {}
+    for delta in (5e-4, 2e-4):
+        system = default_system().replace(protocol={
+            "delta": delta, "report_every": 10_000, "trajectory_every": 10_000,
+            "checkpoint_every": 10_000})
+        summary = run_shrink(system, tmp_path / str(delta))
+        events[delta] = {name: summary[name]["strain"] for name in ("first_generation", "breakdown")}
+    for name in ("first_generation", "breakdown"):
+        assert abs(events[5e-4][name] - events[2e-4][name]) <= 5e-4 + 1e-12, events

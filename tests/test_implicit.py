@@ -1,4 +1,4 @@
-"""The linearly implicit finite-rate stepper (mdwrinkle.protocols.finite_rate.integrators, issue 12).
+"""The linearly implicit finite-rate stepper (mdwrinkle.protocols.finite_rate.integrators).
 
 * the analytic sparse Hessian of Eq. (sim) equals central differences of
   the reference forces, both bending definitions;
@@ -24,10 +24,10 @@ from mdwrinkle.model.geometry import initial_positions, ring
 from mdwrinkle.protocols.finite_rate.integrators import (ACCURACY, ExplicitEulerStepper, LinearlyImplicitStepper, RingHessian,
                                  automatic_time_step, hessian)
 from mdwrinkle.config.schema import ModelParameters
-from parity import finite_difference_hessian
+from helpers.parity import finite_difference_hessian
 from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset, lowest_mode
 
-#: Issue 9's finite-mode system (onset s_c = 0.089, n = 33).
+#: The finite-mode reading of the default system (onset s_c = 0.089, n = 33).
 FINITE_MODE = dict(N=200, R0=15.0, a3=0.3, V1=50.0, V2=2.0, V3=1.0, J=0.01, bending="bond")
 
 
@@ -106,7 +106,7 @@ def test_unstable_mode_grows_at_minus_the_stability_eigenvalue():
     circle, shape, x0 = mode_state(model, strain, n, amplitude)
     for dt, steps, expected, tolerance in (
         # small dt: the scheme's bias in the rate is dt sigma / 2 = 6.2e-4 relative (measured
-        # 6.2e-4); issue 9 asks for 2 %
+        # 6.2e-4); the finite-rate protocol is asked for 2 %
         (0.01, 1600, sigma, 2e-3),
         # large dt: the per-step factor of linearly implicit Euler, 1 / (1 - dt sigma),
         # exact for the linearized flow (measured 5e-9 relative: the amplitude's nonlinearity)

@@ -272,7 +272,7 @@ def test_cli_errors_are_one_line_messages(tmp_path, capsys, argv, message):
 
 
 # --------------------------------------------------------------------------
-# degenerate data and messages (issue 11, items 7 and 9)
+# degenerate data and messages
 # --------------------------------------------------------------------------
 def identical_balloons(n=3):
     one = m.synthetic_data(3, 0)

@@ -24,7 +24,7 @@ from mdwrinkle.model.line_energy import RingLine
 from mdwrinkle.runner.shrink_run import ShrinkRun
 from mdwrinkle.protocols import make_stepper
 from mdwrinkle.model.openmm_system import OpenMMRings
-from tolerances import CLOSED_FORM_ENERGY_FTOLS, LINE_ENERGY_RTOL, NR_TRANSCRIPTION_ATOL
+from helpers.tolerances import CLOSED_FORM_ENERGY_FTOLS, LINE_ENERGY_RTOL, NR_TRANSCRIPTION_ATOL
 
 # ----------------------------------------------------------------- the book, transcribed
 ITMAX, EPS, TOL = 200, 1.0e-10, 2.0e-4

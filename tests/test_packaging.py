@@ -1,4 +1,4 @@
-"""A non-editable install carries the default system (issue 11, item 10).
+"""A non-editable install carries the default system.
 
 The wheel is built from a copy of the package source (so that no build
 folder lands in the work tree), installed into a temporary target folder,
@@ -10,6 +10,7 @@ resolves must be the packaged file, with the packaged file's values.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -20,8 +21,7 @@ from mdwrinkle.config.schema import DEFAULT_SYSTEM, load_system
 ROOT = Path(__file__).resolve().parent.parent
 
 PROBE = """
-import json, sys
-sys.path.insert(0, sys.argv[1])
+import json
 import mdwrinkle, mdwrinkle.config.schema as p
 print(json.dumps({"package": mdwrinkle.__file__, "default": str(p.DEFAULT_SYSTEM),
                   "system": p.default_system().to_dict()}))
@@ -49,8 +49,9 @@ def test_wheel_install_reads_the_packaged_default_system(tmp_path):
                    "plots/stability.py", "protocols/paper_cg/__init__.py", "systems/default.toml",
                    "runner/summary.schema.json"):
         assert (target / "mdwrinkle" / module).is_file(), module
-    probe = subprocess.run([sys.executable, "-S", "-c", PROBE, str(target)], capture_output=True,
-                           text=True, timeout=120, cwd=tmp_path)
+    # the install alone on the path: PYTHONPATH (which -S keeps), no site-packages, cwd elsewhere
+    probe = subprocess.run([sys.executable, "-S", "-c", PROBE], capture_output=True, text=True,
+                           timeout=120, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(target)})
     assert probe.returncode == 0, probe.stderr
     found = json.loads(probe.stdout)
     assert Path(found["package"]).is_relative_to(target)

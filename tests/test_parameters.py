@@ -4,6 +4,7 @@ import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 if sys.version_info >= (3, 11):
@@ -11,18 +12,24 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from helpers.scenarios import FINITE, TINY, merged, one_line, run_cli, system_file, toml
+from helpers.systems import finite_rate_defaults
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.config.schema import (
     DEFAULT_SYSTEM,
     MEMORY_LIMIT_VARIABLE,
     SYSTEMS_DIR,
     estimated_memory_bytes,
+    EventParameters,
     ModelParameters,
+    NoiseParameters,
+    ProtocolParameters,
     SystemParameters,
     load_system,
     default_system,
     system_from_dict,
 )
+from mdwrinkle.runner.shrink_run import run_shrink
 
 
 def test_every_shipped_system_loads():
@@ -61,7 +68,7 @@ def test_empty_file_is_the_packaged_default_system(tmp_path):
 
 
 def test_a_partial_file_is_the_default_system_with_its_keys(tmp_path):
-    """Issue 19: a file holding only [model] J = 0.05 is the default system with J = 0.05
+    """A file holding only [model] J = 0.05 is the default system with J = 0.05
     (s_c = 0.1998, n = 21), not the dataclass defaults' model (s_c = 0.0780, n = 100)."""
     path = tmp_path / "j.toml"
     path.write_text("[model]\nJ = 0.05\n")
@@ -232,3 +239,74 @@ def test_numpy_numbers_are_taken_as_plain_ones():
 
     with _pytest.raises(ParameterError, match=r"model.N: expected int, got float 24.5"):
         system_from_dict({"model": {"N": np.float64(24.5)}})
+
+
+@pytest.mark.parametrize("table, key, value, words", [
+    ("noise", "seed", 2**31 - 1, "<= 2147483646"),
+    ("protocol", "max_iterations", 10**11, "<= 2147483647"),
+    ("model", "R0", 1e308, "<= 1e+08"),
+    ("protocol", "delta", -1e-3, "0 <= value < 1"),
+])
+def test_values_beyond_what_openmm_or_a_step_count_takes_are_refused(tmp_path, capsys, table, key,
+                                                                    value, words):
+    """Scenarios 'seed = 2147483647', 'max_iterations = 1e11', 'R0 = 1e308 blames R1'."""
+    path = system_file(tmp_path, merged(TINY, **{table: {key: value}}))
+    status, _, err = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
+    line = one_line(err)
+    assert status == 2 and f"{table}.{key}: got" in line and words in line, line
+
+
+def test_the_largest_seed_runs(tmp_path):
+    system = system_from_dict(merged(FINITE, noise={"seed": 2**31 - 2}))
+    assert run_shrink(system, tmp_path / "run")["status"] == "completed"
+
+
+@pytest.mark.parametrize("build, key", [
+    (lambda: ModelParameters(N=3), "model.N"),
+    (lambda: ProtocolParameters(delta=-1e-3), "protocol.delta"),
+    (lambda: NoiseParameters(seed=2**31), "noise.seed"),
+    (lambda: EventParameters(mode_gap=1.5), "events.mode_gap"),
+    (lambda: ModelParameters(R0="15"), "model.R0"),
+    (lambda: SystemParameters(model={"N": 16}), "model"),
+])
+def test_dataclasses_built_directly_are_validated(build, key):
+    """Scenario 'ModelParameters(N=3) built directly in Python (no validation)'."""
+    with pytest.raises(ParameterError) as info:
+        build()
+    assert str(info.value).startswith(key)
+
+
+def test_max_iterations_as_a_float_is_refused():
+    with pytest.raises(ParameterError, match="protocol.max_iterations: expected int"):
+        ProtocolParameters(max_iterations=1e11)
+
+
+def test_dataclasses_built_directly_store_typed_values():
+    model = ModelParameters(N=np.int64(16), R0=3)
+    assert type(model.N) is int and type(model.R0) is float
+
+
+def test_a_utf8_bom_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + toml(TINY).encode())
+    assert load_system(path).model.N == 16
+
+
+def test_a_utf16_system_file_and_metrology_csv_are_named(tmp_path, capsys):
+    """Scenario 'a UTF-16 metrology CSV' (traceback)."""
+    csv = tmp_path / "data.csv"
+    csv.write_text("R,h,wavelength\n1,2,3\n", encoding="utf-16")
+    status, _, err = run_cli(["metrology", csv], capsys)
+    assert status == 2 and "UTF-16" in one_line(err) and str(csv) in err
+    path = tmp_path / "system.toml"
+    path.write_text(toml(TINY), encoding="utf-16")
+    with pytest.raises(ParameterError, match="encoded as UTF-16"):
+        load_system(path)
+
+
+def test_each_protocol_has_its_default_delta():
+    from mdwrinkle.protocols.registry import get_protocol
+
+    assert system_from_dict({}).protocol.delta == get_protocol("quasistatic").default_delta == 1e-5
+    assert finite_rate_defaults().protocol.delta == get_protocol("finite_rate").default_delta
+    assert finite_rate_defaults(delta=1e-5).protocol.delta == 1e-5

@@ -12,8 +12,8 @@ from mdwrinkle.model import reference
 from mdwrinkle.model.geometry import initial_positions
 from mdwrinkle.model.openmm_system import OpenMMRings
 from mdwrinkle.config.schema import ModelParameters
-from parity import energy_deviation, finite_difference_deviation, force_deviation
-from tolerances import (
+from helpers.parity import energy_deviation, finite_difference_deviation, force_deviation
+from helpers.tolerances import (
     ENERGY_RTOL,
     FD_RTOL,
     FORCE_RTOL,

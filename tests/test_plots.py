@@ -5,12 +5,16 @@ nothing happens and one with a first generation and a breakdown.
 """
 
 import json
+import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
+from helpers.scenarios import TINY, one_line, run_cli
+from runs import write_system
 from mdwrinkle.cli import main
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.runner.files import read_observables
@@ -24,7 +28,7 @@ from mdwrinkle.plots.spectrogram import spectrogram_array
 from mdwrinkle.runner.shrink_run import run_shrink
 from mdwrinkle.detect.spectra import radial_displacement
 
-#: Circle stable up to max_strain (tests/test_run.py SMALL): no event, 7 frames.
+#: Circle stable up to max_strain (helpers.systems.SMALL): no event, 7 frames.
 QUIET = {
     "model": {"N": 24, "R0": 3.0, "J": 0.5},
     "protocol": {"delta": 1e-3, "max_strain": 0.03, "report_every": 4, "trajectory_every": 5,
@@ -353,3 +357,82 @@ def test_dispersion_plot_draws_on_a_given_axes_with_readable_ticks():
     renderer = canvas.get_renderer()
     boxes = [t.get_window_extent(renderer) for t in ax.get_yticklabels() if t.get_text()]
     assert all(not a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[:i])
+
+
+def test_plot_sweep_draws_onsets_against_the_key(tmp_path):
+    from mdwrinkle.plots.sweep import plot_sweep
+
+    rows = [{"model.J": 0.01, "model.N": 24, "linear_onset_strain": 0.015, "first_strain": 0.016,
+             "first_mode": 12, "second_strain": None, "breakdown_strain": 0.02},
+            {"model.J": 1.0, "model.N": 24, "linear_onset_strain": None, "first_strain": None,
+             "first_mode": None, "second_strain": None, "breakdown_strain": None}]
+    figure = plot_sweep(rows, "model.J", tmp_path / "s.png", keys=["model.J", "model.N"])
+    (ax,) = figure.axes
+    assert (tmp_path / "s.png").stat().st_size > 0
+    assert ax.get_xscale() == "log" and ax.get_xlabel() == "model.J"
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert labels == ["linear onset s_c (model.N = 24)", "first generation (model.N = 24)",
+                      "breakdown (model.N = 24)"]  # nothing drawn for what no point has
+    assert [t.get_text() for t in ax.texts] == ["n = 12"]
+    # a text key: categories; an axes given: drawn there
+    from mdwrinkle.plots.figure import new_figure
+
+    mine = new_figure(4, 3)
+    axes = mine.subplots()
+    text_rows = [dict(rows[0], **{"model.bending": b}) for b in ("bond", "neighbor")]
+    assert plot_sweep(text_rows, "model.bending", ax=axes) is mine
+    assert [t.get_text() for t in axes.get_xticklabels()] == ["bond", "neighbor"]
+
+
+def test_a_killed_plot_keeps_the_old_figure(tmp_path, monkeypatch):
+    """Scenario 'a killed `mdwrinkle plot` leaves rings.gif at 0 bytes'."""
+    from mdwrinkle.plots import run as plots_run
+
+    folder = tmp_path / "run"
+    run_shrink(system_from_dict(TINY), folder)
+    (folder / "plots").mkdir()
+    (folder / "plots" / "rings.gif").write_bytes(b"GIF89a the old animation")
+
+    def killed_midway(run_folder, out):
+        Path(out).write_bytes(b"")  # what a writer leaves when it is killed
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots_run, "FIGURES", {"rings.gif": killed_midway})
+    with pytest.raises(KeyboardInterrupt):
+        plots_run.plot_run(folder)
+    assert os.listdir(folder / "plots") == ["rings.gif"]
+    assert (folder / "plots" / "rings.gif").read_bytes() == b"GIF89a the old animation"
+
+
+def test_plot_of_a_header_only_observables_file_is_one_line(tmp_path, capsys):
+    folder = tmp_path / "run"
+    run_shrink(system_from_dict(TINY), folder)
+    observables = folder / "observables.csv"
+    observables.write_text("".join(observables.read_text().splitlines(keepends=True)[:2]))
+    status, _, err = run_cli(["plot", folder], capsys)
+    assert status == 2 and "holds no rows" in one_line(err)
+
+
+#: A run of two report rows: the circle stays stable (helpers.systems.SMALL).
+TWO_ROWS = {"model": {"N": 24, "R0": 3.0, "J": 0.5},
+        "protocol": {"delta": 1e-3, "max_strain": 0.004, "report_every": 2, "trajectory_every": 2,
+                     "checkpoint_every": 100, "platform": "Reference"}}
+
+
+def test_results_are_written_before_the_plots_and_no_gif_keeps_the_others(tmp_path, monkeypatch):
+    import mdwrinkle.plots
+
+    path = write_system(system_from_dict(TWO_ROWS), tmp_path / "tiny.toml")
+    folder = tmp_path / "run"
+    seen = {}
+    draw = mdwrinkle.plots.plot_run
+
+    def plot_run(out, **options):
+        seen.update({name: (folder / name).is_file() for name in ("summary.json", "final_state.npz")})
+        return draw(out, **options)
+
+    monkeypatch.setattr(mdwrinkle.plots, "plot_run", plot_run)
+    assert main(["run", str(path), "--out", str(folder), "--quiet", "--no-gif"]) == 0
+    assert seen["summary.json"] and seen["final_state.npz"]
+    made = {p.name for p in (folder / "plots").iterdir()}
+    assert "rings.gif" not in made and {"spectrogram.png", "rings.png", "observables.png"} <= made

@@ -12,7 +12,7 @@ from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.protocols.quasistatic.relaxation import QuasiStaticRelaxer, breathe, breathing_factors
 from mdwrinkle.theory.stability import circular_equilibrium, mode_eigenvalues
 
-#: Small rings (the shape of tests/test_run.py's SMALL system): fast, circle stable.
+#: Small rings (the shape of helpers.systems.SMALL): fast, circle stable.
 MODEL = ModelParameters(N=24, R0=3.0, J=0.5)
 #: Reachable by OpenMM's L-BFGS here (it stalls near 1e-8 at N = 200).
 TOLERANCE = 1e-7

@@ -6,6 +6,7 @@ import mdtraj
 import numpy as np
 import pytest
 
+from helpers.systems import SMALL
 from mdwrinkle.cli import main
 from runs import kill_after_first_checkpoint
 from mdwrinkle.errors import ParameterError
@@ -13,13 +14,6 @@ from mdwrinkle.runner.files import OBSERVABLE_COLUMNS, read_observables
 from mdwrinkle.config.schema import system_from_dict
 from mdwrinkle.runner.shrink_run import ShrinkRun, run_shrink
 from mdwrinkle.theory.stability import linear_onset
-
-#: A small system whose circle is stable up to max_strain: fast, nothing fires.
-SMALL = system_from_dict({
-    "model": {"N": 24, "R0": 3.0, "J": 0.5},
-    "protocol": {"delta": 1e-3, "max_strain": 0.03, "report_every": 4, "trajectory_every": 5,
-                 "checkpoint_every": 7, "platform": "Reference"},
-})
 
 
 def test_short_run_writes_every_output(tmp_path):
@@ -182,46 +176,3 @@ def test_relaxation_diverging_through_a_crossing_is_a_breakdown(tmp_path, monkey
     assert summary["first_generation"]["strain"] == pytest.approx(9e-3)
     with np.load(tmp_path / "final_state.npz") as final:
         assert chains_cross(final["breakdown_positions"]) and not chains_cross(final["positions"])
-
-
-@pytest.mark.parametrize("kind", ["quasistatic", "finite_rate"])
-def test_rows_and_spectra_computed_in_blocks_are_those_of_each_report(tmp_path, monkeypatch, kind):
-    """observables.csv and spectra.npz are the same byte for byte whether each report's row
-    is computed at once or in blocks of 16 (the engine is left at the rest length the
-    stepper set: L-BFGS reads it back), and the file never lags more than a block."""
-    from mdwrinkle.runner.reporters import ObservablesReporter, SpectraReporter
-
-    system = SMALL.replace(protocol={"kind": kind, "report_every": 1, "checkpoint_every": 1000,
-                                     "rate": 2e-3})
-    lag = []
-
-    def rows_on_disk(step):
-        lines = (tmp_path / "blocks" / "observables.csv").read_text().splitlines()
-        lag.append(step + 1 - (len(lines) - 2))  # header and meaning line; row 0 at step 0
-
-    block = ObservablesReporter.block_rows
-    run_shrink(system, tmp_path / "blocks", on_step=rows_on_disk)
-    for reporter in (ObservablesReporter, SpectraReporter):
-        monkeypatch.setattr(reporter, "block_rows", 1)
-    run_shrink(system, tmp_path / "each")
-    assert max(lag) == block - 1 and min(lag) == 0
-    for name in ("observables.csv", "spectra.npz"):
-        assert (tmp_path / "blocks" / name).read_bytes() == (tmp_path / "each" / name).read_bytes()
-    assert len(read_observables(tmp_path / "blocks" / "observables.csv")["step"]) == 31
-
-
-def test_a_block_of_rows_leaves_the_engine_as_the_stepper_left_it(tmp_path):
-    """The rows' energies are the engine's, at each row's own rest length; after a block
-    the engine holds the stepper's rest length again (L-BFGS reads it back from there)."""
-    run = ShrinkRun(SMALL.replace(protocol={"report_every": 2}), tmp_path)
-    kept = []
-
-    def flush_now(step):
-        before = run.stepper.engine.a2
-        pending = len(run.observables.pending)
-        run.observables.save()
-        kept.append((pending, run.stepper.engine.a2 == before))
-
-    run.run(max_steps=6, on_step=flush_now)
-    assert [pending for pending, _ in kept] == [1, 1, 0, 1, 0, 1]  # step 1 writes the start's row
-    assert all(same for _, same in kept)

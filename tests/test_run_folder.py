@@ -1,22 +1,23 @@
-"""A run folder that is damaged, resumed or odd: every case one line, nothing lost (issue 11)."""
+"""A run folder that is damaged, resumed, odd, overwritten or in use: every case one line,
+nothing lost."""
 
 import json
+import subprocess
+import sys
 import zipfile
 
 import numpy as np
 import pytest
 
+from helpers.scenarios import TINY, one_line, outputs_of, run_cli, system_file
+from helpers.systems import SMALL
 from mdwrinkle.cli import main
-from mdwrinkle.errors import ParameterError
-from mdwrinkle.runner.files import OBSERVABLE_COLUMNS
 from mdwrinkle.config.schema import system_from_dict
+from mdwrinkle.errors import FolderLocked, ParameterError
+from mdwrinkle.runner.files import OBSERVABLE_COLUMNS
 from mdwrinkle.runner.shrink_run import ShrinkRun, number_of_steps, run_shrink
-
-SMALL = system_from_dict({
-    "model": {"N": 24, "R0": 3.0, "J": 0.5},
-    "protocol": {"delta": 1e-3, "max_strain": 0.03, "report_every": 4, "trajectory_every": 5,
-                 "checkpoint_every": 7, "platform": "Reference"},
-})
+from mdwrinkle.runner.summary import RunSummary
+from mdwrinkle.util.folder_lock import RUN_LOCK
 
 
 @pytest.fixture
@@ -142,3 +143,87 @@ def test_stop_at_breakdown_false_runs_past_a_crossing(tmp_path, monkeypatch):
     calls["n"] = 0
     stop = run_shrink(SMALL, tmp_path / "stop")
     assert stop["status"] == "breakdown" and stop["steps"] == 5
+
+
+HOLD_LOCK = """
+import sys, time
+from mdwrinkle.util.folder_lock import folder_lock
+with folder_lock(sys.argv[1]):
+    print("held", flush=True)
+    time.sleep(600)
+"""
+
+
+@pytest.fixture
+def held_folder(tmp_path):
+    """A run folder whose lock another live process holds; yields (folder, its PID)."""
+    folder = tmp_path / "run"
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(folder)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        yield folder, holder.pid
+    finally:
+        holder.kill()
+        holder.wait(timeout=30)
+
+
+def test_a_second_run_or_a_plot_of_a_held_folder_is_refused_naming_the_holder(held_folder, tmp_path,
+                                                                             capsys):
+    """Scenarios 'two runs into the same --out both exit 0, interleaved rows' and
+    '`plot` of a running run says "not a run folder?"'."""
+    folder, pid = held_folder
+    path = system_file(tmp_path, TINY)
+    status, _, err = run_cli(["run", path, "--out", folder, "--quiet", "--no-plots"], capsys)
+    assert status == 2 and f"being run by PID {pid}" in one_line(err)
+    assert [p.name for p in folder.iterdir()] == [RUN_LOCK]  # nothing written
+    with pytest.raises(FolderLocked, match=f"PID {pid}"):
+        run_shrink(system_from_dict(TINY), folder)
+    with pytest.raises(FolderLocked, match=f"PID {pid}"):
+        ShrinkRun(system_from_dict(TINY), folder)  # the Python API too
+    status, _, err = run_cli(["plot", folder], capsys)
+    assert status == 2 and f"being run by PID {pid}" in one_line(err)
+    assert [p.name for p in folder.iterdir()] == [RUN_LOCK]
+
+
+def test_a_run_frees_its_folder_when_it_ends(tmp_path, capsys):
+    folder = tmp_path / "run"
+    run = ShrinkRun(system_from_dict(TINY), folder)
+    assert (folder / RUN_LOCK).exists()  # held from the start
+    run.run(max_steps=3)
+    assert not (folder / RUN_LOCK).exists()  # and released when run() returns
+    status, _, _ = run_cli(["run", system_file(tmp_path, system_from_dict(TINY).to_dict()), "--out",
+                            folder, "--quiet", "--no-plots"], capsys)
+    assert status == 0 and not (folder / RUN_LOCK).exists()
+
+
+def test_overwrite_clears_the_old_outputs_before_anything_new(tmp_path, capsys):
+    """Scenarios '--overwrite leaves the old checkpoint, summary, DCD and plots until the
+    first checkpoint' and '--overwrite --no-plots keeps the old plots'."""
+    folder = tmp_path / "run"
+    system = system_from_dict(TINY)
+    run_shrink(system, folder)
+    (folder / "plots").mkdir()
+    (folder / "plots" / "rings.gif").write_bytes(b"old")
+    (folder / ".trajectory.dcd.123.tmp.dcd").write_bytes(b"left by a killed writer")
+    (folder / "notes.txt").write_text("the user's own file")
+    ShrinkRun(system.replace(model={"J": 0.25}), folder, overwrite=True)  # killed before a step
+    left = set(outputs_of(folder)) - {RUN_LOCK}  # a killed holder leaves its (free) lock file
+    assert left == {"parameters.json", "observables.csv", "topology.pdb", "notes.txt"}, left
+    status, _, err = run_cli(["run", system_file(tmp_path, system.to_dict()), "--out", folder,
+                              "--quiet", "--no-plots", "--overwrite"], capsys)
+    assert status == 0, err
+    assert not (folder / "plots").exists() and (folder / "notes.txt").exists()
+
+
+def test_a_killed_overwrite_can_be_rerun(tmp_path, capsys):
+    """Scenario 'a kill in that window makes the rerun crash (KeyError)'."""
+    folder = tmp_path / "run"
+    system = system_from_dict(TINY)
+    run_shrink(system, folder)
+    other = system.replace(model={"J": 0.25})
+    ShrinkRun(other, folder, overwrite=True)  # the kill: parameters and header of the new run only
+    status, _, err = run_cli(["run", system_file(tmp_path, other.to_dict()), "--out", folder,
+                              "--quiet", "--no-plots"], capsys)
+    assert status == 0, err
+    assert RunSummary.read(folder).parameters["model"]["J"] == 0.25

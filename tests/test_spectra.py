@@ -1,10 +1,13 @@
 """The Fourier analysis of a chain (mdwrinkle/spectra.py): the bound that spares a transform,
-the transform made only when read, and the same numbers as NumPy's FFT of the radial displacement."""
+the transform made only when read, the same numbers as NumPy's FFT of the radial displacement,
+and the analytic signal against SciPy's."""
 
 import numpy as np
 import pytest
 
-from mdwrinkle.detect.spectra import ChainSpectrum, StateSpectra, mode_amplitudes, radial_displacement
+from mdwrinkle.detect.spectra import (
+    ChainSpectrum, StateSpectra, analytic_signal, mode_amplitudes, radial_displacement,
+)
 
 N = 64
 ANGLE = 2 * np.pi * np.arange(N) / N
@@ -80,3 +83,11 @@ def test_analyses_made_together_equal_those_made_one_by_one():
     np.testing.assert_allclose(defects, [one.defect() for one in alone], rtol=1e-12)
     assert defects[0] > 0.3 > 0.1 > defects[3]  # frequency modulation weighs more on long waves
     assert defect_measures([]).shape == (0,)
+
+
+@pytest.mark.parametrize("n", [16, 17, 200])
+def test_analytic_signal_is_scipys(n):
+    from scipy.signal import hilbert
+
+    u = np.random.default_rng(n).standard_normal(n)
+    np.testing.assert_allclose(analytic_signal(u), hilbert(u), rtol=0, atol=1e-13)

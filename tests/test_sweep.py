@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers.scenarios import TINY as TINY_SCENARIO, one_line, run_cli, system_file
 from mdwrinkle import sweep
 from mdwrinkle.config.overrides import parse_assignment
 from mdwrinkle.cli import main
@@ -369,3 +370,13 @@ def test_ctrl_c_of_a_parallel_sweep_stops_its_workers(tmp_path):
     assert proc.returncode == 130, err
     assert err.strip() == "mdwrinkle sweep: interrupted (Ctrl-C)"
     assert_all_gone(workers, timeout=5.0)
+
+
+def test_a_sweep_checks_every_point_before_it_starts_any(tmp_path, capsys):
+    """Scenario '`sweep` with a bad platform fails after work starts'."""
+    path = system_file(tmp_path, TINY_SCENARIO)
+    out = tmp_path / "sweep"
+    status, _, err = run_cli(["sweep", path, "--set", "protocol.platform=Reference,Nowhere",
+                              "--out", out, "--workers", "1"], capsys)
+    assert status == 2 and "point 1" in one_line(err) and "Nowhere" in err
+    assert not out.exists() or not any(out.iterdir())

@@ -38,7 +38,7 @@ constructed configurations where the answer is known (tests/test_events.py).
   ftol rule) leaves: that residue can be more prominent than the band
   (10^6 .. 10^8 against 10^5 .. 10^7) and jumps by x10 .. x40 within one
   interval, but falls again in the next, while the band grows in every
-  interval (tests/test_prominence.py, and a paper_cg run there).  Four
+  interval (tests/test_prominence_detector.py, and a paper_cg run there).  Four
   intervals, not three: with three, a residue's chance run of rises fired in
   2 of 3 paper_cg runs at delta = 1e-5 (N = 200, J = 0.005 at s = 0.062, n = 2;
   J = 0.02 at 0.087, n = 74, long before the band at 0.144); with four, none

@@ -20,7 +20,7 @@ Each evaluation is then a handful of NumPy operations on arrays of length
 ``3N`` and ``N``, not a rebuild of every vector.  It is the same function of
 alpha as the engine's energy at ``p + alpha xi``, up to round-off
 (tests/test_numerical_recipes.py checks it against the NumPy reference and
-the OpenMM engine, tolerance ``LINE_ENERGY_RTOL`` of tests/tolerances.py).
+the OpenMM engine, tolerance ``LINE_ENERGY_RTOL`` of tests/helpers/tolerances.py).
 """
 
 from __future__ import annotations

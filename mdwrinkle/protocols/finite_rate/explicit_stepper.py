@@ -11,7 +11,7 @@ shrinks at a constant rate,
 
 (overdamped Langevin; in the plane).  Time is in units of the mobility: a
 mode whose Hessian eigenvalue is ``lambda`` relaxes (``lambda > 0``) or grows
-(``lambda < 0``) as ``exp(-lambda t)``, which ``tests/test_finite_rate.py``
+(``lambda < 0``) as ``exp(-lambda t)``, which ``tests/test_finite_rate_stepper.py``
 checks against :func:`mdwrinkle.theory.stability.lowest_mode`.  The temperature
 stands in for round-off: a noise of fixed ``kT`` gives the same physics at
 any ``dt`` (``noise.temperature``; LAMMPS ``fix brownian`` with
@@ -32,7 +32,7 @@ The time step apart from the looks.  ``dt`` (or its automatic value) is set
 by stability and accuracy alone; ``protocol.delta`` is only how often the
 run looks at the rings (rows, spectra, events).  The dynamics steps on its
 own time grid ``t_k = k dt`` whatever ``delta``, so ``delta`` changes no
-trajectory (tests/test_speed.py).  A look at strain ``s`` takes the engine
+trajectory (tests/test_finite_rate_stepper.py).  A look at strain ``s`` takes the engine
 to the first step at or past ``s``, keeping the step before it, and the
 state at ``s`` is the linear interpolation between those two steps (their
 positions and forces; exact where a step lands on ``s``): the time-stepping

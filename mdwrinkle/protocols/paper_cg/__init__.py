@@ -12,7 +12,7 @@ from mdwrinkle.protocols.paper_cg.options import PaperCGOptions
 from mdwrinkle.protocols.protocol import Protocol
 
 #: ``protocol.ftol`` above which a run is warned about.  Measured (N = 24, R0 = 4,
-#: delta = 1e-3, to strain 0.02; tests/test_reliability.py checks the first point):
+#: delta = 1e-3, to strain 0.02; tests/test_paper_cg_stepper.py checks the first point):
 #: CG stops after 1 iteration per step for every ftol >= 1e-4, leaving an RMS
 #: residual force of 1.4e-2 against 1.4e-5 at the default 1e-10.
 FTOL_LOOSE = 1e-5

@@ -14,8 +14,8 @@ from mdwrinkle.model import openmm_system
 from mdwrinkle.model import reference
 from mdwrinkle.model.openmm_system import OpenMMRings
 from mdwrinkle.config.schema import ModelParameters
-from parity import energy_deviation, finite_difference_deviation, force_deviation
-from tolerances import ENERGY_RTOL, FD_RTOL, FORCE_RTOL
+from helpers.parity import energy_deviation, finite_difference_deviation, force_deviation
+from helpers.tolerances import ENERGY_RTOL, FD_RTOL, FORCE_RTOL
 
 MODEL = ModelParameters(N=13, R0=3.0, a3=0.4, J=1.7, V1=50.0, V2=2.5, V3=31.0)
 MARGIN = 1e3  # a planted error must exceed the tolerance by this factor

@@ -1,5 +1,6 @@
-"""Every protocol on the OpenMM engine and on the NumPy reference engine gets the same
-events (issue 17: strain within EVENT_STRAIN_ATOL, the same mode), on a small system."""
+"""The engine (``protocol.engine``) changes no result: every protocol on the OpenMM engine
+and on the NumPy reference engine gets the same events (strain within EVENT_STRAIN_ATOL,
+the same mode), and explicit Euler follows the same trajectory on both, on a small system."""
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from mdwrinkle.runner.shrink_run import run_shrink
 from mdwrinkle.protocols import make_stepper
 from mdwrinkle.protocols.finite_rate.explicit_stepper import FiniteRateStepper
 from mdwrinkle.protocols.finite_rate.implicit_stepper import ReferenceExplicitStepper
-from tolerances import ENGINE_TRAJECTORY_ATOL, EVENT_STRAIN_ATOL
+from helpers.tolerances import ENGINE_TRAJECTORY_ATOL, EVENT_STRAIN_ATOL
 
 #: A finite-mode reading small enough for seconds: linear onset s_c = 0.065, n_c = 16.
 MODEL = {"N": 48, "R0": 4.0, "a3": 0.3, "J": 0.005, "V1": 50.0, "V2": 2.0, "V3": 1.0,
