@@ -1,12 +1,14 @@
 """The run's reporters (mdwrinkle.runner.reporters: observables rows and spectra in blocks)
 and the user's reporters in OpenMM's shape (mdwrinkle.runner.openmm_reporters)."""
 
+import numpy as np
 import pytest
 
 import mdwrinkle
 from helpers.sample_runs import EveryTen
 from helpers.systems import SMALL
 from mdwrinkle.runner.files import read_observables
+from mdwrinkle.runner.reporters import Reporter, SpectraReporter, TrajectoryReporter
 from mdwrinkle.runner.shrink_run import ShrinkRun, run_shrink
 
 
@@ -86,3 +88,33 @@ def test_a_block_of_rows_leaves_the_engine_as_the_stepper_left_it(tmp_path):
     run.run(max_steps=6, on_step=flush_now)
     assert [pending for pending, _ in kept] == [1, 1, 0, 1, 0, 1]  # step 1 writes the start's row
     assert all(same for _, same in kept)
+
+
+@pytest.mark.parametrize("every", [1, 3, 4])
+def test_a_reporter_reports_on_the_multiples_of_its_interval(every):
+    reporter = Reporter(every)
+    for step in range(13):
+        following = reporter.next_report(step)
+        assert following > step and following % every == 0
+        assert not any(k % every == 0 for k in range(step + 1, following))  # none skipped
+
+
+def test_the_spectra_and_frames_resume_from_their_checkpoint(tmp_path):
+    """What each reporter puts in a checkpoint is what a fresh reporter resumes from: the
+    same spectra rows and frame strains, and its file written again from them."""
+    run = ShrinkRun(SMALL, tmp_path / "run")
+    run.run(max_steps=11)
+    spectra_meta, spectra_arrays = run.spectra.checkpoint()
+    frames_meta, frames_arrays = run.trajectory.checkpoint()
+    assert len(spectra_arrays["spectra_step"]) == len(run.spectra.step) == 1 + 11 // 4
+    assert frames_meta["frames"] == len(frames_arrays["trajectory_strain"]) == 1 + 11 // 5
+    (tmp_path / "run" / "spectra.npz").unlink()
+    spectra = SpectraReporter(tmp_path / "run", SMALL.protocol.report_every, SMALL.model.N)
+    assert spectra.resume(spectra_meta, spectra_arrays) == []
+    for key, value in run.spectra.arrays().items():
+        np.testing.assert_array_equal(spectra.arrays()[key], value)
+    with np.load(tmp_path / "run" / "spectra.npz") as written:  # the file is back
+        np.testing.assert_array_equal(written["outer"], run.spectra.arrays()["outer"])
+    frames = TrajectoryReporter(tmp_path / "run", SMALL.protocol.trajectory_every)
+    frames.resume(frames_meta, frames_arrays)
+    assert frames.strain == run.trajectory.strain and len(frames.trajectory.frames) == frames_meta["frames"]
