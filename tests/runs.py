@@ -46,8 +46,6 @@ def kill_after_first_checkpoint(system, folder: Path, tmp_path: Path, wait: floa
 ROOT = Path(__file__).resolve().parent.parent
 #: The analysis scripts' folder (the package ``analysis``).
 ANALYSIS = ROOT / "analysis"
-if str(ROOT) not in sys.path:  # ``import analysis`` in the tests, under any pytest runner
-    sys.path.insert(0, str(ROOT))
 
 
 def committed_files() -> dict[str, tuple[int, int]]:

@@ -11,14 +11,14 @@ import time
 import numpy as np
 import pytest
 
-from runs import ROOT  # noqa: F401  (puts the repository root on sys.path)
+from runs import ROOT  # noqa: F401
 
-from analysis import report_cost  # noqa: E402
-from analysis.lib.openmm_platforms import usable_platforms  # noqa: E402
-from analysis.lib.profile_parts import exclusive_times, key_of  # noqa: E402
-from analysis.lib.tables import fmt, fmt_spec, markdown_table  # noqa: E402
-from mdwrinkle.config.schema import system_from_dict  # noqa: E402
-from mdwrinkle.runner.shrink_run import ShrinkRun  # noqa: E402
+from analysis import report_cost
+from analysis.lib.openmm_platforms import usable_platforms
+from analysis.lib.profile_parts import exclusive_times, key_of
+from analysis.lib.tables import fmt, fmt_spec, markdown_table
+from mdwrinkle.config.schema import system_from_dict
+from mdwrinkle.runner.shrink_run import ShrinkRun
 
 
 def test_markdown_table_lines_and_a_row_of_the_wrong_length():

@@ -6,7 +6,7 @@ import json
 import openmm
 
 from runs import ROOT, run_module, run_script
-from tolerances import PLATFORM_EVENT_STRAIN
+from helpers.tolerances import PLATFORM_EVENT_STRAIN
 
 PROTOCOLS = {"quasistatic newton", "quasistatic lbfgs", "finite_rate implicit", "finite_rate explicit",
              "paper_cg"}

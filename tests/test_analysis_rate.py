@@ -24,7 +24,7 @@ from mdwrinkle.theory.stability import circular_equilibrium, dispersion, with_J
 
 from runs import ROOT, run_script
 
-from analysis.lib import rate_onset  # noqa: E402  (runs puts the repository root on sys.path)
+from analysis.lib import rate_onset
 
 TINY_MODEL = {"N": 24, "R0": 1.8}
 

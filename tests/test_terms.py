@@ -33,8 +33,8 @@ from mdwrinkle.model.terms.term import Term
 from mdwrinkle.protocols import make_stepper
 from mdwrinkle.runner.shrink_run import run_shrink
 from mdwrinkle.theory import stability
-from parity import finite_difference_deviation, finite_difference_hessian
-from tolerances import (CLOSED_FORM_ENERGY_FTOLS, ENERGY_RTOL, EVENT_STRAIN_ATOL, EXTRA_FD_RTOL,
+from helpers.parity import finite_difference_deviation, finite_difference_hessian
+from helpers.tolerances import (CLOSED_FORM_ENERGY_FTOLS, ENERGY_RTOL, EVENT_STRAIN_ATOL, EXTRA_FD_RTOL,
                         EXTRA_HESSIAN_RTOL, FORCE_RTOL, LINE_ENERGY_RTOL)
 
 
