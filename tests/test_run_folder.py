@@ -17,7 +17,7 @@ from mdwrinkle.errors import FolderLocked, ParameterError
 from mdwrinkle.runner.files import OBSERVABLE_COLUMNS
 from mdwrinkle.runner.shrink_run import ShrinkRun, number_of_steps, run_shrink
 from mdwrinkle.runner.summary import RunSummary
-from mdwrinkle.util.folder_lock import RUN_LOCK
+from mdwrinkle.runner.folder import RUN_LOCK
 
 
 @pytest.fixture
