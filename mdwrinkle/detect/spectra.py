@@ -202,8 +202,7 @@ def analytic_signal(u: np.ndarray, lowest_mode: int = 0) -> np.ndarray:
 
     The FFT construction of :func:`scipy.signal.hilbert` (positive frequencies
     doubled, negative ones dropped, 0 and Nyquist kept), in NumPy: importing
-    :mod:`scipy.signal` costs 2-3 s of every run's start-up, this function
-    microseconds.  ``tests/test_events.py`` checks it against SciPy's.
+    :mod:`scipy.signal` would slow every run's start-up, and this needs only one FFT.  ``tests/test_events.py`` checks it against SciPy's.
     ``lowest_mode`` > 0 gives the analytic signal of ``u`` without its modes
     below it (their positive-frequency weights are zero, as the negative ones are).
     """

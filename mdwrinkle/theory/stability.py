@@ -651,7 +651,7 @@ def linear_onset(
         elif value < -_zero_scale(model, strain):
             if stable_value <= 0.0:  # unstable from the start (round-off at s = 0)
                 return _prediction(model, stable, max_strain)
-            from scipy.optimize import brentq  # only where an onset is bracketed (0.3 s of imports)
+            from scipy.optimize import brentq  # only where an onset is bracketed (a slow import)
 
             onset = brentq(lambda s: _lowest(model, s), stable, strain, xtol=1e-14)
             return _prediction(model, onset, max_strain)

@@ -81,8 +81,7 @@ def _one_blas_thread():
     """Context limiting BLAS to one thread (threadpoolctl), or a no-op without it.
 
     ``pbtrf`` on a band of half-width ~20 is a sequence of tiny BLAS-2 calls;
-    on a loaded 2-core machine OpenBLAS's threads made it 8x slower
-    (analysis/BENCHMARK.md).
+    OpenBLAS's threads only slow it down (measured in analysis/BENCHMARK.md).
     """
     if ThreadpoolController is None:
         return contextlib.nullcontext()
