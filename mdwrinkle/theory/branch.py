@@ -5,14 +5,16 @@ the plane (strain, state) by pseudo-arclength continuation (Keller's method),
 which passes the folds where the strain turns back.  The unknowns are the
 positions ``x`` (2N x 2) and the strain ``s``; the equations are the
 equilibrium of Eq. (sim) (the reference forces, ``[model.extra]`` terms
-included), four gauge conditions with their Lagrange multipliers (two
-translations, the rotation, and the pattern's phase: no ``sin(n_c phi)`` in the
-outer radial displacement, which the mirror symmetry of the branch through a
-rung makes exact), and the arclength
-condition ``t . (y - y_prev) = step`` along the secant ``t`` of the last two
-points.  Each point is solved by Newton's method on that bordered system, with
-the analytic Hessian of :mod:`mdwrinkle.model.hessian` (its ``[model.extra]``
-blocks included), dense: meant for N of a few hundred.
+included) and the arclength condition ``t . (y - y_prev) = step`` along the
+secant ``t`` of the last two points.  The branch is symmetric under the
+mirror through the rung of particle 0, so each point is solved by Newton's
+method in the subspace of mirror-symmetric displacements (which leaves out
+the rotation, the pattern's phase and every antisymmetric mode), with the
+x-translation pinned by a Lagrange multiplier and the analytic Hessian of
+:mod:`mdwrinkle.model.hessian` (its ``[model.extra]`` blocks included), dense:
+meant for N of a few hundred.  Where Newton lands far from the predictor,
+next to a secondary bifurcation, it has gone onto the branch that crosses
+there; the continuation follows it and records a ``branch switch``.
 
 The branch starts from the weakly nonlinear prediction of
 :mod:`mdwrinkle.theory.bifurcation` (two points at small amplitude, on the
@@ -139,8 +141,30 @@ class Branch:
         return (min(stable), max(stable)) if stable else None
 
 
+def _mirror_basis(n: int) -> np.ndarray:
+    """Orthonormal basis ``(4N, d)`` of the displacements symmetric under the mirror through
+    the rung of particle 0 (particle ``j`` to ``-j``, ``y`` to ``-y``, both chains)."""
+    columns = []
+    for chain in (0, n):
+        for j in range(n // 2 + 1):
+            partner = (-j) % n
+            a, b = 2 * (chain + j), 2 * (chain + partner)
+            column = np.zeros(4 * n)
+            column[a] += 1.0
+            column[b] += 1.0
+            columns.append(column / np.linalg.norm(column))
+            if partner != j:
+                column = np.zeros(4 * n)
+                column[a + 1], column[b + 1] = 1.0, -1.0
+                columns.append(column / np.sqrt(2.0))
+    return np.array(columns).T
+
+
 class _System:
-    """The bordered equilibrium system of one model (see the module docstring)."""
+    """The bordered equilibrium system of one model (see the module docstring), solved in
+    the mirror-symmetric subspace where the branch lies: the rotation, the pattern's phase
+    and every antisymmetric mode are out of it, so that an antisymmetric eigenvalue crossing
+    zero (half of a degenerate pair) leaves Newton's matrix regular."""
 
     def __init__(self, model: ModelParameters, mode: int):
         self.model = model
@@ -157,7 +181,10 @@ class _System:
         radial = np.column_stack((np.cos(phi), np.sin(phi)))
         gauge[3, :n] = np.sin(mode * phi)[:, None] * radial
         gauge = gauge.reshape(4, -1)
-        self.gauge = gauge / np.linalg.norm(gauge, axis=1)[:, None]
+        self.symmetric = _mirror_basis(n)
+        reduced = gauge @ self.symmetric  # the gauges left in the mirror-symmetric subspace
+        keep = np.linalg.norm(reduced, axis=1) > 1e-8
+        self.gauge = reduced[keep] / np.linalg.norm(reduced[keep], axis=1)[:, None]
         self.rings = RingHessian(model)
 
     def forces(self, x: np.ndarray, strain: float) -> np.ndarray:
@@ -204,7 +231,7 @@ def _solve_point(system: _System, y_guess: np.ndarray, reference_x: np.ndarray,
     for _ in range(NEWTON_ITERATIONS):
         x, s = y[:-1], float(y[-1])
         force = system.forces(x, s)
-        gauge_residual = system.gauge @ (x - reference_x)
+        gauge_residual = system.gauge @ (system.symmetric.T @ (x - reference_x))
         if tangent is not None:
             extra = float(tangent @ (weights * (y - anchor))) - step
             extra_row = np.concatenate((tangent[:-1] * weights[:-1], [tangent[-1] * weights[-1]]))
@@ -219,17 +246,18 @@ def _solve_point(system: _System, y_guess: np.ndarray, reference_x: np.ndarray,
                 and abs(extra) < 1e-12):
             return y
         hessian = system.hessian(x, s)
-        n3 = len(system.gauge)
-        matrix = np.zeros((size + 1 + n3, size + 1 + n3))
-        matrix[:size, :size] = hessian
-        matrix[:size, size] = system.force_slope(x, s)
-        matrix[:size, size + 1:] = system.gauge.T
-        matrix[size + 1:, :size] = system.gauge
-        matrix[size, :size + 1] = extra_row
-        rhs = np.concatenate((force, [-extra], -gauge_residual))
-        rhs[:size] = force  # -grad E = F
+        basis = system.symmetric
+        d, k = basis.shape[1], len(system.gauge)
+        matrix = np.zeros((d + 1 + k, d + 1 + k))
+        matrix[:d, :d] = basis.T @ hessian @ basis
+        matrix[:d, d] = basis.T @ system.force_slope(x, s)
+        matrix[:d, d + 1:] = system.gauge.T
+        matrix[d + 1:, :d] = system.gauge
+        matrix[d, :d] = extra_row[:size] @ basis
+        matrix[d, d] = extra_row[size]
+        rhs = np.concatenate((basis.T @ force, [-extra], -gauge_residual))
         solution = np.linalg.solve(matrix, rhs)
-        y = y + solution[:size + 1]
+        y = y + np.concatenate((basis @ solution[:d], [solution[d]]))
     raise ArithmeticError("Newton did not converge")
 
 
@@ -341,13 +369,16 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
                 y_next = _solve_point(system, guess, reference_x, tangent, y, length)
             except (ArithmeticError, np.linalg.LinAlgError):
                 continue
-            # a point behind, or far from the predictor, is on another branch
+            # far off the predictor, Newton has gone onto a branch that crosses this one
             moved = weights * (y_next - y)
-            if moved @ tangent > 0 and np.linalg.norm(moved - length * tangent) < length:
-                break
+            switched = np.linalg.norm(moved - length * tangent) > 0.5 * length
+            break
         else:
             stopped = "Newton failed at every step length"
             break
+        if switched:
+            events.append({"event": "branch switch", "strain": float(y_next[-1]),
+                           "amplitude": mode_amplitude(model, y_next[:-1].reshape(-1, 2), n)})
         y_prev, y = y, y_next
         candidates = [y]
     return Branch(expansion=expansion, points=tuple(found), events=tuple(events), stopped=stopped)
