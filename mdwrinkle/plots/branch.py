@@ -38,9 +38,13 @@ def plot_branch(branch, path: str | Path | None = None):
                      label=f"Landau: {e.amplitude_prefactor:.3g} sqrt(s - s_c)")
     axes[0].legend(fontsize=8)
     axes[2].axhline(0.0, color="k", lw=0.6)
+    labelled = set()
     for event in branch.events:
-        axes[0].annotate(f"{event['event']}" + (f" (n = {event['mode']})" if "mode" in event else ""),
-                         (event["strain"] - e.onset_strain, event["amplitude"]), fontsize=8,
+        label = f"{event['event']}" + (f" (n = {event['mode']})" if "mode" in event else "")
+        if label in labelled:  # each kind of event named once (the lines mark every one)
+            continue
+        labelled.add(label)
+        axes[0].annotate(label, (event["strain"] - e.onset_strain, event["amplitude"]), fontsize=8,
                          color="C3", xytext=(4, 4), textcoords="offset points")
     axes[-1].set_xlabel("s - s_c")
     fig.suptitle(f"wrinkled branch from s_c = {e.onset_strain:.6g}, n_c = {e.mode} ({e.kind})",
