@@ -165,7 +165,7 @@ class ModelParameters(CheckedOnBuild):
 
     section: ClassVar[str] = "model"
 
-    N: int = param(200, check(int, "an integer >= 4", lambda v: v >= 4), "particles per chain")
+    N: int = param(200, integer_at_least(4), "particles per chain")
     R0: float = param(15.0, LENGTH, "radius of the inner ring at the stress-free start")
     a3: float = param(0.3, LENGTH, "rest length of the rungs (membrane thickness)")
     J: float = param(0.5, CONSTANT_OR_ZERO, "bending constant of the outer chain")
@@ -174,7 +174,7 @@ class ModelParameters(CheckedOnBuild):
     V3: float = param(30.0, CONSTANT, "spring constant of the rungs")
     bending: str = param(
         "neighbor",
-        check(str, "one of 'neighbor', 'bond'", choices=BENDING_DEFINITIONS),
+        one_of(BENDING_DEFINITIONS),
         "normal of particle i: 'neighbor' = normal to r_{i+1} - r_{i-1} (4-body, the "
         "paper's wording); 'bond' = normal of bond i (3-body)",
     )
@@ -367,7 +367,7 @@ class NoiseParameters(CheckedOnBuild):
     )
     symmetry_breaking: str = param(
         "auto",
-        check(str, "one of 'auto', 'kick', 'initial'", choices=SYMMETRY_BREAKING),
+        one_of(SYMMETRY_BREAKING),
         "'kick': add a seeded random kick (kick_amplitude) every kick_interval "
         "of strain, so the run leaves an unstable branch promptly; 'initial': noise only "
         "at the start (the paper's round-off); 'auto': the protocol's own choice (quasistatic: "
@@ -395,12 +395,12 @@ class EventParameters(CheckedOnBuild):
         "is at least this fraction of the peak's; n1 of mode_gap is the band's lowest mode",
     )
     crossing_window: int = param(
-        3, check(int, "an integer >= 1", lambda v: v >= 1),
+        3, integer_at_least(1),
         "chain crossing test compares segments whose indices differ by at most this",
     )
     detector: str = param(
         "amplitude",
-        check(str, "one of 'amplitude', 'prominence'", choices=DETECTORS),
+        one_of(DETECTORS),
         "onsets: 'amplitude' (the dominant mode's amplitude above onset_fraction a3) or "
         "'prominence' (the paper's 'sudden appearance of pronounced peaks': the dominant mode's "
         "power over the median shape-mode power above prominence, and risen by rise_factor in "
@@ -417,7 +417,7 @@ class EventParameters(CheckedOnBuild):
         "each of the last rise_reports intervals",
     )
     rise_reports: int = param(
-        4, check(int, "an integer >= 1", lambda v: v >= 1),
+        4, integer_at_least(1),
         "detector 'prominence': how many consecutive intervals of rise_interval the rise must last",
     )
     prominence_from: float = param(
