@@ -17,13 +17,18 @@ side the prefactor ``A`` of the branch ``a(s) = A sqrt(s - s_c)``.  The readings
   ``[model.extra.quartic_rungs] V4`` from 1e2 to 1e6;
 * ``inset_finite_mode``: systems/fig5_inset_finite_mode.toml (N = 600, J = 0.5).
 
+With ``--branches``, every supercritical point's wrinkled branch is continued
+(:func:`mdwrinkle.theory.branch.continue_branch`, :data:`BRANCH_POINTS` points)
+and its stable range and first secondary bifurcation (its strain and the mode
+that goes unstable: a long wave when it is below ``n_c``) join the row.
+
 Writes ``bifurcation_map.md``, ``bifurcation_map.json`` and
 ``bifurcation_map.png`` (``C4`` relative to the bare quartic term against the
 varied constant, by kind) into ``--out``.
 
 Usage::
 
-    .venv/bin/python -m analysis.bifurcation_map [--quick | --tiny] [--out DIR]
+    .venv/bin/python -m analysis.bifurcation_map [--quick | --tiny] [--branches] [--out DIR]
 """
 
 from __future__ import annotations
@@ -40,6 +45,11 @@ from analysis.lib.tables import fmt_spec, markdown_table
 from mdwrinkle.config.schema import default_system, load_system
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.theory.bifurcation import landau_expansion
+from mdwrinkle.theory.branch import continue_branch
+
+#: Branch points of ``--branches`` (the default system's branch meets its secondary
+#: bifurcation after about 40).
+BRANCH_POINTS = 80
 
 #: J of the J readings, by mode.
 J_VALUES = {"full": np.geomspace(1e-3, 10.0, 13), "quick": np.geomspace(1e-3, 10.0, 7),
@@ -65,7 +75,7 @@ def model_of(base, changes: dict):
     return base.replace(model={**changes, "extra": extra}).model
 
 
-def expand(reading: str, key: str, value: float, model) -> dict:
+def expand(reading: str, key: str, value: float, model, branches: bool = False) -> dict:
     row = {"reading": reading, "key": key, "value": float(value), "N": model.N}
     started = time.perf_counter()
     try:
@@ -73,29 +83,45 @@ def expand(reading: str, key: str, value: float, model) -> dict:
     except ParameterError as exc:
         return {**row, "kind": "no onset" if "stable" in str(exc) else "not a wrinkle",
                 "note": str(exc)}
-    return {**row, "onset_strain": e.onset_strain, "mode": e.mode, "quartic": e.quartic,
-            "bare_quartic": e.quartic - e.slaved_quartic, "slaved_quartic": e.slaved_quartic,
-            "quartic_uncertainty": e.quartic_uncertainty, "kind": e.kind,
-            "amplitude_prefactor": e.amplitude_prefactor,
-            "seconds": time.perf_counter() - started}
+    row = {**row, "onset_strain": e.onset_strain, "mode": e.mode, "quartic": e.quartic,
+           "bare_quartic": e.quartic - e.slaved_quartic, "slaved_quartic": e.slaved_quartic,
+           "quartic_uncertainty": e.quartic_uncertainty, "kind": e.kind,
+           "amplitude_prefactor": e.amplitude_prefactor}
+    if branches and e.kind == "supercritical":
+        row.update(secondary(model, e))
+    return {**row, "seconds": time.perf_counter() - started}
 
 
-def rows_for(mode: str) -> list[dict]:
+def secondary(model, expansion) -> dict:
+    """The stable range of the branch and its first secondary bifurcation."""
+    branch = continue_branch(model, expansion, points=BRANCH_POINTS)
+    stable = branch.stable_range()
+    first = next((ev for ev in branch.events if ev["event"] == "secondary bifurcation"
+                  and ev["change"] > 0), None)
+    return {"stable_to": None if stable is None else stable[1] - expansion.onset_strain,
+            "secondary_strain": None if first is None else first["strain"] - expansion.onset_strain,
+            "secondary_mode": None if first is None else first["mode"],
+            "secondary_amplitude": None if first is None else first["amplitude"]}
+
+
+def rows_for(mode: str, branches: bool = False) -> list[dict]:
     base = default_system()
     fixed = TINY_MODEL if mode == "tiny" else {}
     rows = []
     for reading, changes in (("finite_mode", {}), ("fig5_neighbor", {**FIG5, "bending": "neighbor"}),
                              ("fig5_bond", {**FIG5, "bending": "bond"})):
         for J in J_VALUES[mode]:
-            rows.append(expand(reading, "J", J, model_of(base, {**fixed, **changes, "J": float(J)})))
+            rows.append(expand(reading, "J", J, model_of(base, {**fixed, **changes, "J": float(J)}),
+                               branches))
             print(format_row(rows[-1]), flush=True)
     for reading, key, values, changes in SCANS:
         for value in (values[:2] if mode == "tiny" else values):
-            rows.append(expand(reading, key, value, model_of(base, {**fixed, **changes, key: value})))
+            rows.append(expand(reading, key, value, model_of(base, {**fixed, **changes, key: value}),
+                               branches))
             print(format_row(rows[-1]), flush=True)
     if mode != "tiny":
         inset = load_system(ROOT / "systems" / "fig5_inset_finite_mode.toml").model
-        rows.append(expand("inset_finite_mode", "J", inset.J, inset))
+        rows.append(expand("inset_finite_mode", "J", inset.J, inset, branches))
         print(format_row(rows[-1]), flush=True)
     return rows
 
@@ -104,22 +130,29 @@ def format_row(row: dict) -> str:
     if "quartic" not in row:
         return f"{row['reading']:<18} {row['key']} = {row['value']:<8g} {row['kind']}"
     prefactor = fmt_spec(row["amplitude_prefactor"], ".3g")
-    return (f"{row['reading']:<18} {row['key']} = {row['value']:<8g} s_c = {row['onset_strain']:.5g} "
+    text = (f"{row['reading']:<18} {row['key']} = {row['value']:<8g} s_c = {row['onset_strain']:.5g} "
             f"n_c = {row['mode']:<4d} C4 = {row['quartic']:.4g} +- {row['quartic_uncertainty']:.1g} "
             f"(bare {row['bare_quartic']:.4g}) {row['kind']}, A = {prefactor}")
+    if "stable_to" in row:
+        text += (f"; stable to s_c + {fmt_spec(row['stable_to'], '.3g')}, then n = "
+                 f"{row['secondary_mode']} at s_c + {fmt_spec(row['secondary_strain'], '.3g')}")
+    return text
 
 
 def table(rows: list[dict]) -> list[str]:
-    header = ["reading", "key", "value", "N", "s_c", "n_c", "C4", "+-", "bare E4/24", "kind", "A"]
+    header = ["reading", "key", "value", "N", "s_c", "n_c", "C4", "+-", "bare E4/24", "kind", "A",
+              "stable to s - s_c", "secondary: s - s_c", "its mode"]
     body = []
     for r in rows:
         if "quartic" not in r:
             body.append([r["reading"], r["key"], f"{r['value']:g}", r["N"], "-", "-", "-", "-", "-",
-                         r["kind"], "-"])
+                         r["kind"], "-", "-", "-", "-"])
             continue
         body.append([r["reading"], r["key"], f"{r['value']:g}", r["N"], f"{r['onset_strain']:.5g}",
                      r["mode"], f"{r['quartic']:.4g}", f"{r['quartic_uncertainty']:.1g}",
-                     f"{r['bare_quartic']:.4g}", r["kind"], fmt_spec(r["amplitude_prefactor"], ".3g")])
+                     f"{r['bare_quartic']:.4g}", r["kind"], fmt_spec(r["amplitude_prefactor"], ".3g"),
+                     fmt_spec(r.get("stable_to"), ".3g"), fmt_spec(r.get("secondary_strain"), ".3g"),
+                     "-" if r.get("secondary_mode") is None else r["secondary_mode"]])
     return markdown_table(header, body)
 
 
@@ -155,9 +188,13 @@ def figure(rows: list[dict], args):
 
 
 def main(argv=None) -> int:
-    args = common.parser(__doc__.splitlines()[0]).parse_args(argv)
+    parser = common.parser(__doc__.splitlines()[0])
+    parser.add_argument("--branches", action="store_true",
+                        help="also continue each supercritical branch to its first secondary "
+                             "bifurcation")
+    args = parser.parse_args(argv)
     mode = common.mode_name(args)
-    rows = rows_for(mode)
+    rows = rows_for(mode, args.branches)
     common.OUTPUT.mkdir(parents=True, exist_ok=True)
     (common.OUTPUT / "bifurcation_map.json").write_text(json.dumps(rows, indent=1))
     lines = [f"# The first bifurcation of Eq. (sim), mode {mode}", "",
