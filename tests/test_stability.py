@@ -321,15 +321,17 @@ def test_cli_reports_no_onset_as_null(tmp_path, capsys):
 
 def test_cli_text_plots_and_J_values(tmp_path, capsys):
     path = system_file(tmp_path, N=60, J=0.5, bending="neighbor")
-    prefix = str(tmp_path / "maps")
-    assert cli.main(["stability", path, "--plot", prefix, "--J-values", "0.1,1"]) == 0
+    figure = str(tmp_path / "maps.png")
+    assert cli.main(["stability", path, "--plot", figure, "--J-values", "0.1", "1"]) == 0
     out = capsys.readouterr().out
     assert "s_c = 0.07" in out and "n_c = 30" in out and "J=0.1 " in out
-    assert (tmp_path / "maps_dispersion.png").stat().st_size > 0
+    assert (tmp_path / "maps.png").stat().st_size > 0
     assert (tmp_path / "maps_J.png").stat().st_size > 0
-    assert cli.main(["stability", path, "--json", "--J-values", "0.1,1"]) == 0
+    assert cli.main(["stability", path, "--json", "--J-values", "0.1", "1"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [row["J"] for row in rows] == [0.1, 1.0] and all(row["mode"] == 30 for row in rows)
+    assert cli.main(["stability", path, "--json", "--J-values", "0.1,1"]) == 0  # commas too
+    assert json.loads(capsys.readouterr().out) == rows
 
 
 def test_cli_without_system_uses_defaults(capsys):
@@ -361,10 +363,10 @@ def test_cli_max_strain_overrides_the_system(tmp_path, capsys):
 
 def test_cli_plot_into_a_missing_folder(tmp_path, capsys):
     path = system_file(tmp_path, N=60, J=0.5, bending="neighbor")
-    prefix = tmp_path / "not" / "yet" / "maps"
-    assert cli.main(["stability", path, "--plot", str(prefix)]) == 0
-    assert f"wrote {prefix}_dispersion.png" in capsys.readouterr().out
-    assert (tmp_path / "not" / "yet" / "maps_dispersion.png").read_bytes()[:4] == b"\x89PNG"
+    figure = tmp_path / "not" / "yet" / "maps"
+    assert cli.main(["stability", path, "--plot", str(figure)]) == 0
+    assert f"wrote {figure}.png" in capsys.readouterr().out  # .png appended without a suffix
+    assert (tmp_path / "not" / "yet" / "maps.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_plots_live_apart_from_the_theory():

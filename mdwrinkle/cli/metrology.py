@@ -34,7 +34,9 @@ def add_cli(subparsers) -> None:
                     "measurements in a CSV file with columns " + ", ".join(REQUIRED_COLUMNS)
                     + " (optional " + ", ".join(OPTIONAL_COLUMNS) + "), SI units.",
     )
-    parser.add_argument("csv", type=Path, help="measurements; with --synthetic, the file to create")
+    parser.add_argument("csv", type=Path, nargs="?", default=None,
+                        help="measurements; with --synthetic, the file to create (default "
+                             "balloons_synthetic_<N>_seed<S>.csv)")
     parser.add_argument("--plot", type=Path, metavar="IMAGE",
                         help="draw Fig. 2 (a) and (b) to this file (.png appended if it has no suffix)")
     parser.add_argument("--synthetic", type=int, metavar="N",
@@ -54,6 +56,11 @@ def run_cli(args: argparse.Namespace) -> int:
     from mdwrinkle.plots.figure import save
     from mdwrinkle.plots.metrology import plot_fit
 
+    if args.csv is None:
+        if args.synthetic is None:
+            raise ParameterError("csv: give the measurements file (or --synthetic N to make one)")
+        seed = 0 if args.seed is None else args.seed
+        args.csv = Path(f"balloons_synthetic_{args.synthetic}_seed{seed}.csv")
     if args.synthetic is not None:
         if args.csv.exists():
             raise ParameterError(f"--synthetic: {args.csv} exists; refusing to overwrite it")

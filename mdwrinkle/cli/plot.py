@@ -12,7 +12,8 @@ import argparse
 import time
 from pathlib import Path
 
-from mdwrinkle.cli.system_options import add_set_option, folder_name, system_from_args
+from mdwrinkle.cli.system_options import (SHORTCUTS, add_set_option, add_shortcut_options,
+                                          folder_name, system_from_args)
 from mdwrinkle.errors import ParameterError
 
 
@@ -31,13 +32,17 @@ def run_folder(args: argparse.Namespace) -> Path:
     from mdwrinkle.runner.summary import RunSummary
 
     target = args.target
+    named = argparse.Namespace(system=target, set=args.set,
+                               **{dest: getattr(args, dest, None) for dest in SHORTCUTS})
     if target is not None and not target.endswith(".toml"):
-        if args.set:
-            raise ParameterError("--set: names a run by its system, as `mdwrinkle run` does; "
+        given = [SHORTCUTS[d][0] for d in SHORTCUTS if getattr(args, d, None) is not None]
+        if args.set or given:
+            option = "--set" if args.set else given[0]
+            raise ParameterError(f"{option}: names a run by its system, as `mdwrinkle run` does; "
                                  "give a system file or none, not a run folder")
         return Path(target)
-    system, _ = system_from_args(argparse.Namespace(system=target, set=args.set))
-    folder = Path("runs") / folder_name(argparse.Namespace(system=target, set=args.set))
+    system, _ = system_from_args(named)
+    folder = Path("runs") / folder_name(named)
     recorded = RunSummary.read(folder).parameters  # a one-line error if nothing ran there
     difference = first_difference(recorded, system.to_dict())
     if difference is not None:
@@ -87,4 +92,5 @@ def add_cli(subparsers) -> None:
                              "default: the packaged default system")
     add_set_option(parser, help="a key the run was run with, as for mdwrinkle run "
                                 "(repeatable): selects its default folder runs/<name>__<keys>")
+    add_shortcut_options(parser)
     parser.set_defaults(func=plot_main)

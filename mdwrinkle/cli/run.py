@@ -81,13 +81,18 @@ def run_main(args: argparse.Namespace) -> int:
     from mdwrinkle.runner.folder import (CHECKPOINT_FILE, FINAL_STATE_FILE, OBSERVABLES_FILE, PLOTS,
                                          SPECTRA_FILE, SUMMARY_FILE, TRAJECTORY_FILE, RunFolder)
 
-    system, name = system_from_args(args, **{"protocol.max_strain": args.max_strain,
-                                             "protocol.platform": args.platform})
+    system, name = system_from_args(args)
     out = Path(args.out) if args.out else Path("runs") / folder_name(args)
     if args.resume and not (out / CHECKPOINT_FILE).exists():
         raise ParameterError(f"--resume: {out} holds no checkpoint to resume from")
     with RunFolder(out).lock():  # one run per folder: a second is refused, naming this one
         run = ShrinkRun(system, out, overwrite=args.overwrite, progress=not args.quiet)
+        if run.finished and (out / SUMMARY_FILE).exists():  # the same system, run to its end
+            summary = RunSummary.read(out)
+            print(f"mdwrinkle run: {out} already complete ({summary.status} after "
+                  f"{summary.steps} steps); --overwrite to run it again")
+            print(format_summary(summary))
+            return 0
         p = system.protocol
         print(f"mdwrinkle run: {name} -> {out} ({p.kind}, N = {system.model.N}, J = "
               f"{system.model.J}, bending = {system.model.bending}, {describe_step(run)}, "
@@ -130,8 +135,6 @@ def add_cli(subparsers) -> None:
     parser.add_argument("--resume", action="store_true",
                         help="require a checkpoint in --out and continue from it")
     parser.add_argument("--overwrite", action="store_true", help="start afresh in --out")
-    parser.add_argument("--max-strain", type=float, help="override protocol.max_strain")
-    parser.add_argument("--platform", help="override protocol.platform (e.g. Reference, CPU, CUDA)")
     parser.add_argument("--no-plots", action="store_true", help=f"do not draw {PLOTS}/")
     parser.add_argument("--no-gif", action="store_true",
                         help=f"draw {PLOTS}/ without the animation rings.gif (the other figures "

@@ -19,6 +19,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.cli.system_options import add_system_arguments, system_from_args
@@ -28,15 +29,17 @@ from mdwrinkle.theory.stability import OnsetPrediction, dispersion_strains, line
 __all__ = ["add_cli", "describe", "describe_nonlinear", "parse_J_values", "run_cli"]
 
 
-def parse_J_values(text: str) -> tuple[float, ...]:
-    """``"0.1,0.2,..."`` as floats; ParameterError names the bad entry."""
+def parse_J_values(words: str | list[str]) -> tuple[float, ...]:
+    """The ``--J-values`` words (space- or comma-separated numbers) as floats; ParameterError
+    names the bad entry."""
+    words = [words] if isinstance(words, str) else words
     values = []
-    for item in text.split(","):
+    for item in (part for word in words for part in word.split(",") if part.strip()):
         try:
             value = float(item)
         except ValueError:
             raise ParameterError(f"--J-values: {item.strip()!r} is not a number; "
-                                 "accepted: comma-separated numbers >= 0") from None
+                                 "accepted: numbers >= 0, space-separated") from None
         if not (math.isfinite(value) and value >= 0):
             raise ParameterError(f"--J-values: got {value!r}; accepted: finite numbers >= 0")
         values.append(value)
@@ -84,7 +87,7 @@ def _nonlinear_json(prediction: OnsetPrediction) -> dict | None:
 
 
 def _system(args: argparse.Namespace) -> SystemParameters:
-    return system_from_args(args, **{"protocol.max_strain": args.max_strain})[0]
+    return system_from_args(args)[0]
 
 
 def run_cli(args: argparse.Namespace) -> int:
@@ -112,10 +115,12 @@ def run_cli(args: argparse.Namespace) -> int:
             if args.nonlinear:
                 print("  " + describe_nonlinear(p).replace("\n", "\n  "))
     if args.plot:
-        written = [f"{args.plot}_dispersion.png"]
-        plot_dispersion(model, dispersion_strains(prediction), written[0])
+        figure = Path(args.plot)
+        figure = figure if figure.suffix else figure.with_suffix(".png")
+        written = [figure]
+        plot_dispersion(model, dispersion_strains(prediction), figure)
         if scan:
-            written.append(f"{args.plot}_J.png")
+            written.append(figure.with_name(f"{figure.stem}_J{figure.suffix}"))
             plot_onset_map(scan, written[1])
         print("wrote " + ", ".join(map(str, written)), file=sys.stderr if args.json else sys.stdout)
     return 0
@@ -131,16 +136,16 @@ def add_cli(subparsers) -> None:
         "first, searched up to the system's protocol.max_strain.",
     )
     add_system_arguments(parser)
-    parser.add_argument("--max-strain", type=float, default=None,
-                        help="override protocol.max_strain (as for mdwrinkle run)")
     parser.add_argument("--json", action="store_true",
                         help='print {"onset_strain": float|null, "mode": int|null}; with '
                         "--J-values a list of such objects, each with its J")
-    parser.add_argument("--plot", metavar="PREFIX", default=None,
-                        help="write PREFIX_dispersion.png (and PREFIX_J.png with --J-values); "
+    parser.add_argument("--plot", metavar="FILE", default=None,
+                        help="write the dispersion figure to FILE (.png appended without a "
+                        "suffix; with --J-values also the onsets against J to FILE_J.png); "
                         "missing folders are created")
-    parser.add_argument("--J-values", dest="J_values", metavar="J1,J2,...", default=None,
-                        help="also predict the onset for each of these bending constants")
+    parser.add_argument("--J-values", dest="J_values", nargs="+", metavar="J", default=None,
+                        help="also predict the onset for each of these bending constants "
+                        "(space-separated)")
     parser.add_argument("--nonlinear", action="store_true",
                         help="also the weakly nonlinear expansion at the onset: the Landau "
                         "coefficient C4 of the energy along the critical mode (the other modes "

@@ -14,9 +14,10 @@ import os
 import time
 from pathlib import Path
 
-from mdwrinkle.cli.system_options import parse_sweep_set
+from mdwrinkle.cli.system_options import add_shortcut_options, parse_sweep_set, shortcut_overrides
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.config.schema import load_system
+from mdwrinkle.config.overrides import apply_overrides
+from mdwrinkle.config.schema import default_system, load_system
 from mdwrinkle.sweep import (
     LOCKED,
     check_out_folder,
@@ -50,7 +51,8 @@ def format_row(row: dict) -> str:
 
 def sweep_main(args: argparse.Namespace) -> int:
     """Run ``mdwrinkle sweep``; returns the exit status."""
-    base = load_system(args.system)
+    base = default_system() if args.system is None else load_system(args.system)
+    base = apply_overrides(base, shortcut_overrides(args))
     if not args.set:
         raise ParameterError("give at least one --set KEY=VALUES (e.g. --set model.J=0.01,0.1,1)")
     points = grid(parse_sweep_set(args.set))
@@ -63,7 +65,8 @@ def sweep_main(args: argparse.Namespace) -> int:
         raise ParameterError(f"--out {exc}") from None
     where = (f"Dask scheduler {args.scheduler}" if args.scheduler
              else f"{min(args.workers or os.cpu_count() or 1, len(points))} local worker(s)")
-    print(f"mdwrinkle sweep: {len(points)} point(s) of {args.system} -> {args.out} ({where})",
+    print(f"mdwrinkle sweep: {len(points)} point(s) of {args.system or 'the default system'} -> "
+          f"{args.out} ({where})",
           flush=True)
     started = time.perf_counter()
     rows = run_sweep(base, points, args.out, workers=args.workers, scheduler=args.scheduler,
@@ -92,9 +95,12 @@ def add_cli(subparsers) -> None:
                     "second generation, breakdown and the linear-stability prediction into "
                     "OUT/sweep.csv. Rerunning skips finished points.",
     )
-    parser.add_argument("system", help="base system file (TOML)")
-    parser.add_argument("--set", action="append", metavar="KEY=V1[,V2...]",
-                        help="a dotted key and its values, e.g. model.J=0.01,0.1,1 (repeatable)")
+    parser.add_argument("system", nargs="?", default=None,
+                        help="base system file (TOML); default: the packaged default system")
+    parser.add_argument("--set", action="append", nargs="+", metavar="KEY=V1 [V2 ...]",
+                        help="a dotted key and its values, space-separated (e.g. --set model.J=0.01 "
+                             "0.1 1; commas also separate them); repeatable")
+    add_shortcut_options(parser)
     parser.add_argument("--out", required=True, help="sweep folder")
     parser.add_argument("--workers", type=int,
                         help="local worker processes (default: the number of cores)")
