@@ -94,7 +94,11 @@ def expand(reading: str, key: str, value: float, model, branches: bool = False) 
 
 def secondary(model, expansion) -> dict:
     """The stable range of the branch and its first secondary bifurcation."""
-    branch = continue_branch(model, expansion, points=BRANCH_POINTS)
+    try:
+        branch = continue_branch(model, expansion, points=BRANCH_POINTS)
+    except ArithmeticError as exc:
+        return {"stable_to": None, "secondary_strain": None, "secondary_mode": None,
+                "secondary_amplitude": None, "branch_note": str(exc)}
     stable = branch.stable_range()
     first = next((ev for ev in branch.events if ev["event"] == "secondary bifurcation"
                   and ev["change"] > 0), None)

@@ -308,12 +308,20 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
 
     found: list[BranchPoint] = []
     events: list[dict] = []
-    ys = []
-    for a in (first, 1.5 * first):
-        s = strain_at(a)
-        guess = np.concatenate(((circular_state(model, s) + a * v).ravel(), [s]))
-        reference_x = guess[:-1].copy()
-        ys.append(_solve_point(system, guess, reference_x, None, None, 0.0, row, a))
+    for _ in range(4):  # the Landau guess is good at small amplitude: smaller if Newton fails
+        try:
+            ys = []
+            for a in (first, 1.5 * first):
+                s = strain_at(a)
+                guess = np.concatenate(((circular_state(model, s) + a * v).ravel(), [s]))
+                reference_x = guess[:-1].copy()
+                ys.append(_solve_point(system, guess, reference_x, None, None, 0.0, row, a))
+            break
+        except (ArithmeticError, np.linalg.LinAlgError):
+            first /= 3.0
+    else:
+        raise ArithmeticError(f"Newton found no branch point near the Landau prediction down to "
+                              f"amplitude {first:.3g}")
     reference_x = ys[0][:-1].copy()
     weights = np.ones(ys[0].size)
     weights[-1] = STRAIN_WEIGHT
