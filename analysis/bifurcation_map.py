@@ -96,7 +96,7 @@ def secondary(model, expansion) -> dict:
     """The stable range of the branch and its first secondary bifurcation."""
     try:
         branch = continue_branch(model, expansion, points=BRANCH_POINTS)
-    except ArithmeticError as exc:
+    except (ArithmeticError, ParameterError) as exc:
         return {"stable_to": None, "secondary_strain": None, "secondary_mode": None,
                 "secondary_amplitude": None, "branch_note": str(exc)}
     stable = branch.stable_range()
@@ -138,7 +138,8 @@ def format_row(row: dict) -> str:
             f"n_c = {row['mode']:<4d} C4 = {row['quartic']:.4g} +- {row['quartic_uncertainty']:.1g} "
             f"(bare {row['bare_quartic']:.4g}) {row['kind']}, A = {prefactor}")
     if "stable_to" in row:
-        text += (f"; stable to s_c + {fmt_spec(row['stable_to'], '.3g')}, then n = "
+        text += ("; branch: " + row["branch_note"] if "branch_note" in row else
+                 f"; stable to s_c + {fmt_spec(row['stable_to'], '.3g')}, then n = "
                  f"{row['secondary_mode']} at s_c + {fmt_spec(row['secondary_strain'], '.3g')}")
     return text
 

@@ -291,6 +291,9 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
     expansion = landau_expansion(model) if expansion is None else expansion
     if expansion.kind in ("undecided", "transcritical") or expansion.quadratic_slope >= 0:
         raise ParameterError(f"the bifurcation is {expansion.kind}: no branch to start from")
+    if 2 * expansion.mode == model.N:
+        raise ParameterError(f"mode {expansion.mode} = N/2: the zigzag has no phase to pin and "
+                             "is not continued here")
     max_amplitude = model.a3 if max_amplitude is None else max_amplitude
     first = model.a3 / 100.0 if first_amplitude is None else first_amplitude
     step = model.a3 / 100.0 if step is None else step
