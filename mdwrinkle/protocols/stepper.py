@@ -6,8 +6,8 @@ it asks the stepper to :meth:`Stepper.advance` to the next strain of its
 grid (``k * protocol.delta``), then reads :attr:`Stepper.positions` for the
 event detector and the reporters.  Nothing else holds a copy of a2.
 
-A new protocol is a subclass in its own module, registered by one line in
-:data:`mdwrinkle.protocols.STEPPERS` (see ``docs/architecture.md``).
+A new protocol's stepper is a subclass in its protocol's package, named by its
+:class:`~mdwrinkle.protocols.protocol.Protocol` (see ``docs/architecture.md``).
 """
 
 from __future__ import annotations
