@@ -322,3 +322,10 @@ def test_the_private_name_check_can_fail(tmp_path):
     bad.write_text("from mdwrinkle.sweep import _cell\nfrom mdwrinkle import reference\n"
                    "reference._rungs(1, 2, 3, 4, 5)\n")
     assert len(_private_uses(bad)) == 2
+
+
+def test_the_fast_subset_names_existing_test_modules():
+    from conftest import FAST_MODULES
+
+    missing = sorted(name for name in FAST_MODULES if not (ROOT / "tests" / f"{name}.py").is_file())
+    assert missing == []
