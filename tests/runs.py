@@ -9,8 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: A safety net only (a hung process), never what decides a test: seconds.
-SAFETY_NET_S = 3600
+from helpers.timeouts import SAFETY_NET_S  # noqa: E402  (the one time limit of the tests)
 
 
 def write_system(system, path: Path) -> Path:

@@ -11,6 +11,7 @@ import pytest
 import mdwrinkle
 from helpers.sample_runs import SMALL, small_system
 from mdwrinkle.errors import ParameterError
+from helpers.timeouts import SAFETY_NET_S
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -18,7 +19,7 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_import_is_light_and_lists_the_api():
     code = ("import sys, mdwrinkle; heavy = ('numpy', 'openmm', 'pandas', 'mdtraj', 'matplotlib',"
             " 'scipy'); print(sorted({m.split('.')[0] for m in sys.modules} & set(heavy)))")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=SAFETY_NET_S)
     assert done.returncode == 0 and done.stdout.strip() == "[]", done.stdout + done.stderr
     names = set(dir(mdwrinkle))
     for name in ("load_system", "default_system", "ShrinkRun", "load_run", "RunResult",
@@ -51,7 +52,7 @@ def test_quickstart_example_runs(tmp_path):
             for arg in ("--set", f"{key}={value}")]
     done = subprocess.run([sys.executable, str(ROOT / "examples" / "quickstart.py"), "--out",
                            str(out), *sets, "--set", "model.J=0.01"],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=SAFETY_NET_S)
     assert done.returncode == 0, done.stdout + done.stderr
     lines = [line for line in done.stdout.splitlines() if line.startswith("  step ")]
     assert len(lines) >= 5 and f"reports made by our reporter: {len(lines)}" in done.stdout

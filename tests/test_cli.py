@@ -24,6 +24,7 @@ import pytest
 
 from mdwrinkle import cli
 from mdwrinkle.errors import MdwrinkleError, RunFailure
+from helpers.timeouts import SAFETY_NET_S
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -127,7 +128,7 @@ def test_ctrl_c_exits_130_with_one_line(tmp_path, signum, status, words):
 
 def test_python_m_entry_point_and_no_command(capsys):
     done = subprocess.run([sys.executable, "-m", "mdwrinkle.cli", "--version"],
-                          capture_output=True, text=True, timeout=60)
+                          capture_output=True, text=True, timeout=SAFETY_NET_S)
     assert done.returncode == 0 and done.stdout.startswith("mdwrinkle ")
     from mdwrinkle import __version__
     from mdwrinkle.version import git_commit

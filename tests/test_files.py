@@ -19,6 +19,7 @@ from mdwrinkle.config.schema import system_from_dict
 from mdwrinkle.runner.files import OBSERVABLE_COLUMNS, OBSERVABLE_UNITS, atomic_path, dcd_file
 from mdwrinkle.runner.shrink_run import ShrinkRun
 from mdwrinkle.runner.summary import schema
+from helpers.timeouts import SAFETY_NET_S
 
 ROOT = Path(__file__).resolve().parent.parent
 OUTPUTS_DOC = (ROOT / "docs" / "outputs.md").read_text()
@@ -92,7 +93,7 @@ def test_a_file_size_limit_ends_in_one_line_naming_the_file(tmp_path):
 
     done = subprocess.run([sys.executable, "-m", "mdwrinkle.cli", "run", str(path), "--out",
                            str(folder), "--quiet", "--no-plots"], capture_output=True, text=True,
-                          preexec_fn=limited, timeout=120)
+                          preexec_fn=limited, timeout=SAFETY_NET_S)
     assert done.returncode == 1, done.stderr
     line = one_line(done.stderr)
     assert "File too large" in line and str(folder) in line, line

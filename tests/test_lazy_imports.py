@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 from mdwrinkle.cli import SUBCOMMANDS, requested_subcommands
+from helpers.timeouts import SAFETY_NET_S
 
 
 #: Libraries that take 0.2-3 s each to import on a 2-core machine.
@@ -19,7 +20,7 @@ def imported_after(code: str) -> set[str]:
     """The :data:`HEAVY` modules loaded by ``code`` in a fresh interpreter."""
     probe = (f"import sys\n{code}\nimport json\n"
              f"print(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))")
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=SAFETY_NET_S)
     assert done.returncode == 0, done.stderr
     return set(json.loads(done.stdout.splitlines()[-1]))
 

@@ -16,6 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from helpers.timeouts import SAFETY_NET_S
 from mdwrinkle.config.schema import DEFAULT_SYSTEM, load_system
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -38,11 +39,11 @@ def test_wheel_install_reads_the_packaged_default_system(tmp_path):
     wheels, target = tmp_path / "wheels", tmp_path / "site"
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
     built = subprocess.run(pip + ["wheel", "--no-deps", "--no-build-isolation", "-w", str(wheels),
-                                  str(source)], capture_output=True, text=True, timeout=300)
+                                  str(source)], capture_output=True, text=True, timeout=SAFETY_NET_S)
     assert built.returncode == 0, built.stdout + built.stderr
     (wheel,) = wheels.glob("mdwrinkle-*.whl")
     installed = subprocess.run(pip + ["install", "--no-deps", "--no-index", "--target", str(target),
-                                      str(wheel)], capture_output=True, text=True, timeout=300)
+                                      str(wheel)], capture_output=True, text=True, timeout=SAFETY_NET_S)
     assert installed.returncode == 0, installed.stdout + installed.stderr
     # every subpackage made it (a hand-kept package list would miss new ones)
     for module in ("cli/__init__.py", "cli/stability.py", "plots/__init__.py",
@@ -51,7 +52,7 @@ def test_wheel_install_reads_the_packaged_default_system(tmp_path):
         assert (target / "mdwrinkle" / module).is_file(), module
     # the install alone on the path: PYTHONPATH (which -S keeps), no site-packages, cwd elsewhere
     probe = subprocess.run([sys.executable, "-S", "-c", PROBE], capture_output=True, text=True,
-                           timeout=120, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(target)})
+                           timeout=SAFETY_NET_S, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(target)})
     assert probe.returncode == 0, probe.stderr
     found = json.loads(probe.stdout)
     assert Path(found["package"]).is_relative_to(target)

@@ -29,6 +29,7 @@ from mdwrinkle.config.schema import (
     system_from_dict,
 )
 from mdwrinkle.runner.shrink_run import run_shrink
+from helpers.timeouts import SAFETY_NET_S
 
 
 def test_every_shipped_system_loads():
@@ -218,7 +219,7 @@ def test_memory_estimate_bounds_a_measured_peak():
     """
     N = 100_000
     done = subprocess.run([sys.executable, "-c", MEASURE, str(N)], capture_output=True, text=True,
-                          timeout=120)
+                          timeout=SAFETY_NET_S)
     assert done.returncode == 0, done.stderr
     peak = int(done.stdout.split()[-1])
     system = system_from_dict({"model": {"N": N}, "protocol": {"delta": 0.1, "max_strain": 0.2}})

@@ -22,6 +22,7 @@ from mdwrinkle.runner.files import read_observables
 from mdwrinkle.runner.reporters import Reporter
 from mdwrinkle.runner.shrink_run import ShrinkRun
 from mdwrinkle.runner.view import RunView
+from helpers.timeouts import SAFETY_NET_S
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "mdwrinkle"
@@ -343,7 +344,7 @@ def test_the_import_check_can_fail():
 def test_importing_the_reporters_loads_no_run_loop():
     code = ("import sys\nimport mdwrinkle.runner.openmm_reporters, mdwrinkle.runner.reporters\n"
             "print([m for m in ('mdwrinkle.runner.shrink_run', 'mdwrinkle.run') if m in sys.modules])")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=SAFETY_NET_S,
                           cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == "[]"

@@ -16,6 +16,7 @@ from helpers.scenarios import TINY, merged, one_line, system_file
 from mdwrinkle.config.schema import system_from_dict
 from mdwrinkle.runner.shrink_run import ShrinkRun, run_shrink
 from mdwrinkle.runner.summary import RunSummary
+from helpers.timeouts import SAFETY_NET_S
 
 
 def test_sigterm_checkpoints_and_exits_143_and_the_rerun_resumes(tmp_path):
@@ -37,7 +38,7 @@ def test_sigterm_checkpoints_and_exits_143_and_the_rerun_resumes(tmp_path):
     assert one_line(err).startswith("mdwrinkle run: terminated (SIGTERM) at step")
     summary = RunSummary.read(folder)
     assert summary.status == "running" and not summary.finished
-    done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(command, capture_output=True, text=True, timeout=SAFETY_NET_S)
     assert done.returncode == 0, done.stderr
     assert RunSummary.read(folder).finished
 
