@@ -325,3 +325,25 @@ def test_cli_plot_without_suffix_reports_the_file_written(tmp_path, capsys):
     assert not target.exists()
     assert cli.main(["metrology", str(csv_path), "--plot", str(tmp_path / "fig.v2")]) == 2
     assert "unknown image format '.v2'" in capsys.readouterr().err
+
+
+def test_a_duplicated_column_is_refused_not_read_as_its_last_copy(tmp_path):
+    """An extra column of 1s named h would give E = 6.6e-5 Pa instead of 2.3e8 Pa if the
+    reader kept the last duplicate: it is refused, naming the column."""
+    good = m.write_csv(m.synthetic_data(8, 0), tmp_path / "good.csv")
+    lines = good.read_text().splitlines()
+    header_at = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+    lines[header_at] += ",h"
+    lines[header_at + 1:] = [line + ",1" for line in lines[header_at + 1:]]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ParameterError, match="column 'h' appears 2 times"):
+        m.read_csv(bad)
+    assert len(m.read_csv(good)) == 8
+
+
+def test_a_csv_beyond_the_size_limit_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    path = m.write_csv(m.synthetic_data(8, 0), tmp_path / "data.csv")
+    monkeypatch.setattr(m, "MAX_CSV_BYTES", path.stat().st_size - 1)
+    with pytest.raises(ParameterError, match="bytes; accepted: at most"):
+        m.read_csv(path)

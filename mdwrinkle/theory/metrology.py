@@ -551,22 +551,35 @@ def _parse(name: str, row: int, text) -> float:
         raise ParameterError(f"column '{name}' row {row}: {text!r} is not a number") from None
 
 
+#: Largest metrology CSV read (bytes): a table of balloons is a few kB.
+MAX_CSV_BYTES = 16 * 2**20
+
+
 def read_csv(path) -> BalloonData:
     """Read measurements from a CSV file (columns in the module docstring).
 
     Raises
     ------
     ParameterError
-        If the file is missing, a required column is absent, or a value is not
-        a finite positive number.
+        If the file is missing or larger than :data:`MAX_CSV_BYTES`, a column appears
+        twice, a required column is absent, or a value is not a finite positive number.
     """
     path = Path(path)
     try:
-        lines = decode_utf8(path.read_bytes(), path, "a CSV file").splitlines()
+        size = path.stat().st_size
+        if size > MAX_CSV_BYTES:
+            raise ParameterError(f"csv: {path} has {size} bytes; accepted: at most {MAX_CSV_BYTES} "
+                                 "(a table of balloons, not a data dump)")
+        with path.open("rb") as handle:
+            lines = decode_utf8(handle.read(MAX_CSV_BYTES + 1), path, "a CSV file").splitlines()
     except OSError as exc:
         raise ParameterError(f"csv: cannot read {path}: {exc.strerror or exc}") from None
     reader = csv.DictReader(line for line in lines if line.strip() and not line.lstrip().startswith("#"))
     header = [name.strip() for name in (reader.fieldnames or [])]
+    repeated = sorted({name for name in header if header.count(name) > 1})
+    if repeated:
+        raise ParameterError(f"column '{repeated[0]}' appears {header.count(repeated[0])} times in "
+                             f"{path}; accepted: each column once")
     missing = [name for name in REQUIRED_COLUMNS if name not in header]
     if missing:
         raise ParameterError(
