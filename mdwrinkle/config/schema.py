@@ -280,6 +280,7 @@ class ProtocolParameters(CheckedOnBuild):
             raise ParameterError(f"protocol.{unknown[0]}: unknown key; accepted keys: "
                                  f"{', '.join(protocol_keys())}")
         object.__setattr__(self, "option_sets", tuple(sets))
+        object.__setattr__(self, "_option_values", {spec.name: value for spec, value in option_items(self)})
         if self.delta == 0:  # the protocol's default (frozen: set once, here)
             object.__setattr__(self, "delta", get_protocol(self.kind).default_delta)
 
@@ -294,14 +295,10 @@ class ProtocolParameters(CheckedOnBuild):
 
     def __getattr__(self, name: str):
         # a protocol's own key read on the table, e.g. ``system.protocol.ftol``: the running
-        # protocol's options first, then the others'
-        if name.startswith("__") or name == "option_sets":
-            raise AttributeError(name)
-        sets = self.__dict__.get("option_sets", ())
-        kind = self.__dict__.get("kind")
-        for _, options in sorted(sets, key=lambda pair: pair[0] != kind):
-            if name in {f.name for f in dataclasses.fields(options)}:
-                return getattr(options, name)
+        # protocol's options first, then the others' (:func:`option_items`, flattened once)
+        values = self.__dict__.get("_option_values", {})
+        if name in values:
+            return values[name]
         raise AttributeError(f"'ProtocolParameters' object has no attribute {name!r}")
 
     def table(self) -> dict[str, Any]:
