@@ -95,7 +95,7 @@ def engine_time_step(engine: dict, model: ModelParameters) -> float:
     """EXPLICIT_DT, or the implicit stepper's automatic step (the run's ``dt = 0``)."""
     if engine["explicit"]:
         return EXPLICIT_DT
-    return automatic_time_step(model, finite.RATE, MAX_STRAIN)
+    return automatic_time_step(model, finite.RATE)
 
 
 def measure(settings: Settings, platforms: list[str]) -> dict:
@@ -162,7 +162,7 @@ def markdown_lines(result: dict) -> list[str]:
              f"{finite.AMPLITUDE}. Explicit engines at dt = {result['explicit_dt']} (OpenMM "
              "`CustomIntegrator` of the run; LAMMPS `fix brownian` gamma_t 1, `bond_style harmonic`, "
              "`angle_style cosine`, `fix adapt` on the inner r0, 1 MPI rank); implicit: "
-             f"`LinearlyImplicitStepper`, automatic dt (`automatic_time_step`, max strain "
+             f"`LinearlyImplicitStepper`, automatic dt (`automatic_time_step`), run to max strain "
              f"{result['max_strain']}), Hessian every {IMPLICIT_JACOBIAN_EVERY} steps. {lammps}.", ""]
     if result["runs"]:
         lines += ["### Whole runs: events and wall time", "",

@@ -21,8 +21,9 @@ import pytest
 from mdwrinkle.model import reference
 from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.model.geometry import initial_positions, ring
-from mdwrinkle.protocols.finite_rate.integrators import (ACCURACY, ExplicitEulerStepper, LinearlyImplicitStepper, RingHessian,
-                                 automatic_time_step, hessian)
+from mdwrinkle.protocols.finite_rate.integrators import (ACCURACY, HORIZON_FACTOR, ExplicitEulerStepper,
+                                 LinearlyImplicitStepper, RingHessian, automatic_time_step, hessian,
+                                 time_step_horizon)
 from mdwrinkle.config.schema import ModelParameters
 from helpers.parity import finite_difference_hessian
 from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset, lowest_mode
@@ -182,13 +183,20 @@ def test_bad_parameters_name_the_key(key, value):
         noisy_stepper(model, **{key: value})
 
 
-def test_automatic_time_step_is_set_by_the_fastest_growth_rate():
+def test_automatic_time_step_is_set_by_the_fastest_growth_rate_at_twice_the_onset():
     model = ModelParameters(**FINITE_MODE)
-    sigma = -float(np.nanmin(dispersion(model, 0.2)))
-    dt = automatic_time_step(model, rate=2e-4, max_strain=0.2)
+    onset = linear_onset(model).onset_strain
+    assert time_step_horizon(model) == pytest.approx(HORIZON_FACTOR * onset, rel=1e-12)
+    sigma = -float(np.nanmin(dispersion(model, HORIZON_FACTOR * onset)))
+    dt = automatic_time_step(model, rate=2e-4)
     assert dt == pytest.approx(ACCURACY / sigma, rel=1e-12)
-    assert 0.25 < dt < 0.35  # 0.30 here: 60x the explicit stability limit 2 / lambda_max = 0.005
-    # a stable circle up to max_strain: the strain per step caps it
-    assert automatic_time_step(model, rate=2e-4, max_strain=0.05) == pytest.approx(1e-4 / 2e-4)
+    assert 0.25 < dt < 0.3  # 0.274 here: 55x the explicit stability limit 2 / lambda_max = 0.005
+    # a slow rate: the growth rate sets it, whatever the rate; a fast one: the strain per step
+    assert automatic_time_step(model, rate=1e-5) == dt
+    assert automatic_time_step(model, rate=1e-2) == pytest.approx(1e-4 / 1e-2)
+    # a circle stable over the whole range (stiff bending): the strain per step caps it
+    stiff = ModelParameters(**{**FINITE_MODE, "J": 1e4})
+    assert time_step_horizon(stiff) is None
+    assert automatic_time_step(stiff, rate=2e-4) == pytest.approx(1e-4 / 2e-4)
     with pytest.raises(ParameterError, match="protocol.rate"):
-        automatic_time_step(model, rate=0.0, max_strain=0.2)
+        automatic_time_step(model, rate=0.0)

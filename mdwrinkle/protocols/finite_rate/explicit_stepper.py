@@ -116,7 +116,7 @@ def requested_time_step(system: SystemParameters, lambda_max: float | None = Non
     else:
         from mdwrinkle.protocols.finite_rate import integrators as implicit
 
-        wanted = p.dt if p.dt > 0 else implicit.automatic_time_step(system.model, p.rate, p.max_strain)
+        wanted = p.dt if p.dt > 0 else implicit.automatic_time_step(system.model, p.rate)
         lambda_max = largest_eigenvalue(system.model, 0.0) if lambda_max is None else lambda_max
         longest = IMPLICIT_ROUNDOFF_MARGIN / (np.finfo(float).eps * lambda_max)
         if wanted > longest:

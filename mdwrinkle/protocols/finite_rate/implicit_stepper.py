@@ -4,13 +4,14 @@ The same overdamped flow as :mod:`mdwrinkle.protocols.finite_rate.explicit_stepp
 by linearly implicit Euler (:class:`mdwrinkle.protocols.finite_rate.integrators.LinearlyImplicitStepper`,
 NumPy/SciPy: a banded Cholesky of ``I + dt H`` per step), whose step is set
 by the growth rates of the wrinkles, not by the stiff springs: ``dt = 0``
-picks :func:`mdwrinkle.protocols.finite_rate.integrators.automatic_time_step` (``dt sigma_max = 0.3``),
-whatever ``protocol.delta``: a look between two steps interpolates
+picks :func:`mdwrinkle.protocols.finite_rate.integrators.automatic_time_step`
+(``dt sigma_h = 0.2``, ``sigma_h`` the circle's fastest growth rate at the horizon
+``2 s_c``), whatever ``protocol.delta``: a look between two steps interpolates
 (:class:`~mdwrinkle.protocols.finite_rate.explicit_stepper.OverdampedStepper`).
-That automatic step is set by the fastest growth rate of the circle at
-``max_strain``, so two runs that differ only in ``max_strain`` take different
-steps (and noise realizations): set ``protocol.dt`` to compare them step for
-step.
+That automatic step is a property of the model and the rate alone, never of
+``protocol.max_strain`` nor of how often the run looks, reports or checkpoints: two
+runs that differ only there take the same steps and the same noise, and agree bit for
+bit up to the smaller ``max_strain`` (tests/test_invariance.py).
 Its noise stream is NumPy's (``PCG64(noise.seed)``), not OpenMM's, so the
 two schemes give different realizations of the same physics.
 

@@ -66,10 +66,17 @@ except ImportError:  # pragma: no cover - depends on the environment
 #: Name of the scheme, stored in :meth:`LinearlyImplicitStepper.state`.
 SCHEME = "linearly_implicit_euler"
 
-#: Automatic step: ``dt sigma_max = ACCURACY`` (relative growth-rate error of the fastest
-#: mode about ``ACCURACY / 2``); see :func:`automatic_time_step`.  Its accuracy against
-#: explicit Euler is measured in analysis/BENCHMARK.md.
-ACCURACY = 0.3
+#: Automatic step: ``dt sigma_h = ACCURACY``, ``sigma_h`` the fastest growth rate of the
+#: circle at the horizon :func:`time_step_horizon` (relative growth-rate error of every mode
+#: up to the horizon at most ``ACCURACY / 2``); see :func:`automatic_time_step` and
+#: analysis/REPORT.md "Convergence" (``python -m analysis.convergence``).
+ACCURACY = 0.2
+
+#: Automatic step: the horizon is this multiple of the linear onset ``s_c``
+#: (:func:`mdwrinkle.theory.stability.linear_onset`): the events of a finite-rate run
+#: (first generation, second generation, breakdown) lie between ``s_c`` and about
+#: ``2 s_c`` (the default system: s_c = 0.089, breakdown 0.168).
+HORIZON_FACTOR = 2.0
 
 #: Automatic step: at most this strain per step (a tenth of the events' 1e-3 resolution).
 MAX_STRAIN_PER_STEP = 1e-4
@@ -90,34 +97,61 @@ def _one_blas_thread():
     return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
-def automatic_time_step(model: ModelParameters, rate: float, max_strain: float,
-                        accuracy: float = ACCURACY) -> float:
-    """The linearly implicit step that the accuracy, not the springs, sets.
+def time_step_horizon(model: ModelParameters) -> float | None:
+    """The strain at which the automatic step reads the growth rates: a property of the model.
 
-    ``dt = accuracy / sigma_max``, ``sigma_max`` the fastest growth rate of
-    the circular state at ``max_strain`` (minus the lowest eigenvalue of
-    :func:`mdwrinkle.theory.stability.dispersion`, which grows with the strain, so
-    it bounds the rates met before), and at most
-    ``MAX_STRAIN_PER_STEP / rate``.  A mode growing at ``sigma`` then has its
-    rate off by about ``dt sigma / 2 <= accuracy / 2`` and ``I + dt H``
-    stays positive definite on the circle (``dt sigma < 1``).  For the default
-    system (rate 2e-4, ``max_strain = 0.2``: ``sigma_max = 0.99``) this is
-    dt = 0.30; analysis/BENCHMARK.md compares its events with explicit Euler's
-    (dt = 0.003) up to dt = 0.5 there, and a first bias at dt = 1.
+    ``HORIZON_FACTOR * s_c`` (at most halfway from ``s_c`` to 1), with ``s_c`` the
+    linear onset of the circle searched over the whole range ``(0, 0.99]``
+    (:func:`mdwrinkle.theory.stability.linear_onset`), never up to
+    ``protocol.max_strain``: where a run stops changes no step of it.  None if the circle
+    stays stable up to 0.99.
+    """
+    from mdwrinkle.theory.stability import linear_onset
+
+    onset = linear_onset(model).onset_strain
+    if onset is None:
+        return None
+    return min(HORIZON_FACTOR * onset, 0.5 * (1.0 + onset))
+
+
+def automatic_time_step(model: ModelParameters, rate: float, accuracy: float = ACCURACY) -> float:
+    """The linearly implicit step that the accuracy, not the springs, sets; chosen from
+    the model and the rate alone (never from ``protocol.max_strain`` or the looks).
+
+    ``dt = accuracy / sigma_h``, ``sigma_h`` the fastest growth rate of the
+    circular state at the horizon ``s_h = 2 s_c`` (:func:`time_step_horizon`;
+    minus the lowest eigenvalue of :func:`mdwrinkle.theory.stability.dispersion`,
+    which grows with the strain, so it bounds the rates met before it), and at most
+    ``MAX_STRAIN_PER_STEP / rate``.
+
+    Why it converges.  The scheme is first order: a mode growing at ``sigma`` has its
+    rate off by about ``dt sigma / 2 <= accuracy / 2`` up to the horizon, and an event
+    read where a mode reaches a threshold moves by about
+    ``dt sigma_e (s_e - s_c) / 6`` of strain (the growth-rate error integrated from
+    ``s_c``, over the growth rate at the event ``s_e``): linear in ``dt``, so the events
+    tend to their ``dt -> 0`` limit as ``accuracy -> 0``; ``accuracy`` sets how close.
+    ``I + dt H`` stays positive definite on the circle up to the horizon
+    (``dt sigma < 1``); past it (a run beyond ``2 s_c``, or a fold growing faster than
+    the circle) the stepper halves ``dt`` where needed
+    (:mod:`mdwrinkle.protocols.finite_rate.implicit_stepper`).  For the default system
+    (rate 2e-4, ``s_c = 0.0892``, ``s_h = 0.178``, ``sigma_h = 0.726``) this is
+    dt = 0.274; analysis/REPORT.md "Convergence" measures its events against smaller
+    steps and explicit Euler.
 
     Raises
     ------
     ParameterError
-        If ``rate <= 0``, ``accuracy <= 0`` or ``max_strain`` is not in (0, 1).
+        If ``rate <= 0`` or ``accuracy <= 0``.
     """
     from mdwrinkle.theory.stability import dispersion
 
     rate = _positive("protocol.rate", rate)
     accuracy = _positive("accuracy", accuracy)
-    if not (0.0 < max_strain < 1.0):
-        raise ParameterError(f"protocol.max_strain: got {max_strain!r}; accepted: 0 < max_strain < 1")
-    sigma = -float(np.nanmin(dispersion(model, max_strain)))
     limit = MAX_STRAIN_PER_STEP / rate
+    horizon = time_step_horizon(model)
+    if horizon is None:
+        return limit
+    sigma = -float(np.nanmin(dispersion(model, horizon)))
     return min(limit, accuracy / sigma) if sigma > 0 else limit
 
 

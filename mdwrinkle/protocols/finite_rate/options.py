@@ -22,7 +22,7 @@ class FiniteRateOptions(CheckedOnBuild):
     dt: float = param(
         0.0, NON_NEGATIVE,
         "finite_rate: time step; 0 = automatic (explicit: 1 / lambda_max of the Hessian at the "
-        "start; implicit: set by the wrinkles' growth rates)")
+        "start; implicit: 0.2 / the circle's fastest growth rate at 2 s_c, never from max_strain)")
     scheme: str = param(
         "auto", one_of(SCHEMES),
         "finite_rate: 'explicit' Euler inside an OpenMM CustomIntegrator (dt < 2/lambda_max); "
