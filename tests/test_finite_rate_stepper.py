@@ -161,10 +161,16 @@ def test_a_rate_that_needs_too_many_steps_is_refused(tmp_path, capsys):
 
 
 def test_a_vanishing_rate_with_the_implicit_scheme_is_refused(tmp_path, capsys):
-    """Scenario 'rate = 1e-300' (implicit Euler: an automatic step of 1e297 time units,
-    where round-off makes I + dt H indefinite)."""
+    """Scenario 'rate = 1e-300' (implicit Euler).  A circle that goes unstable: the growth
+    rates set the automatic step whatever the rate, and the run would need too many steps;
+    a circle stable over the whole range (stiff bending): the strain per step sets it, 1e296
+    time units, where round-off makes I + dt H indefinite."""
     path = system_file(tmp_path, merged(FINITE, protocol={"rate": 1e-300, "scheme": "implicit"}))
     status, _, err = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
+    assert status == 2 and "protocol.rate: got 1e-300" in one_line(err) and "time steps" in err
+    stiff = merged(FINITE, model={"J": 1e4}, protocol={"rate": 1e-300, "scheme": "implicit"})
+    path = system_file(tmp_path, stiff, "stiff.toml")
+    status, _, err = run_cli(["run", path, "--out", tmp_path / "stiff", "--quiet", "--no-plots"], capsys)
     assert status == 2 and "protocol.rate: got 1e-300" in one_line(err) and "round-off" in err
     system = system_from_dict(merged(FINITE, protocol={"rate": 1e-3, "scheme": "implicit"}))
     assert run_shrink(system, tmp_path / "slow")["status"] == "completed"  # slow, not vanishing
