@@ -9,8 +9,9 @@ against more refined ones, on the default system and three systems of REPORT.
   runs at two steps are two realizations of the same physics: the table gives the mean
   and the spread over the seeds, and the shift of the default from the reference with the
   standard error of that difference.
-* **quasistatic** (``systems/quasistatic_literal.toml``; ``systems/fig5.toml`` at
-  REPORT's quick delta 5e-4): delta, delta / 2, the tolerance / 100, and both.
+* **quasistatic** (``systems/quasistatic_literal.toml``, the Fig. 5 reading of Eq. (sim)
+  at J = 0.5; ``systems/fig5_text_pairing.toml``, the text's V pairing, at REPORT's quick
+  delta 5e-4): delta, delta / 2, the tolerance / 100, and both.
 * **paper_cg** (``systems/paper_cg.toml`` at delta 1e-3, REPORT's coarse paper_cg
   runs): ftol 1e-10 (the file's), ftol 1e-12, itmax 1000, and both.
 
@@ -101,7 +102,7 @@ def studies(mode: str) -> list[Study]:
     return [
         finite_rate_study("default", system(None), tuple(range(6 if full else 3))),
         quasistatic_study("quasistatic_literal.toml", system("systems/quasistatic_literal.toml")),
-        quasistatic_study("fig5.toml", system("systems/fig5.toml", **{
+        quasistatic_study("fig5_text_pairing.toml", system("systems/fig5_text_pairing.toml", **{
             "protocol.delta": 2.5e-4 if full else 5e-4})),
         paper_cg_study("paper_cg.toml", system("systems/paper_cg.toml", **{
             "protocol.delta": 5e-4 if full else 1e-3})),
