@@ -132,7 +132,7 @@ def verdict(outcome: Outcome) -> str:
             else:
                 parts.append(f"{name}: seen in {'the default' if seen[0] else 'the reference'} only")
             continue
-        within = abs(shift) <= TARGET
+        within = abs(shift) <= TARGET * (1 + 1e-9)  # strains are multiples of delta: no round-off verdict
         spread = "" if error is None else f" ± {error:.5f}"
         parts.append(f"{name} {shift:+.5f}{spread} ({'within' if within else 'beyond'} {TARGET:g})")
     if both_missing:
