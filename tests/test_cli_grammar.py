@@ -65,3 +65,36 @@ def test_metrology_synthetic_writes_a_default_file(in_tmp, capsys):
     assert "bending modulus" in capsys.readouterr().out
     assert main(["metrology"]) == 2
     assert "csv: give the measurements file" in capsys.readouterr().err
+
+
+def test_show_writes_the_system_file_to_out(in_tmp, capsys):
+    from mdwrinkle.config.schema import load_system
+
+    assert main(["show", "--set", "model.J=0.05", "--max-strain", "0.3", "--out", "sub/j.toml"]) == 0
+    assert "sub/j.toml" in capsys.readouterr().out
+    system = load_system(in_tmp / "sub" / "j.toml")
+    assert system.model.J == 0.05 and system.protocol.max_strain == 0.3
+
+
+def test_stability_out_writes_its_json_and_figures(in_tmp, capsys):
+    assert main(["stability", *SMALL, "--max-strain", "0.2", "--J-values", "0.01", "0.02",
+                 "--out", "st"]) == 0
+    written = json.loads((in_tmp / "st" / "stability.json").read_text())
+    assert [row["J"] for row in written] == [0.01, 0.02]
+    for name in ("dispersion.png", "onset_map.png"):
+        assert (in_tmp / "st" / name).stat().st_size > 0
+    assert "st/stability.json" in capsys.readouterr().out
+
+
+def test_metrology_out_holds_the_synthetic_csv_the_report_and_the_figure(in_tmp, capsys):
+    assert main(["metrology", "--synthetic", "8", "--out", "m"]) == 0
+    for name in ("balloons_synthetic_8_seed0.csv", "metrology.txt", "metrology.png"):
+        assert (in_tmp / "m" / name).stat().st_size > 0
+    assert "bending modulus" in (in_tmp / "m" / "metrology.txt").read_text()
+
+
+@pytest.mark.parametrize("command", ["run", "show", "stability", "branch", "sweep", "metrology"])
+def test_every_command_takes_out(command, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    assert "--out" in capsys.readouterr().out

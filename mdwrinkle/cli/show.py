@@ -1,17 +1,19 @@
-"""``mdwrinkle show [SYSTEM.toml] [--set KEY=VALUE ...]``: the complete resolved system as TOML.
+"""``mdwrinkle show [SYSTEM.toml] [--set KEY=VALUE ...] [--out FILE]``: the complete resolved system as TOML.
 
 Every key of every table, with the value the system holds after the file
 (keys it leaves out: the packaged default system's) and the ``--set``
 overrides, and its meaning as a comment: a complete system file to save and
-edit (``mdwrinkle show --set model.J=0.05 > j005.toml``), which loads back to
-the same system (tests/test_configuration.py).
+edit (``mdwrinkle show --set model.J=0.05 --out j005.toml``, or ``> j005.toml``),
+which loads back to the same system (tests/test_configuration.py).
 """
 
 from __future__ import annotations
 
 import argparse
 
-from mdwrinkle.cli.system_options import add_system_arguments, system_from_args
+from pathlib import Path
+
+from mdwrinkle.cli.system_options import add_out_option, add_system_arguments, system_from_args
 from mdwrinkle.config.overrides import system_toml
 
 
@@ -21,7 +23,17 @@ def show_main(args: argparse.Namespace) -> int:
     sets = "".join(f" --set {text}" for text in args.set or ())
     header = (f"mdwrinkle show {name}{sets}\n"
               "the complete system: every key, its value, and (above it) its meaning and range")
-    print(system_toml(system, header=header), end="")
+    text = system_toml(system, header=header)
+    if args.out is None:
+        print(text, end="")
+        return 0
+    from mdwrinkle.util.atomic_files import atomic_path
+
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    print(f"wrote {out}")
     return 0
 
 
@@ -35,4 +47,6 @@ def add_cli(subparsers) -> None:
                     "file: save it, edit it, run it.",
     )
     add_system_arguments(parser)
+    add_out_option(parser, metavar="FILE",
+                   help="write the system file to FILE (its folder created) instead of printing it")
     parser.set_defaults(func=show_main)

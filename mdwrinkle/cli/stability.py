@@ -1,4 +1,4 @@
-"""``mdwrinkle stability [SYSTEM.toml]``: the linear prediction of the onset (Eq. sim).
+"""``mdwrinkle stability [SYSTEM.toml] [--out DIR]``: the linear prediction of the onset (Eq. sim).
 
 Prints the onset strain ``s_c`` and mode ``n_c`` of the circular state
 (:func:`mdwrinkle.theory.stability.linear_onset`), searched up to the system's
@@ -7,6 +7,8 @@ optionally for a list of bending constants, with figures
 (:mod:`mdwrinkle.plots.stability`), and with ``--nonlinear`` the weakly
 nonlinear expansion of the bifurcation (:mod:`mdwrinkle.theory.bifurcation`:
 its Landau coefficient, sub- or supercritical, the branch's amplitude).
+``--out DIR`` also writes ``stability.json`` (what ``--json`` prints),
+``dispersion.png`` and, with ``--J-values``, ``onset_map.png`` into DIR.
 
 Bounded time: the system passes the size limit of
 :func:`mdwrinkle.config.limits.check_memory` before any work, and the scan costs
@@ -22,11 +24,14 @@ import sys
 from pathlib import Path
 
 from mdwrinkle.errors import ParameterError
-from mdwrinkle.cli.system_options import add_system_arguments, system_from_args
+from mdwrinkle.cli.system_options import add_out_option, add_system_arguments, system_from_args
 from mdwrinkle.config.schema import SystemParameters
 from mdwrinkle.theory.stability import OnsetPrediction, dispersion_strains, linear_onset, onset_map
 
 __all__ = ["add_cli", "describe", "describe_nonlinear", "parse_J_values", "run_cli"]
+
+#: Files ``--out DIR`` writes: the prediction, the dispersion figure, the onsets against J.
+OUT_FILES = {"json": "stability.json", "dispersion": "dispersion.png", "onset_map": "onset_map.png"}
 
 
 def parse_J_values(words: str | list[str]) -> tuple[float, ...]:
@@ -99,13 +104,16 @@ def run_cli(args: argparse.Namespace) -> int:
     model, max_strain = system.model, system.protocol.max_strain
     prediction = linear_onset(model, max_strain)
     scan = onset_map(model, J_values, max_strain) if J_values else ()
+
+    def row(p, **extra):
+        data = dict(**extra, **p.as_json())
+        if args.nonlinear:
+            data["nonlinear"] = _nonlinear_json(p)
+        return data
+
+    result = [row(p, J=p.model.J) for p in scan] if scan else row(prediction)
     if args.json:
-        def row(p, **extra):
-            data = dict(**extra, **p.as_json())
-            if args.nonlinear:
-                data["nonlinear"] = _nonlinear_json(p)
-            return data
-        print(json.dumps([row(p, J=p.model.J) for p in scan] if scan else row(prediction)))
+        print(json.dumps(result))
     else:
         print(describe(prediction))
         if args.nonlinear:
@@ -114,14 +122,28 @@ def run_cli(args: argparse.Namespace) -> int:
             print("  " + describe(p))
             if args.nonlinear:
                 print("  " + describe_nonlinear(p).replace("\n", "\n  "))
+    written = []
     if args.plot:
         figure = Path(args.plot)
         figure = figure if figure.suffix else figure.with_suffix(".png")
-        written = [figure]
+        written.append(figure)
         plot_dispersion(model, dispersion_strains(prediction), figure)
         if scan:
             written.append(figure.with_name(f"{figure.stem}_J{figure.suffix}"))
-            plot_onset_map(scan, written[1])
+            plot_onset_map(scan, written[-1])
+    if args.out is not None:
+        from mdwrinkle.util.atomic_files import write_json
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / OUT_FILES["json"], result)
+        written.append(out / OUT_FILES["json"])
+        written.append(out / OUT_FILES["dispersion"])
+        plot_dispersion(model, dispersion_strains(prediction), written[-1])
+        if scan:
+            written.append(out / OUT_FILES["onset_map"])
+            plot_onset_map(scan, written[-1])
+    if written:
         print("wrote " + ", ".join(map(str, written)), file=sys.stderr if args.json else sys.stdout)
     return 0
 
@@ -139,6 +161,8 @@ def add_cli(subparsers) -> None:
     parser.add_argument("--json", action="store_true",
                         help='print {"onset_strain": float|null, "mode": int|null}; with '
                         "--J-values a list of such objects, each with its J")
+    add_out_option(parser, help="also write " + ", ".join(OUT_FILES.values()) + " (the last "
+                   "with --J-values) into this folder (created if missing)")
     parser.add_argument("--plot", metavar="FILE", default=None,
                         help="write the dispersion figure to FILE (.png appended without a "
                         "suffix; with --J-values also the onsets against J to FILE_J.png); "

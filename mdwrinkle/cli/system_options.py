@@ -21,7 +21,7 @@ from mdwrinkle.config.overrides import apply_overrides, parse_assignment, parse_
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.config.schema import DEFAULT_SYSTEM, SystemParameters, default_system, load_system
 
-__all__ = ["SET_HELP", "SHORTCUTS", "add_set_option", "add_shortcut_options",
+__all__ = ["SET_HELP", "SHORTCUTS", "add_out_option", "add_set_option", "add_shortcut_options",
            "add_system_arguments", "folder_name", "overrides_of", "parse_set", "shortcut_overrides",
            "system_from_args"]
 
@@ -58,6 +58,13 @@ def add_shortcut_options(parser: argparse.ArgumentParser) -> None:
     """``--max-strain`` and ``--platform`` (:data:`SHORTCUTS`)."""
     for dest, (option, _, kind, help) in SHORTCUTS.items():
         parser.add_argument(option, dest=dest, type=kind, default=None, help=help)
+
+
+def add_out_option(parser: argparse.ArgumentParser, help: str, default: str | None = None,
+                   metavar: str = "DIR") -> None:
+    """``--out``: where a command writes (a folder for ``run``, ``sweep``, ``branch``,
+    ``stability`` and ``metrology``; the system file for ``show``)."""
+    parser.add_argument("--out", default=default, metavar=metavar, help=help)
 
 
 def add_system_arguments(parser: argparse.ArgumentParser) -> None:

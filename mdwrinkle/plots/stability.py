@@ -15,13 +15,16 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from matplotlib.ticker import FuncFormatter
+from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
 
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.plots.figure import axes_or_new, new_figure, save
-from mdwrinkle.theory.stability import OnsetPrediction, dispersion
+from mdwrinkle.theory.stability import OnsetPrediction, dispersion, power_law_exponent
 
-__all__ = ["plot_dispersion", "plot_onset_map"]
+__all__ = ["log_ticks", "plain_log_axis", "plot_dispersion", "plot_onset_map"]
+
+#: Most labelled ticks on a logarithmic axis of few points (J, a swept key).
+MAX_LOG_TICKS = 6
 
 
 #: Decades between labelled ticks of the eigenvalue axis at most this many ticks a side.
@@ -45,6 +48,32 @@ def mode_ticks(largest: int) -> list[int]:
         ticks += [t for t in (decade, 2 * decade, 5 * decade) if t <= largest]
         decade *= 10
     return ticks
+
+
+def log_ticks(values: Sequence[float], most: int = MAX_LOG_TICKS) -> list[float]:
+    """Ticks of a logarithmic axis through positive ``values``: the values themselves
+    if there are at most ``most`` of them, else ``1, 2, 5 x 10^k`` within their range,
+    thinned to at most ``most`` (so that no two labels overlap)."""
+    values = sorted({float(v) for v in values if v > 0})
+    if not values:
+        return []
+    if len(values) <= most:
+        return values
+    low, high = values[0], values[-1]
+    ticks = [m * 10.0 ** k for k in range(int(np.floor(np.log10(low))), int(np.ceil(np.log10(high))) + 1)
+             for m in (1, 2, 5) if low <= m * 10.0 ** k <= high]
+    step = int(np.ceil(len(ticks) / most)) or 1
+    return ticks[::step] or [low, high]
+
+
+def plain_log_axis(axis, values: Sequence[float], most: int = MAX_LOG_TICKS) -> None:
+    """Label a logarithmic ``axis`` (an ``ax.xaxis``/``ax.yaxis``) only at :func:`log_ticks`
+    of ``values``, in plain numbers (``0.02``, not ``2 x 10^-2``), minor ticks unlabelled."""
+    plain = FuncFormatter(lambda value, _: f"{value:.3g}")
+    axis.set_major_locator(FixedLocator(log_ticks(values, most)))
+    axis.set_major_formatter(plain)
+    axis.set_minor_locator(NullLocator())
+    axis.set_minor_formatter(NullFormatter())
 
 
 def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str | Path | None = None,
@@ -93,7 +122,11 @@ def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str 
 
 
 def plot_onset_map(predictions: Sequence[OnsetPrediction], path: str | Path | None = None):
-    """Draw ``s_c`` and ``n_c`` against J (log-log) for a list of predictions.
+    """Draw ``s_c`` and ``n_c`` against J (log-log) for a list of predictions, each with the
+    power law ``y = A J^beta`` fitted through the points (:func:`power_law_exponent`).
+
+    Ticks are at the points' own values (or a 1-2-5 subset, :func:`log_ticks`), in plain
+    numbers, so that no two tick labels overlap.
 
     Parameters
     ----------
@@ -111,17 +144,22 @@ def plot_onset_map(predictions: Sequence[OnsetPrediction], path: str | Path | No
     J = [p.model.J for p in found]
     fig = new_figure(5.0, 6.0)
     top, bottom = fig.subplots(2, 1, sharex=True)
-    top.loglog(J, [p.onset_strain for p in found], "o-")
+    for ax, values, marker, name in ((top, [p.onset_strain for p in found], "o", "s_c"),
+                                     (bottom, [p.mode for p in found], "s", "n_c")):
+        ax.loglog(J, values, marker, label=name)
+        positive = [(j, v) for j, v in zip(J, values) if j > 0 and v > 0]
+        if len(positive) >= 2 and len({j for j, _ in positive}) >= 2:
+            beta, prefactor = power_law_exponent(*zip(*positive))
+            line = np.geomspace(min(j for j, _ in positive), max(j for j, _ in positive), 50)
+            ax.loglog(line, prefactor * line ** beta, "-", lw=0.9, color="0.45",
+                      label=f"fit {name} = {prefactor:.3g} J^{beta:.3f}")
+            ax.legend(fontsize=8, frameon=False)
+        plain_log_axis(ax.yaxis, values)
     top.set_ylabel("onset strain s_c")
-    bottom.loglog(J, [p.mode for p in found], "s-")
     bottom.set_ylabel("onset mode n_c")
-    bottom.set_xlabel("J")
-    plain = FuncFormatter(lambda value, _: f"{value:g}")
-    for ax in (top, bottom):
-        for axis in (ax.xaxis, ax.yaxis):
-            axis.set_major_formatter(plain)
-        ax.yaxis.set_minor_formatter(plain)
-        ax.tick_params(axis="y", which="minor", labelsize=7)
+    bottom.set_xlabel("bending constant J")
+    plain_log_axis(bottom.xaxis, J)
+    top.tick_params(axis="x", labelbottom=False)
     if predictions:
         m = predictions[0].model
         top.set_title(f"N = {m.N}, V = {m.V1:g}/{m.V2:g}/{m.V3:g}, {m.bending}", fontsize=9)
