@@ -30,7 +30,6 @@ the band and no wrap-around correction.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse
 
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.model.reference import CHORD_OFFSETS
@@ -167,6 +166,8 @@ class RingHessian:
         self.bandwidth = kd = int(np.max(pc[upper] - pr[upper]))
         band_index = (kd + pr[upper] - pc[upper]) * self.size + pc[upper]
         # one sparse product gathers and sums the term blocks into the band
+        import scipy.sparse  # here, not at the top: the linear stability needs no SciPy (its figures load fast)
+
         self._to_band = scipy.sparse.csr_matrix(
             (self._signs[upper], (band_index, self._sources[upper])),
             shape=((kd + 1) * self.size, self._source_size))
@@ -198,6 +199,8 @@ class RingHessian:
 
     def matrix(self, positions: np.ndarray, a2: float) -> scipy.sparse.csr_matrix:
         """The Hessian ``(4N, 4N)`` of Eq. (sim), natural dof order ``2 * particle + axis``."""
+        import scipy.sparse
+
         h = scipy.sparse.coo_matrix((self.values(positions, a2), (self.rows, self.cols)),
                                     shape=(self.size, self.size))
         return h.tocsr()

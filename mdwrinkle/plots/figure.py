@@ -8,13 +8,18 @@ saves it again (``fig.savefig``).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from matplotlib.figure import Figure
 
 from mdwrinkle.errors import ParameterError
 
-__all__ = ["axes_or_new", "image_path", "new_figure", "save"]
+__all__ = ["axes_or_new", "image_path", "new_figure", "plain_log_labels", "power_of_ten", "save"]
+
+#: zlib level of the PNG files: 1 writes several times faster than matplotlib's 6, for
+#: files about a third larger (line drawings compress well either way).
+PNG_COMPRESSION = 1
 
 #: Suffix given to an image path without one (matplotlib's default format).
 DEFAULT_SUFFIX = ".png"
@@ -58,8 +63,31 @@ def image_path(path: str | Path, supported) -> Path:
     return path
 
 
+def power_of_ten(value: float, _position=None) -> str:
+    """A tick label in plain text: ``1e-05`` -> ``1e-5``, ``0`` -> ``0``, ``-0.01`` -> ``-1e-2``,
+    other values in 2 significant digits (no TeX: matplotlib's mathtext costs a parse per label)."""
+    if value == 0:
+        return "0"
+    exponent = math.log10(abs(value))
+    if abs(exponent - round(exponent)) < 1e-9:
+        return ("-" if value < 0 else "") + f"1e{int(round(exponent))}"
+    return f"{value:.2g}"
+
+
+def plain_log_labels(axis) -> None:
+    """Label a logarithmic (or symmetric-log) ``axis`` (``ax.xaxis``/``ax.yaxis``) with
+    :func:`power_of_ten`, without minor ticks (over many decades they are a hundred
+    tick objects, most of a figure's drawing time)."""
+    from matplotlib.ticker import FuncFormatter, NullFormatter, NullLocator
+
+    axis.set_major_formatter(FuncFormatter(power_of_ten))
+    axis.set_minor_locator(NullLocator())
+    axis.set_minor_formatter(NullFormatter())
+
+
 def save(fig: Figure, path: str | Path, dpi: int = 110, **savefig_kwargs) -> Path:
-    """Write ``fig`` to ``path`` (``.png`` appended if it has no suffix; its folder created).
+    """Write ``fig`` to ``path`` (``.png`` appended if it has no suffix; its folder created;
+    PNG at zlib level :data:`PNG_COMPRESSION`).
 
     Returns
     -------
@@ -68,5 +96,7 @@ def save(fig: Figure, path: str | Path, dpi: int = 110, **savefig_kwargs) -> Pat
     """
     path = image_path(path, fig.canvas.get_supported_filetypes())
     path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix.lower() == ".png":
+        savefig_kwargs.setdefault("pil_kwargs", {"compress_level": PNG_COMPRESSION})
     fig.savefig(path, dpi=dpi, **savefig_kwargs)
     return path

@@ -34,9 +34,9 @@ from mdwrinkle.runner.folder import (  # noqa: E402
     FINAL_STATE_FILE, OBSERVABLES_FILE, PLOTS, SPECTRA_FILE, SUMMARY_FILE, TRAJECTORY_FILE,
     TRAJECTORY_STRAIN_FILE)
 from mdwrinkle.plots.animation import (  # noqa: E402
-    MAX_FRAMES, FrameSpectra, animate_rings, choose_frames, common_magnification, magnified,
+    MAX_FRAMES, FrameSpectra, animate_rings, choose_frames, frame_magnifications, magnified,
 )
-from mdwrinkle.plots.figure import new_figure, save  # noqa: E402
+from mdwrinkle.plots.figure import new_figure, plain_log_labels, save  # noqa: E402
 from mdwrinkle.plots.spectrogram import colour_limits, plot_spectrogram, spectrogram_array  # noqa: E402
 from mdwrinkle.detect.spectra import FIRST_SHAPE_MODE, radial_displacement  # noqa: E402
 
@@ -54,18 +54,50 @@ def magnification(positions: np.ndarray, fraction: float = 0.08) -> float:
     return 1.0 if largest == 0 else max(1.0, fraction * mean / largest)
 
 
-def draw_rings(ax, positions: np.ndarray, title: str, factor: float | None = None) -> float:
-    """Draw both chains on ``ax``, radial displacement magnified by ``factor``
-    (default :func:`magnification`); the title states the factor.  Returns the factor."""
+def nice_length(value: float) -> float:
+    """The largest of 1, 2, 5 x 10^k not above ``value`` (> 0): a scale bar's length."""
+    decade = 10.0 ** np.floor(np.log10(value))
+    return float(max(m * decade for m in (1, 2, 5) if m * decade <= value * (1 + 1e-12)))
+
+
+def draw_rings(ax, positions: np.ndarray, title: str, factor: float | None = None,
+               bars: bool = False, length_bar: float | None = None) -> float:
+    """Draw both chains on ``ax`` about the outer chain's centroid, radial displacement
+    magnified by ``factor`` (default :func:`magnification`); the title states the factor.
+
+    With ``bars``, two scale bars: beside the ring (right), a radial displacement of
+    the panel's own scale (the largest of 1, 2, 5 x 10^k not above the outer chain's
+    largest displacement) drawn as magnified, labelled with its true length; below
+    the ring, a length ``length_bar`` (default: a fifth of the radius, rounded) drawn
+    true.  Returns the factor.
+    """
     factor = magnification(positions) if factor is None else factor
-    for chain, name in zip(split_chains(positions), CHAIN_STYLE):
+    chains = split_chains(positions)
+    centre = chains[0].mean(axis=0)
+    for chain, name in zip(chains, CHAIN_STYLE):
         color, label = CHAIN_STYLE[name]
-        shown = magnified(chain, factor)
+        shown = magnified(chain, factor) - centre
         closed = np.vstack((shown, shown[:1]))
         ax.plot(closed[:, 0], closed[:, 1], "-", color=color, lw=0.8, label=label)
     ax.set_aspect("equal")
-    ax.set_title(f"{title}\nradial displacement x {factor:.3g}", fontsize=9)
+    ax.set_title(f"{title}\nradial displacement x {factor:.3g}", fontsize=10)
     ax.axis("off")
+    if bars:
+        u, radius = radial_displacement(chains[0])
+        edge = float(np.max(np.linalg.norm(magnified(chains[0], factor) - centre, axis=1)))
+        largest = float(np.max(np.abs(u)))
+        if largest > 0:
+            shown_u = nice_length(largest)
+            x = 1.06 * edge
+            ax.plot([x, x], [-0.5 * factor * shown_u, 0.5 * factor * shown_u], "-", color="0.2",
+                    lw=2.0, marker="_", ms=9, mew=1.5, solid_capstyle="butt")
+            ax.text(x + 0.03 * edge, 0.0, f"u = {shown_u:.2g}\n(drawn x {factor:.3g})", fontsize=8,
+                    va="center", ha="left", color="0.2")
+        length = nice_length(0.2 * radius) if length_bar is None else length_bar
+        ax.plot([-0.5 * length, 0.5 * length], [-1.12 * edge] * 2, "-", color="0.2", lw=2.0,
+                marker="|", ms=9, mew=1.5, solid_capstyle="butt")
+        ax.text(0.0, -1.16 * edge, f"length {length:g} (true)", fontsize=8, va="top", ha="center",
+                color="0.2")
     return factor
 
 
@@ -190,24 +222,33 @@ def threshold_log_power(amplitude: float) -> float:
     return 2.0 * float(np.log10(0.5 * amplitude))
 
 
-def plot_spectrogram_of(folder: str | Path, out: str | Path | None = None) -> Figure:
-    """``spectrogram.png``: log10 power of the outer chain's modes n >= 2 against strain,
-    titled with the model and the protocol (its rate or step)."""
+def plot_spectrogram_of(folder: str | Path, out: str | Path | None = None, chain: str = "outer") -> Figure:
+    """``spectrogram.png``: log10 power of the ``chain``'s modes n >= 2 against strain
+    (``spectra.npz``, the outer chain by default), titled with the model and the
+    protocol (its rate or step); the dominant mode of that chain where its amplitude
+    passes the onset threshold as dots."""
     folder = Path(folder)
     summary = read_summary(folder)
     with np.load(folder / SPECTRA_FILE) as data:
-        strain, mode, power = data["strain"], data["mode"], data["outer"]
+        strain, mode, power = data["strain"], data["mode"], data[chain]
     spectrogram = spectrogram_array(strain, mode, power)
     note = [f"powers below {spectrogram.floor:.1e} clipped"] if np.any(power[:, mode >= 2] <= 0) else []
     trace, threshold = None, onset_threshold(summary)
     if (folder / OBSERVABLES_FILE).is_file():
         obs = read_observables(folder / OBSERVABLES_FILE)
-        pronounced = obs["outer_amplitude"] > threshold
-        trace = (obs["strain"][pronounced], obs["outer_mode"][pronounced])
+        pronounced = obs[f"{chain}_amplitude"] > threshold
+        trace = (obs["strain"][pronounced], obs[f"{chain}_mode"][pronounced])
+    title = titles(summary) + ("\nthe inner chain (2, the membrane)" if chain == "inner" else "")
     return plot_spectrogram(out, spectrogram, read_events(folder), summary.get("linear_stability"),
-                     title=titles(summary), note=note, trace=trace,
+                     title=title, note=note, trace=trace,
                      trace_label=f"dominant mode, where its amplitude > {threshold:.3g} (onset threshold)",
-                     threshold=threshold_log_power(threshold))
+                     threshold=threshold_log_power(threshold), chain=chain)
+
+
+def plot_inner_spectrogram(folder: str | Path, out: str | Path | None = None) -> Figure:
+    """``inner_spectrogram.png``: :func:`plot_spectrogram_of` of the inner chain (the
+    membrane, chain 2 of Eq. sim), whose modes follow the outer chain's through the rungs."""
+    return plot_spectrogram_of(folder, out, chain="inner")
 
 
 def frame_spectra(folder: Path, strains: np.ndarray) -> FrameSpectra | None:
@@ -225,33 +266,33 @@ def frame_spectra(folder: Path, strains: np.ndarray) -> FrameSpectra | None:
                         limits=(low - 0.5, high + 0.5), threshold=threshold)
 
 
-def plot_animation(folder: Path, out: Path, cap: int = MAX_FRAMES, on_frame=None) -> int:
-    """``rings.gif``: the rings over the run, radial displacement magnified by one factor.
+def plot_animation(folder: Path, out: Path, cap: int = MAX_FRAMES, on_frame=None) -> list[float]:
+    """``rings.gif``: the rings over the run, radial displacement magnified by a factor
+    that follows the amplitude, stated in each frame with its strain and latest event.
 
-    The factor makes the largest outer-chain displacement before breakdown
-    :data:`~mdwrinkle.plots.animation.SHOWN_FRACTION` of the radius, never
-    magnifying a displacement below the onset threshold beyond that, nor so
-    much that a ring of any frame is drawn inside out
-    (:func:`~mdwrinkle.plots.animation.common_magnification`).  Returns
-    the number of frames written (0 if the run has no trajectory).
+    Each frame's factor draws its largest outer-chain displacement as about
+    :data:`~mdwrinkle.plots.animation.SHOWN_FRACTION` of the radius (a round
+    1, 2 or 5 x 10^k), never magnifying round-off, nor so much that a ring is
+    drawn inside out (:func:`~mdwrinkle.plots.animation.frame_magnifications`).
+    At most ``cap`` frames, each event's kept.
+
+    Returns
+    -------
+    list of float
+        The factor of each frame written (empty if the run has no trajectory).
     """
     summary = read_summary(folder)
     frames = read_frames(folder)
     if len(frames) == 0:
-        return 0
+        return []
     strains = frame_strains(folder, len(frames))
     events = read_events(folder)
     event_frames = [int(np.argmin(np.abs(strains - e["strain"]))) for e in events.values()
                     if np.all(np.isfinite(strains))]
     chosen = choose_frames(len(frames), cap, keep=event_frames)
     frames, strains = frames[chosen], strains[chosen]
-    n = frames.shape[1] // 2
-    breakdown = events.get("breakdown", {}).get("strain")
-    before = [f[:n] for f, s in zip(frames, strains) if breakdown is None or not s >= breakdown]
-    factor = common_magnification(before or [f[:n] for f in frames], onset_threshold(summary),
-                                  every_chain=[c for f in frames for c in (f[:n], f[n:])])
-    return animate_rings(out, frames, strains, factor, events, frame_spectra(folder, strains),
-                         title=run_title(summary), on_frame=on_frame)
+    return animate_rings(out, frames, strains, frame_magnifications(frames), events,
+                         frame_spectra(folder, strains), title=run_title(summary), on_frame=on_frame)
 
 
 def ring_panels(folder: Path) -> list[tuple[str, np.ndarray]]:
@@ -270,22 +311,39 @@ def ring_panels(folder: Path) -> list[tuple[str, np.ndarray]]:
 
 
 def plot_rings(folder: str | Path, out: str | Path | None = None) -> Figure:
-    """``rings.png``: the rings at each event and at the end.
+    """``rings.png``: the rings at each event and at the end, to one scale.
 
-    Each panel magnifies the radial displacement about the chain's centroid by
-    its own factor (the largest outer-chain displacement drawn as 8 % of the
-    radius, :func:`magnification`), stated in its title: a first generation of
-    amplitude 0.003 and a fold of amplitude 1 are both visible.
+    Every panel draws the rings to the same length scale (the same axes
+    limits, and the same true-length scale bar below each ring), so the
+    shrinking is seen; the radial displacement about the chain's centroid is
+    magnified by each panel's own factor (the largest outer-chain displacement
+    drawn as 8 % of the radius, :func:`magnification`), stated in its title and
+    by a displacement scale bar beside the ring: a first generation of
+    amplitude 0.003 and a fold of amplitude 1 are both visible, and their
+    sizes read off the bars side by side.
     """
     folder = Path(folder)
     panels = ring_panels(folder)
-    fig = new_figure(3.4 * len(panels), 4.0)
-    axes = fig.subplots(1, len(panels), squeeze=False)[0]
-    for ax, (title, positions) in zip(axes, panels):
-        draw_rings(ax, positions, title)
+    width, height = 3.8 * len(panels), 4.6
+    fig = new_figure(width, height, layout=None)
+    radius = max(float(np.max(np.linalg.norm(p[: len(p) // 2] - p[: len(p) // 2].mean(axis=0), axis=1)))
+                 for _, p in panels)
+    length = nice_length(0.2 * radius)
+    axes = []
+    for k, (title, positions) in enumerate(panels):
+        ax = fig.add_axes((k / len(panels) + 0.01, 0.12, 1 / len(panels) - 0.02, 0.68))
+        draw_rings(ax, positions, title, bars=True, length_bar=length)
+        axes.append(ax)
+    extent = 1.12 * (1 + 0.08) * radius
+    for ax in axes:  # one length scale: the same limits in every panel (room for the bars)
+        ax.set_xlim(-extent, 1.55 * extent)
+        ax.set_ylim(-1.25 * extent, extent)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=8, frameon=False)
-    fig.suptitle(titles(read_summary(folder)), fontsize=8, color="0.3")
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=9, frameon=False,
+               bbox_to_anchor=(0.5, 0.0))
+    fig.suptitle(titles(read_summary(folder)) + "\nrings to one length scale; radial displacement "
+                 "magnified by each panel's factor (bar beside each ring)", fontsize=8, color="0.3",
+                 y=0.99, va="top")
     if out is not None:
         save(fig, out)
     return fig
@@ -306,8 +364,9 @@ def plot_spectra(folder: str | Path, out: str | Path | None = None) -> Figure:
         strain, power, modes = data["strain"], data["outer"], data["mode"]
     threshold = onset_threshold(summary)
     panels = max(1, len(events))
-    fig = new_figure(6.4 * panels, 5.0)
+    fig = new_figure(6.4 * panels, 5.4, layout=None)  # fixed margins: a layout engine draws twice
     axes = fig.subplots(1, panels, squeeze=False)[0]
+    fig.subplots_adjust(left=0.12 / panels, right=1 - 0.03 / panels, bottom=0.3, top=0.86, wspace=0.3)
     for ax, (name, event) in zip(axes, events.items()):
         at = int(np.argmin(np.abs(strain - event["strain"])))
         before = max(0, at - 1)
@@ -322,13 +381,56 @@ def plot_spectra(folder: str | Path, out: str | Path | None = None) -> Figure:
                    label=f"onset threshold: amplitude {threshold:.3g} (power {0.25 * threshold ** 2:.2g})")
         ax.set_title(f"{name.replace('_', ' ')}: n = {event['mode']}", fontsize=9)
         ax.set_xlabel("shape mode n")
-        ax.set_ylabel(r"power $P_n$ (outer chain's radial displacement)")
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
+        ax.set_ylabel("power P_n (outer chain's radial displacement)")
+        plain_log_labels(ax.yaxis)
+        ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=1, frameon=False)
     if not events:
         axes[0].text(0.5, 0.5, "no onset in this run", ha="center", transform=axes[0].transAxes)
         axes[0].set_axis_off()
-    fig.suptitle(titles(summary) + "\n" + r"$P_n = |\frac{1}{N}\sum_i u_i\,e^{-2\pi i n i/N}|^2$: "
-                 r"a wrinkle $u_i = A\cos(2\pi n i/N)$ has $P_n = A^2/4$", fontsize=8, color="0.3")
+    fig.suptitle(titles(summary) + "\nP_n = |(1/N) sum_i u_i exp(-2 pi i n i/N)|^2: "
+                 "a wrinkle u_i = A cos(2 pi n i/N) has P_n = A^2/4", fontsize=8, color="0.3")
+    if out is not None:
+        save(fig, out)
+    return fig
+
+
+def plot_dispersion_of(folder: str | Path, out: str | Path | None = None) -> Figure:
+    """``dispersion.png``: the lowest eigenvalue of the mode Hessian H(n) of Eq. (sim)
+    against the mode n at the run's linear onset s_c, where it touches zero at n_c
+    (marked), and at the run's first generation, with its detected mode marked
+    (:func:`mdwrinkle.theory.stability.dispersion`, drawn by
+    :func:`mdwrinkle.plots.stability.plot_dispersion`).  A negative eigenvalue is
+    a mode that grows; the most negative grows fastest.  Without an onset up to
+    ``protocol.max_strain``: at that strain.
+    """
+    from mdwrinkle.config.schema import system_from_dict
+    from mdwrinkle.plots.stability import plot_dispersion
+
+    folder = Path(folder)
+    summary = read_summary(folder)
+    system = system_from_dict(summary["parameters"])
+    prediction = summary.get("linear_stability") or {}
+    onset, n_c = prediction.get("onset_strain"), prediction.get("mode")
+    first = read_events(folder).get("first_generation")
+    strains = [onset if onset is not None else system.protocol.max_strain]
+    if first is not None and first["strain"] != strains[0]:
+        strains.append(first["strain"])
+    fig = new_figure(7.0, 5.0, layout=None)  # fixed margins: a layout engine draws twice
+    ax = fig.subplots()
+    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.11, top=0.88)
+    plot_dispersion(system.model, strains, ax=ax)
+    names = ["linear onset s_c" if onset is not None else "protocol.max_strain (no onset)",
+             "first generation"]
+    for line, name in zip(ax.get_lines(), names):
+        line.set_label(f"{name}: {line.get_label()}")
+    if n_c is not None:
+        ax.axvline(n_c, color="tab:blue", lw=0.9, ls="--", label=f"n_c = {n_c} (zero at s_c)")
+    if first is not None and "mode" in first:
+        ax.axvline(first["mode"], color="tab:orange", lw=0.9, ls=":",
+                   label=f"first generation's mode n = {first['mode']}")
+    ax.set_ylabel("lowest eigenvalue of H(n) (< 0: the mode grows)")
+    ax.legend(fontsize=8, loc="lower left")
+    ax.set_title(titles(summary), fontsize=8, color="0.3")
     if out is not None:
         save(fig, out)
     return fig
@@ -367,8 +469,9 @@ def plot_observables(folder: str | Path, out: str | Path | None = None) -> Figur
     summary = read_summary(folder)
     obs = read_observables(folder / OBSERVABLES_FILE)
     strain = np.asarray(obs["strain"], dtype=float)
-    fig = new_figure(9.0, 6.4)
+    fig = new_figure(9.0, 6.4, layout=None)  # fixed margins: a layout engine draws twice
     top, bottom = fig.subplots(2, 1, sharex=True)
+    fig.subplots_adjust(left=0.1, right=0.66, bottom=0.09, top=0.92, hspace=0.08)
     largest = 0.0
     for term, (label, color, style) in ENERGY_STYLE.items():
         values = np.asarray(obs[term], dtype=float)
@@ -377,15 +480,17 @@ def plot_observables(folder: str | Path, out: str | Path | None = None) -> Figur
         largest = max(largest, float(np.nanmax(values)) if len(values) else 0.0)
         top.plot(strain, values, style, color=color, lw=1.6 if term == "energy" else 1.1, label=label)
     linear_below = ENERGY_LINEAR_RANGE * largest if largest > 0 else 1e-12
-    top.set_yscale("symlog", linthresh=linear_below, linscale=0.5)
+    top.set_yscale("symlog", linthresh=linear_below, linscale=1.0)
     top.set_ylim(-0.5 * linear_below, 3 * max(largest, linear_below))
     top.axhspan(-0.5 * linear_below, linear_below, color="0.93", lw=0, zorder=0)
+    plain_log_labels(top.yaxis)
     top.set_ylabel("energy above the start (Eq. sim)\n(grey: linear scale)")
     mode_line = bottom.plot(strain, obs["outer_mode"], ".", ms=3, color="tab:blue",
                             label="dominant mode n (left axis)")
     twin = bottom.twinx()
     amplitude_line = twin.semilogy(strain, np.asarray(obs["outer_amplitude"], dtype=float) + 1e-300, "-",
                                    color="tab:red", lw=0.9, label="its amplitude (right axis)")
+    plain_log_labels(twin.yaxis)
     threshold = onset_threshold(summary)
     threshold_line = twin.axhline(threshold, color="tab:red", lw=0.7, ls=":",
                                   label=f"onset threshold {threshold:.3g}")
@@ -404,8 +509,8 @@ def plot_observables(folder: str | Path, out: str | Path | None = None) -> Figur
                               label=f"{name.replace('_', ' ')}: s = {event['strain']:.4f}"
                               + (f", n = {event['mode']}" if "mode" in event else ""))
         marks.append(line)
-    top.legend(handles=top.get_lines()[:len(ENERGY_STYLE)] + marks, fontsize=7, loc="upper left",
-               bbox_to_anchor=(1.01, 1.0), frameon=False)
+    top.legend(handles=top.get_lines()[:len(ENERGY_STYLE)] + marks, fontsize=7.5, loc="upper left",
+               bbox_to_anchor=(1.02, 1.0), frameon=False)
     bottom.legend(handles=mode_line + amplitude_line + [threshold_line], fontsize=7, loc="upper left")
     bottom.set_xlabel("strain s = 1 - a2/a2_0")
     bottom.set_ylabel("dominant mode n", color="tab:blue")
@@ -423,6 +528,8 @@ FIGURES = {
     "rings.png": plot_rings,
     "spectra.png": plot_spectra,
     "observables.png": plot_observables,
+    "inner_spectrogram.png": plot_inner_spectrogram,
+    "dispersion.png": plot_dispersion_of,
 }
 
 

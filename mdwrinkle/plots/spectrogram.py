@@ -217,13 +217,16 @@ def draw_spectrogram(ax, spectrogram: Spectrogram, events: dict[str, dict],
 def plot_spectrogram(out, spectrogram: Spectrogram, events: dict[str, dict],
                      prediction: dict | None = None, title: str | None = None,
                      note: Sequence[str] = (), trace: tuple[np.ndarray, np.ndarray] | None = None,
-                     trace_label: str = "dominant mode", threshold: float | None = None):
+                     trace_label: str = "dominant mode", threshold: float | None = None,
+                     chain: str = "outer"):
     """The spectrogram figure, written to ``out`` (PNG) unless ``out`` is None.
 
     If the events lie in a small part of the run (:func:`zoom_window`), a
     second panel shows that part enlarged, on the same colour scale.
     ``threshold`` is log10 of the power of a mode at the onset threshold: the
     colour scale reaches at least up to it, and the colourbar marks it.
+    ``chain`` names the chain of the spectra (``"outer"`` or ``"inner"``) in the
+    colourbar's label.
 
     Returns
     -------
@@ -235,14 +238,17 @@ def plot_spectrogram(out, spectrogram: Spectrogram, events: dict[str, dict],
     limits = colour_limits(spectrogram, at_least=threshold)
     common = {"trace": trace, "trace_label": trace_label, "limits": limits, "legend": False}
     zoom = zoom_window(spectrogram, events, prediction)
+    # fixed margins (no layout engine, no tight bounding box: each draws the figure twice)
     if zoom is None:
-        fig = Figure(figsize=(7.5, 4.6))
+        fig = Figure(figsize=(7.5, 5.6))
         ax = fig.subplots()
+        fig.subplots_adjust(left=0.1, right=0.86, bottom=0.25, top=0.87)
         axes = [ax]
         mesh = draw_spectrogram(ax, spectrogram, events, prediction, **common)
     else:
-        fig = Figure(figsize=(11.5, 4.6))
+        fig = Figure(figsize=(11.5, 5.6))
         axes = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [1.0, 1.25]})
+        fig.subplots_adjust(left=0.065, right=0.91, bottom=0.25, top=0.87, wspace=0.05)
         mesh = draw_spectrogram(axes[0], spectrogram, events, prediction, labels=False, **common)
         axes[0].axvspan(*zoom, ymin=0.0, ymax=1.0, fc="none", ec="white", lw=1.2, ls="-")
         axes[0].set_title("whole run (white box: enlarged on the right)", fontsize=9)
@@ -250,7 +256,7 @@ def plot_spectrogram(out, spectrogram: Spectrogram, events: dict[str, dict],
         axes[1].set_title("around the events", fontsize=9)
     axes[0].set_ylabel("shape mode n (wavelengths around the ring)")
     bar = fig.colorbar(mesh, ax=axes, pad=0.015, extend="min", fraction=0.04)
-    bar.set_label("log10 power of the outer chain's radial displacement"
+    bar.set_label(f"log10 power of the {chain} chain's radial displacement"
                   + ("\n(cyan line: a mode at the onset threshold)" if threshold is not None else ""))
     if threshold is not None:
         bar.ax.axhline(threshold, color="#3fd0ff", lw=2)
@@ -261,13 +267,15 @@ def plot_spectrogram(out, spectrogram: Spectrogram, events: dict[str, dict],
                       bbox={"boxstyle": "round,pad=0.2", "fc": "black", "ec": "none", "alpha": 0.6})
     handles, labels = axes[-1].get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.45, 0.0), ncol=2, fontsize=8,
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.45, 0.14), ncol=2, fontsize=8,
                    frameon=False)
     if title:
-        fig.suptitle(title, fontsize=9)
+        fig.suptitle(title, fontsize=9, y=0.99, va="top")
     for line in note:
         axes[-1].text(0.99, 0.01, line, transform=axes[-1].transAxes, ha="right", va="bottom",
                       fontsize=7, color="white")
     if out is not None:
-        fig.savefig(out, dpi=110, bbox_inches="tight")
+        from mdwrinkle.plots.figure import save
+
+        save(fig, out)
     return fig

@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
 
 from mdwrinkle.config.schema import ModelParameters
-from mdwrinkle.plots.figure import axes_or_new, new_figure, save
+from mdwrinkle.plots.figure import axes_or_new, new_figure, plain_log_labels, save
 from mdwrinkle.theory.stability import OnsetPrediction, dispersion, power_law_exponent
 
 __all__ = ["log_ticks", "plain_log_axis", "plot_dispersion", "plot_onset_map"]
@@ -107,6 +107,7 @@ def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str 
     linthresh = max(1e-7, 1e-6 * largest) if np.isfinite(smallest) else 1e-7
     ax.set_xscale("log")
     ax.set_xticks(mode_ticks(model.N // 2), [str(t) for t in mode_ticks(model.N // 2)])
+    ax.set_xticks([], minor=True)
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set_xlabel("mode n")
     ax.set_ylabel("lowest eigenvalue of H(n)")
@@ -115,6 +116,7 @@ def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str 
     ax.set_yscale("symlog", linthresh=linthresh)
     ax.set_yticks(symlog_ticks(linthresh, largest))
     ax.set_yticks([], minor=True)
+    plain_log_labels(ax.yaxis)
     ax.legend(fontsize=8)
     if path is not None:
         save(ax.figure, path, dpi=120)
