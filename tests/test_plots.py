@@ -94,7 +94,7 @@ def test_animation_caps_its_frames(eventful_run, tmp_path):
     total = dcd_frames(eventful_run)
     assert total > 12
     written = plot_animation(eventful_run, tmp_path / "capped.gif", cap=12)
-    assert written == 12 == n_frames(tmp_path / "capped.gif")
+    assert len(written) == 12 == n_frames(tmp_path / "capped.gif")
 
 
 def test_choose_frames_spreads_evenly_and_keeps_requested_frames():
@@ -172,10 +172,12 @@ def test_frame_strains_label_the_right_frames(eventful_run, tmp_path):
     assert not set(np.round(strains, 9)) <= set(np.round(obs["strain"], 9))  # not just a lookup
 
 
-def test_magnification_is_one_factor_for_every_frame(eventful_run, tmp_path):
+def test_magnification_follows_the_amplitude_and_each_frame_states_it(eventful_run, tmp_path):
+    from mdwrinkle.plots.animation import SHOWN_FRACTION, SMALLEST_SHOWN, factor_text
+
     frames = read_frames(eventful_run)
     n = frames.shape[1] // 2
-    factors, labels = {}, {}
+    factors, labels, largest = {}, {}, {}
 
     def record(k, drawn, label):
         chain = frames[k][:n]
@@ -184,20 +186,43 @@ def test_magnification_is_one_factor_for_every_frame(eventful_run, tmp_path):
         factors[k] = float(shown @ u / (u @ u))  # least squares: shown = f u
         np.testing.assert_allclose(shown, factors[k] * u, rtol=0, atol=1e-9 * radius)
         labels[k] = label
+        guard = min(0.9 * r / -v.min() for v, r in (radial_displacement(c) for c in (chain, frames[k][n:]))
+                    if v.min() < 0)
+        largest[k] = (float(np.max(np.abs(u))), radius, guard)
 
     written = plot_animation(eventful_run, tmp_path / "rings.gif", on_frame=record)
-    assert written == len(frames) and sorted(factors) == list(range(len(frames)))
-    values = np.array(list(factors.values()))
-    np.testing.assert_allclose(values, values[0], rtol=1e-6)
-    assert values[0] > 1.0  # the wrinkles are magnified, so growth is visible
-    assert len(set(label.split("x ")[-1] for label in labels.values())) == 1
-    assert f"x {values[0]:.3g}" in labels[0]
-    # and it is the factor that shows the largest displacement before breakdown as 8 % of R
-    strains = frame_strains(eventful_run)
-    before = [f[:n] for f, s in zip(frames, strains) if s < read_events(eventful_run)["breakdown"]["strain"]]
-    every = [c for f in frames for c in (f[:n], f[n:])]
-    threshold = onset_threshold(read_summary(eventful_run))
-    assert values[0] == pytest.approx(common_magnification(before, threshold, every_chain=every), rel=1e-6)
+    assert len(written) == len(frames) and sorted(factors) == list(range(len(frames)))
+    np.testing.assert_allclose([factors[k] for k in range(len(frames))], written, rtol=1e-6)
+    for k, factor in enumerate(written):
+        assert factor_text(factor) in labels[k] and "s = " in labels[k]  # stated in the frame
+        u_max, radius, guard = largest[k]
+        # never more than SHOWN_FRACTION of the radius drawn; round-off never magnified;
+        # never inside out
+        assert factor * u_max <= SHOWN_FRACTION * radius * (1 + 1e-9)
+        assert factor <= SHOWN_FRACTION / SMALLEST_SHOWN * (1 + 1e-9)
+        assert factor <= max(1.0, guard) * (1 + 1e-9)
+        # follows the amplitude: the largest displacement drawn as 0.4 to 1 times the
+        # fraction, unless round-off (below SMALLEST_SHOWN) or the inside-out guard set it
+        if u_max > SMALLEST_SHOWN * radius and factor < guard * (1 - 1e-9) and factor > 1:
+            assert factor * u_max >= 0.4 * SHOWN_FRACTION * radius * (1 - 1e-9)
+    # a frame of larger amplitude is drawn with a smaller factor: the factor follows it
+    amplitudes = np.array([largest[k][0] for k in range(len(frames))])
+    grown, flat = int(np.argmax(amplitudes)), int(np.argmin(amplitudes))
+    assert written[grown] < written[flat]
+    assert len(set(written)) > 2
+
+
+def test_each_frame_has_a_strain_and_event_caption(eventful_run, tmp_path):
+    from mdwrinkle.plots.animation import event_caption
+
+    events = sorted(read_events(eventful_run).items(), key=lambda item: item[1]["strain"])
+    first = events[0][1]
+    before, _ = event_caption(first["strain"] - 1e-3, events)
+    assert "no event yet" in before and f"s = {first['strain']:.4f}" in before
+    at, _ = event_caption(first["strain"], events)
+    assert events[0][0].replace("_", " ") in at and f"n = {first['mode']}" in at
+    last, _ = event_caption(events[-1][1]["strain"] + 1.0, events)
+    assert events[-1][0].replace("_", " ") in last
 
 
 def test_common_magnification_does_not_blow_up_round_off():

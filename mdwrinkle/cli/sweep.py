@@ -83,7 +83,33 @@ def sweep_main(args: argparse.Namespace) -> int:
         written = table.with_suffix(".png")
         plot_sweep(read_table(table), keys[0], written, keys=keys)
         print(f"figure: {written} (onsets against {keys[0]})")
+        drawn = draw_point_figures(rows)
+        if drawn:
+            print(f"each point's figures (without the animation): {drawn} point(s), in "
+                  "<point folder>/plots/")
     return 1 if failed or locked else 0
+
+
+def draw_point_figures(rows) -> int:
+    """Draw the figures of each point that finished and has none yet
+    (:func:`mdwrinkle.plots.run.plot_run` without ``rings.gif``, as ``mdwrinkle run
+    --no-gif``); returns how many points were drawn."""
+    from mdwrinkle.plots.run import plot_run
+    from mdwrinkle.runner.folder import PLOTS, SUMMARY_FILE
+    from mdwrinkle.runner.summary import record_plots
+
+    drawn = 0
+    for row in rows:
+        folder = Path(row["folder"]) if row.get("folder") else None
+        if (folder is None or row.get("status") in ("failed", LOCKED)
+                or not (folder / SUMMARY_FILE).is_file() or (folder / PLOTS).is_dir()):
+            continue
+        try:
+            record_plots(folder, plot_run(folder, gif=False))
+        except ParameterError:  # a point without rows to draw: its row says why
+            continue
+        drawn += 1
+    return drawn
 
 
 def add_cli(subparsers) -> None:
@@ -107,5 +133,6 @@ def add_cli(subparsers) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="Dask distributed scheduler address (e.g. tcp://host:8786) to run on")
     parser.add_argument("--no-plot", action="store_true",
-                        help="do not draw OUT/sweep.png (the onsets against the first key)")
+                        help="do not draw OUT/sweep.png (the onsets against the first key) nor "
+                             "each point's figures (its plots/, without the animation)")
     parser.set_defaults(func=sweep_main)

@@ -10,12 +10,17 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Sequence
 
 from matplotlib.figure import Figure
 
 from mdwrinkle.errors import ParameterError
 
-__all__ = ["axes_or_new", "image_path", "new_figure", "plain_log_labels", "power_of_ten", "save"]
+__all__ = ["axes_or_new", "image_path", "log_ticks", "new_figure", "plain_log_axis", "plain_log_labels",
+           "power_of_ten", "save"]
+
+#: Most labelled ticks on a logarithmic axis of few points (J, a swept key).
+MAX_LOG_TICKS = 6
 
 #: zlib level of the PNG files: 1 writes several times faster than matplotlib's 6, for
 #: files about a third larger (line drawings compress well either way).
@@ -81,6 +86,38 @@ def plain_log_labels(axis) -> None:
     from matplotlib.ticker import FuncFormatter, NullFormatter, NullLocator
 
     axis.set_major_formatter(FuncFormatter(power_of_ten))
+    axis.set_minor_locator(NullLocator())
+    axis.set_minor_formatter(NullFormatter())
+
+
+def log_ticks(values: Sequence[float], most: int = MAX_LOG_TICKS) -> list[float]:
+    """Ticks of a logarithmic axis through positive ``values``: the values themselves
+    if there are at most ``most`` of them, else ``1, 2, 5 x 10^k`` within their range
+    (a finer set where that gives fewer than three), thinned to at most ``most`` (so
+    that no two labels overlap)."""
+    values = sorted({float(v) for v in values if v > 0})
+    if not values:
+        return []
+    if len(values) <= most:
+        return values
+    low, high = values[0], values[-1]
+    decades = range(int(math.floor(math.log10(low))), int(math.ceil(math.log10(high))) + 1)
+    for mantissas in ((1, 2, 5), (1, 1.5, 2, 3, 4, 5, 6, 8)):  # the finer set within a decade
+        ticks = [m * 10.0 ** k for k in decades for m in mantissas if low <= m * 10.0 ** k <= high]
+        if len(ticks) >= 3:
+            break
+    step = math.ceil(len(ticks) / most) or 1
+    return ticks[::step] or [low, high]
+
+
+def plain_log_axis(axis, values: Sequence[float], most: int = MAX_LOG_TICKS) -> None:
+    """Label a logarithmic ``axis`` (an ``ax.xaxis``/``ax.yaxis``) only at :func:`log_ticks`
+    of ``values``, in plain numbers (``0.02``, not ``2 x 10^-2``), minor ticks unlabelled."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
+
+    plain = FuncFormatter(lambda value, _: f"{value:.3g}")
+    axis.set_major_locator(FixedLocator(log_ticks(values, most)))
+    axis.set_major_formatter(plain)
     axis.set_minor_locator(NullLocator())
     axis.set_minor_formatter(NullFormatter())
 

@@ -15,16 +15,13 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
 
 from mdwrinkle.config.schema import ModelParameters
-from mdwrinkle.plots.figure import axes_or_new, new_figure, plain_log_labels, save
+from mdwrinkle.plots.figure import axes_or_new, new_figure, plain_log_axis, plain_log_labels, save
 from mdwrinkle.theory.stability import OnsetPrediction, dispersion, power_law_exponent
 
-__all__ = ["log_ticks", "plain_log_axis", "plot_dispersion", "plot_onset_map"]
+__all__ = ["plot_dispersion", "plot_onset_map"]
 
-#: Most labelled ticks on a logarithmic axis of few points (J, a swept key).
-MAX_LOG_TICKS = 6
 
 
 #: Decades between labelled ticks of the eigenvalue axis at most this many ticks a side.
@@ -48,32 +45,6 @@ def mode_ticks(largest: int) -> list[int]:
         ticks += [t for t in (decade, 2 * decade, 5 * decade) if t <= largest]
         decade *= 10
     return ticks
-
-
-def log_ticks(values: Sequence[float], most: int = MAX_LOG_TICKS) -> list[float]:
-    """Ticks of a logarithmic axis through positive ``values``: the values themselves
-    if there are at most ``most`` of them, else ``1, 2, 5 x 10^k`` within their range,
-    thinned to at most ``most`` (so that no two labels overlap)."""
-    values = sorted({float(v) for v in values if v > 0})
-    if not values:
-        return []
-    if len(values) <= most:
-        return values
-    low, high = values[0], values[-1]
-    ticks = [m * 10.0 ** k for k in range(int(np.floor(np.log10(low))), int(np.ceil(np.log10(high))) + 1)
-             for m in (1, 2, 5) if low <= m * 10.0 ** k <= high]
-    step = int(np.ceil(len(ticks) / most)) or 1
-    return ticks[::step] or [low, high]
-
-
-def plain_log_axis(axis, values: Sequence[float], most: int = MAX_LOG_TICKS) -> None:
-    """Label a logarithmic ``axis`` (an ``ax.xaxis``/``ax.yaxis``) only at :func:`log_ticks`
-    of ``values``, in plain numbers (``0.02``, not ``2 x 10^-2``), minor ticks unlabelled."""
-    plain = FuncFormatter(lambda value, _: f"{value:.3g}")
-    axis.set_major_locator(FixedLocator(log_ticks(values, most)))
-    axis.set_major_formatter(plain)
-    axis.set_minor_locator(NullLocator())
-    axis.set_minor_formatter(NullFormatter())
 
 
 def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str | Path | None = None,
