@@ -98,3 +98,14 @@ def test_every_command_takes_out(command, capsys):
     with pytest.raises(SystemExit):
         main([command, "--help"])
     assert "--out" in capsys.readouterr().out
+
+
+def test_sweep_draws_each_points_figures(in_tmp, capsys):
+    assert main(["sweep", *SMALL[:2], "--set", "model.J=0.01", "0.02", "--max-strain", "0.002",
+                 "--out", "s", "--workers", "1"]) == 0
+    assert "each point's figures" in capsys.readouterr().out
+    for point in ("model.N_24__model.J_0.01", "model.N_24__model.J_0.02"):
+        plots = in_tmp / "s" / point / "plots"
+        assert (plots / "spectrogram.png").stat().st_size > 0 and (plots / "dispersion.png").is_file()
+        assert not (plots / "rings.gif").exists()  # no animation per point
+    assert (in_tmp / "s" / "sweep.png").stat().st_size > 0

@@ -461,3 +461,101 @@ def test_results_are_written_before_the_plots_and_no_gif_keeps_the_others(tmp_pa
     assert seen["summary.json"] and seen["final_state.npz"]
     made = {p.name for p in (folder / "plots").iterdir()}
     assert "rings.gif" not in made and {"spectrogram.png", "rings.png", "observables.png"} <= made
+
+
+# --- issue 28: every figure of a run, the new ones, log-log sweeps -------------------------
+
+def test_plot_command_writes_every_figure_of_a_tiny_run(tmp_path, capsys):
+    from mdwrinkle.plots.run import FIGURES
+
+    folder = tmp_path / "tiny"
+    run_shrink(system_from_dict(TINY), folder)
+    assert main(["plot", str(folder)]) == 0
+    for name in FIGURES:
+        path = folder / "plots" / name
+        assert path.is_file() and path.stat().st_size > 0, name
+        with Image.open(path) as image:
+            assert image.format == ("GIF" if name.endswith(".gif") else "PNG"), name
+    assert {"inner_spectrogram.png", "dispersion.png"} <= set(FIGURES)
+    assert sorted(read_summary(folder)["plots"]) == sorted(f"plots/{name}" for name in FIGURES)
+
+
+def test_dispersion_figure_marks_n_c_at_the_onset(eventful_run):
+    from mdwrinkle.plots.run import plot_dispersion_of
+
+    fig = plot_dispersion_of(eventful_run)
+    ax = fig.axes[0]
+    prediction = read_summary(eventful_run)["linear_stability"]
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert any(f"n_c = {prediction['mode']}" in label for label in labels)
+    assert any(label.startswith("linear onset s_c") and f"{prediction['onset_strain']:.4g}" in label
+               for label in labels)
+    # the curve at s_c touches zero at n_c: its lowest value there is ~0, none below it
+    curve = next(line for line in ax.get_lines() if line.get_label().startswith("linear onset"))
+    modes, values = np.asarray(curve.get_xdata()), np.asarray(curve.get_ydata())
+    at = values[modes == prediction["mode"]][0]
+    assert abs(at) <= 1e-6 * np.max(np.abs(values)) and values.min() >= -1e-6 * np.max(np.abs(values))
+    assert inside_canvas(fig) == []
+
+
+def test_inner_spectrogram_is_the_inner_chain(eventful_run):
+    from mdwrinkle.plots.run import plot_inner_spectrogram
+
+    fig = plot_inner_spectrogram(eventful_run)
+    with np.load(eventful_run / "spectra.npz") as data:
+        inner = spectrogram_array(data["strain"], data["mode"], data["inner"]).log_power
+        outer = spectrogram_array(data["strain"], data["mode"], data["outer"]).log_power
+    mesh = next(c for ax in fig.axes for c in ax.collections if hasattr(c, "get_array"))
+    drawn = np.sort(np.asarray(mesh.get_array()).ravel())
+    np.testing.assert_allclose(drawn, np.sort(inner.ravel()))
+    assert not np.allclose(drawn, np.sort(outer.ravel()))  # not the outer chain's
+    assert "inner" in fig._suptitle.get_text()
+
+
+def test_rings_panels_share_one_length_scale_with_scale_bars(eventful_run):
+    from mdwrinkle.plots.run import plot_rings
+
+    fig = plot_rings(eventful_run)
+    axes = [ax for ax in fig.axes if ax.get_title()]
+    assert len(axes) >= 2
+    assert len({ax.get_xlim() for ax in axes}) == 1 and len({ax.get_ylim() for ax in axes}) == 1
+    for ax in axes:
+        texts = [t.get_text() for t in ax.texts]
+        assert any(t.startswith("u = ") and "drawn x" in t for t in texts)
+        assert sum(t.startswith("length ") for t in texts) == 1
+    # the true-length bar is the same in every panel
+    assert len({next(t.get_text() for t in ax.texts if t.get_text().startswith("length")) for ax in axes}) == 1
+    assert inside_canvas(fig) == []
+
+
+def sweep_rows(J_values, exponent=0.5):
+    return [{"model.J": J, "linear_onset_strain": 0.9 * J ** exponent, "first_strain": J ** exponent,
+             "first_mode": 12, "second_strain": None, "breakdown_strain": None} for J in J_values]
+
+
+def test_sweep_is_log_log_with_the_fitted_power_law_when_positive(tmp_path):
+    from mdwrinkle.plots.sweep import log_log, plot_sweep
+
+    rows = sweep_rows([0.005, 0.01, 0.02], exponent=0.37)
+    assert log_log(rows, "model.J")
+    (ax,) = plot_sweep(rows, "model.J", tmp_path / "s.png", keys=["model.J"]).axes
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    fits = [line.get_label() for line in ax.get_lines() if line.get_label().startswith("fit")]
+    assert len(fits) == 2 and all("model.J^0.370" in label for label in fits)
+    # a key with zero or a negative value: not log-log
+    for J in (0.0, -0.01):
+        rows = sweep_rows([0.005, 0.01]) + [dict(sweep_rows([1.0])[0], **{"model.J": J})]
+        assert not log_log(rows, "model.J")
+        (ax,) = plot_sweep(rows, "model.J", keys=["model.J"]).axes
+        assert ax.get_yscale() == "linear"
+        assert not any(line.get_label().startswith("fit") for line in ax.get_lines())
+
+
+def test_log_ticks_are_few_and_labelled_plainly():
+    from mdwrinkle.plots.figure import log_ticks, power_of_ten
+
+    assert log_ticks([0.005, 0.01, 0.02]) == [0.005, 0.01, 0.02]
+    many = log_ticks(np.geomspace(1e-3, 10, 30))
+    assert 3 <= len(many) <= 6 and all(1e-3 <= t <= 10 for t in many)
+    assert power_of_ten(1e-5) == "1e-5" and power_of_ten(0) == "0" and power_of_ten(-100) == "-1e2"
+    assert "$" not in power_of_ten(0.03)
