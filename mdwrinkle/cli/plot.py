@@ -83,8 +83,10 @@ def add_cli(subparsers) -> None:
         "plot", help="draw the figures of an existing run folder",
         description=f"Draw the figures of a run (written by `mdwrinkle run`) into its {PLOTS}/: "
                     "spectrogram.png (log power of the outer chain's modes against strain), "
-                    "rings.gif (the rings over the run, displacement magnified), rings.png, "
-                    "spectra.png and observables.png. Name the run by its folder, or by the "
+                    "rings.gif (the rings over the run, displacement magnified by a factor stated "
+                    "in each frame), rings.png, spectra.png, observables.png, "
+                    "inner_spectrogram.png and dispersion.png (the lowest eigenvalue against n "
+                    "at the onset). Name the run by its folder, or by the "
                     "system file and --set options it was run with (its default folder).",
     )
     parser.add_argument("target", nargs="?", default=None, metavar="RUN_DIR | SYSTEM.toml",

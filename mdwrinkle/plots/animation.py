@@ -26,7 +26,7 @@ import numpy as np
 from mdwrinkle.detect.spectra import radial_displacement
 
 #: Most frames a GIF holds (the run's frames are subsampled evenly beyond, every event kept).
-MAX_FRAMES = 60
+MAX_FRAMES = 40
 
 #: The largest displacement shown is this fraction of the outer chain's mean radius.
 SHOWN_FRACTION = 0.08
@@ -37,7 +37,7 @@ SHOWN_FRACTION = 0.08
 SMALLEST_SHOWN = 1e-6
 
 #: Frames per second of the GIF.
-FPS = 8
+FPS = 6
 
 #: Colours of each GIF frame.
 GIF_COLORS = 64

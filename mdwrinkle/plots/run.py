@@ -3,11 +3,21 @@
 * ``spectrogram.png``: log power of the outer chain's shape modes against
   strain, events marked (:mod:`mdwrinkle.plots.spectrogram`);
 * ``rings.gif``: the rings over the run from ``trajectory.dcd``, radial
-  displacement magnified by one factor (:mod:`mdwrinkle.plots.animation`);
-* ``rings.png``: the rings at each event and at the end;
+  displacement magnified by a factor that follows the amplitude, stated in
+  each frame with the strain and the latest event (:mod:`mdwrinkle.plots.animation`);
+* ``rings.png``: the rings at each event and at the end, to one length scale,
+  with scale bars;
 * ``spectra.png``: the spectrum just before and at each onset (cf. the inset
   of Fig. 5);
-* ``observables.png``: energy terms and dominant mode against strain.
+* ``observables.png``: energy terms and dominant mode against strain;
+* ``inner_spectrogram.png``: the inner chain's spectrogram;
+* ``dispersion.png``: the lowest eigenvalue of H(n) against n at the linear
+  onset (n_c marked) and at the first generation.
+
+What keeps the figures of a run cheap (timed in analysis/BENCHMARK.md):
+fixed margins (a layout engine draws a figure twice), plain-text tick labels
+(no mathtext), no minor ticks on log axes, PNG at zlib level 1, and a GIF drawn
+by blitting with its texts cached and one palette.
 
 Each ``plot_*`` function takes the run folder and an optional output file,
 and returns the :class:`matplotlib.figure.Figure` (drawn without pyplot, so
