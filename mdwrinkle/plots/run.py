@@ -101,12 +101,12 @@ def draw_rings(ax, positions: np.ndarray, title: str, factor: float | None = Non
             x = 1.06 * edge
             ax.plot([x, x], [-0.5 * factor * shown_u, 0.5 * factor * shown_u], "-", color="0.2",
                     lw=2.0, marker="_", ms=9, mew=1.5, solid_capstyle="butt")
-            ax.text(x + 0.03 * edge, 0.0, f"u = {shown_u:.2g}\n(drawn x {factor:.3g})", fontsize=8,
+            ax.text(x + 0.07 * edge, 0.0, f"u = {shown_u:.2g}\n(drawn x {factor:.3g})", fontsize=8,
                     va="center", ha="left", color="0.2")
         length = nice_length(0.2 * radius) if length_bar is None else length_bar
         ax.plot([-0.5 * length, 0.5 * length], [-1.12 * edge] * 2, "-", color="0.2", lw=2.0,
                 marker="|", ms=9, mew=1.5, solid_capstyle="butt")
-        ax.text(0.0, -1.16 * edge, f"length {length:g} (true)", fontsize=8, va="top", ha="center",
+        ax.text(0.0, -1.19 * edge, f"length {length:g} (true)", fontsize=8, va="top", ha="center",
                 color="0.2")
     return factor
 

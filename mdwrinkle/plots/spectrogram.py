@@ -191,7 +191,7 @@ def draw_spectrogram(ax, spectrogram: Spectrogram, events: dict[str, dict],
         if labels:
             on_right = (strain - left) < 0.7 * (right - left)
             text = label + (f"\nn = {event['mode']}" if "mode" in event else "")
-            ax.annotate(text, (strain, 1.0), xycoords=("data", "axes fraction"),
+            ax.annotate(text, (min(max(strain, left), right), 1.0), xycoords=("data", "axes fraction"),
                         xytext=(4 if on_right else -4, -4 - 24 * rank), textcoords="offset points",
                         va="top", ha="left" if on_right else "right", fontsize=8, color=color,
                         bbox={"boxstyle": "round,pad=0.2", "fc": "black", "ec": "none", "alpha": 0.6})
