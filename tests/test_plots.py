@@ -478,6 +478,12 @@ def test_plot_command_writes_every_figure_of_a_tiny_run(tmp_path, capsys):
             assert image.format == ("GIF" if name.endswith(".gif") else "PNG"), name
     assert {"inner_spectrogram.png", "dispersion.png"} <= set(FIGURES)
     assert sorted(read_summary(folder)["plots"]) == sorted(f"plots/{name}" for name in FIGURES)
+    # a run without an onset: the dispersion at protocol.max_strain, every legend entry named
+    from mdwrinkle.plots.run import plot_dispersion_of
+
+    legend = [t.get_text() for t in plot_dispersion_of(folder).axes[0].get_legend().get_texts()]
+    assert legend and legend[0].startswith("protocol.max_strain (no onset)")
+    assert not any(text.startswith("_") or "first generation" in text for text in legend)
 
 
 def test_dispersion_figure_marks_n_c_at_the_onset(eventful_run):
@@ -496,6 +502,8 @@ def test_dispersion_figure_marks_n_c_at_the_onset(eventful_run):
     at = values[modes == prediction["mode"]][0]
     assert abs(at) <= 1e-6 * np.max(np.abs(values)) and values.min() >= -1e-6 * np.max(np.abs(values))
     assert inside_canvas(fig) == []
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert not any(text.startswith("_") or "_child" in text for text in legend)
 
 
 def test_inner_spectrogram_is_the_inner_chain(eventful_run):

@@ -431,7 +431,7 @@ def plot_dispersion_of(folder: str | Path, out: str | Path | None = None) -> Fig
     plot_dispersion(system.model, strains, ax=ax)
     names = ["linear onset s_c" if onset is not None else "protocol.max_strain (no onset)",
              "first generation"]
-    for line, name in zip(ax.get_lines(), names):
+    for line, name in zip(ax.get_lines()[:len(strains)], names):  # the curves, not the zero line
         line.set_label(f"{name}: {line.get_label()}")
     if n_c is not None:
         ax.axvline(n_c, color="tab:blue", lw=0.9, ls="--", label=f"n_c = {n_c} (zero at s_c)")
