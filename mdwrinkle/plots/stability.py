@@ -15,13 +15,13 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from matplotlib.ticker import FuncFormatter
 
 from mdwrinkle.config.schema import ModelParameters
-from mdwrinkle.plots.figure import axes_or_new, new_figure, save
-from mdwrinkle.theory.stability import OnsetPrediction, dispersion
+from mdwrinkle.plots.figure import axes_or_new, new_figure, plain_log_axis, plain_log_labels, save
+from mdwrinkle.theory.stability import OnsetPrediction, dispersion, power_law_exponent
 
 __all__ = ["plot_dispersion", "plot_onset_map"]
+
 
 
 #: Decades between labelled ticks of the eigenvalue axis at most this many ticks a side.
@@ -78,6 +78,7 @@ def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str 
     linthresh = max(1e-7, 1e-6 * largest) if np.isfinite(smallest) else 1e-7
     ax.set_xscale("log")
     ax.set_xticks(mode_ticks(model.N // 2), [str(t) for t in mode_ticks(model.N // 2)])
+    ax.set_xticks([], minor=True)
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set_xlabel("mode n")
     ax.set_ylabel("lowest eigenvalue of H(n)")
@@ -86,6 +87,7 @@ def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str 
     ax.set_yscale("symlog", linthresh=linthresh)
     ax.set_yticks(symlog_ticks(linthresh, largest))
     ax.set_yticks([], minor=True)
+    plain_log_labels(ax.yaxis)
     ax.legend(fontsize=8)
     if path is not None:
         save(ax.figure, path, dpi=120)
@@ -93,7 +95,11 @@ def plot_dispersion(model: ModelParameters, strains: Sequence[float], path: str 
 
 
 def plot_onset_map(predictions: Sequence[OnsetPrediction], path: str | Path | None = None):
-    """Draw ``s_c`` and ``n_c`` against J (log-log) for a list of predictions.
+    """Draw ``s_c`` and ``n_c`` against J (log-log) for a list of predictions, each with the
+    power law ``y = A J^beta`` fitted through the points (:func:`power_law_exponent`).
+
+    Ticks are at the points' own values (or a 1-2-5 subset, :func:`log_ticks`), in plain
+    numbers, so that no two tick labels overlap.
 
     Parameters
     ----------
@@ -111,17 +117,22 @@ def plot_onset_map(predictions: Sequence[OnsetPrediction], path: str | Path | No
     J = [p.model.J for p in found]
     fig = new_figure(5.0, 6.0)
     top, bottom = fig.subplots(2, 1, sharex=True)
-    top.loglog(J, [p.onset_strain for p in found], "o-")
+    for ax, values, marker, name in ((top, [p.onset_strain for p in found], "o", "s_c"),
+                                     (bottom, [p.mode for p in found], "s", "n_c")):
+        ax.loglog(J, values, marker, label=name)
+        positive = [(j, v) for j, v in zip(J, values) if j > 0 and v > 0]
+        if len(positive) >= 2 and len({j for j, _ in positive}) >= 2:
+            beta, prefactor = power_law_exponent(*zip(*positive))
+            line = np.geomspace(min(j for j, _ in positive), max(j for j, _ in positive), 50)
+            ax.loglog(line, prefactor * line ** beta, "-", lw=0.9, color="0.45",
+                      label=f"fit {name} = {prefactor:.3g} J^{beta:.3f}")
+            ax.legend(fontsize=8, frameon=False)
+        plain_log_axis(ax.yaxis, values)
     top.set_ylabel("onset strain s_c")
-    bottom.loglog(J, [p.mode for p in found], "s-")
     bottom.set_ylabel("onset mode n_c")
-    bottom.set_xlabel("J")
-    plain = FuncFormatter(lambda value, _: f"{value:g}")
-    for ax in (top, bottom):
-        for axis in (ax.xaxis, ax.yaxis):
-            axis.set_major_formatter(plain)
-        ax.yaxis.set_minor_formatter(plain)
-        ax.tick_params(axis="y", which="minor", labelsize=7)
+    bottom.set_xlabel("bending constant J")
+    plain_log_axis(bottom.xaxis, J)
+    top.tick_params(axis="x", labelbottom=False)
     if predictions:
         m = predictions[0].model
         top.set_title(f"N = {m.N}, V = {m.V1:g}/{m.V2:g}/{m.V3:g}, {m.bending}", fontsize=9)
