@@ -17,7 +17,7 @@ from mdwrinkle.errors import FolderLocked, ParameterError
 from mdwrinkle.runner.files import OBSERVABLE_COLUMNS
 from mdwrinkle.runner.shrink_run import ShrinkRun, number_of_steps, run_shrink
 from mdwrinkle.runner.summary import RunSummary
-from mdwrinkle.runner.folder import RUN_LOCK
+from mdwrinkle.runner.folder import MANIFEST_FILE, RUN_LOCK, RunFolder
 
 
 @pytest.fixture
@@ -147,7 +147,7 @@ def test_stop_at_breakdown_false_runs_past_a_crossing(tmp_path, monkeypatch):
 
 HOLD_LOCK = """
 import sys, time
-from mdwrinkle.runner.folder import RUN_LOCK
+from mdwrinkle.runner.folder import MANIFEST_FILE, RUN_LOCK, RunFolder
 from mdwrinkle.util.folder_lock import folder_lock
 with folder_lock(sys.argv[1], RUN_LOCK):
     print("held", flush=True)
@@ -204,13 +204,14 @@ def test_overwrite_clears_the_old_outputs_before_anything_new(tmp_path, capsys):
     folder = tmp_path / "run"
     system = system_from_dict(TINY)
     run_shrink(system, folder)
-    (folder / "plots").mkdir()
-    (folder / "plots" / "rings.gif").write_bytes(b"old")
+    RunFolder(folder).figures_folder()  # a figure of the run's (named in its manifest)
+    RunFolder(folder).claim(["plots/rings.gif"])[0].write_bytes(b"old")
     (folder / ".trajectory.dcd.123.tmp.dcd").write_bytes(b"left by a killed writer")
     (folder / "notes.txt").write_text("the user's own file")
-    ShrinkRun(system.replace(model={"J": 0.25}), folder, overwrite=True)  # killed before a step
+    ShrinkRun(system.replace(model={"J": 0.25}), folder, overwrite=True).close()  # killed before a step
     left = set(outputs_of(folder)) - {RUN_LOCK}  # a killed holder leaves its (free) lock file
-    assert left == {"parameters.json", "observables.csv", "topology.pdb", "notes.txt"}, left
+    assert left == {"parameters.json", "observables.csv", "topology.pdb", "notes.txt",
+                    MANIFEST_FILE}, left
     status, _, err = run_cli(["run", system_file(tmp_path, system.to_dict()), "--out", folder,
                               "--quiet", "--no-plots", "--overwrite"], capsys)
     assert status == 0, err
@@ -223,7 +224,7 @@ def test_a_killed_overwrite_can_be_rerun(tmp_path, capsys):
     system = system_from_dict(TINY)
     run_shrink(system, folder)
     other = system.replace(model={"J": 0.25})
-    ShrinkRun(other, folder, overwrite=True)  # the kill: parameters and header of the new run only
+    ShrinkRun(other, folder, overwrite=True).close()  # the kill: parameters and header of the new run only
     status, _, err = run_cli(["run", system_file(tmp_path, other.to_dict()), "--out", folder,
                               "--quiet", "--no-plots"], capsys)
     assert status == 0, err

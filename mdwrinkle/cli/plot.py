@@ -55,7 +55,7 @@ def plot_main(args: argparse.Namespace) -> int:
     """Draw every figure of the run into its ``plots/``; print what was written."""
     folder = run_folder(args)
     from mdwrinkle.errors import RunFailure, describe_os_error
-    from mdwrinkle.runner.folder import PLOTS, RUN_LOCK
+    from mdwrinkle.runner.folder import PLOTS, RUN_LOCK, RunFolder
     from mdwrinkle.util.folder_lock import folder_lock
     from mdwrinkle.plots import plot_run
     from mdwrinkle.plots.run import read_summary
@@ -63,7 +63,8 @@ def plot_main(args: argparse.Namespace) -> int:
 
     if not folder.is_dir():
         read_summary(folder)  # ParameterError naming the folder: it holds no run
-    with folder_lock(folder, RUN_LOCK, advice="plot it when that run has ended", reentrant=True):
+    with folder_lock(folder, RUN_LOCK, advice="plot it when that run has ended"):
+        RunFolder(folder).check_members()  # no file of the run is read through a link
         read_summary(folder)  # ParameterError naming the folder if it holds no run
         started = time.perf_counter()
         try:

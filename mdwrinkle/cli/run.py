@@ -85,8 +85,8 @@ def run_main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / folder_name(args)
     if args.resume and not (out / CHECKPOINT_FILE).exists():
         raise ParameterError(f"--resume: {out} holds no checkpoint to resume from")
-    with RunFolder(out).lock():  # one run per folder: a second is refused, naming this one
-        run = ShrinkRun(system, out, overwrite=args.overwrite, progress=not args.quiet)
+    with RunFolder(out).lock() as lock:  # one run per folder: a second is refused, naming this one
+        run = ShrinkRun(system, out, overwrite=args.overwrite, progress=not args.quiet, lock=lock)
         if run.finished and (out / SUMMARY_FILE).exists():  # the same system, run to its end
             summary = RunSummary.read(out)
             print(f"mdwrinkle run: {out} already complete ({summary.status} after "

@@ -31,7 +31,7 @@ from mdwrinkle.runner.summary import RunSummary  # noqa: E402
 from mdwrinkle.model.geometry import split_chains  # noqa: E402
 from mdwrinkle.runner.files import atomic_path, dcd_file, read_observables  # noqa: E402
 from mdwrinkle.runner.folder import (  # noqa: E402
-    FINAL_STATE_FILE, OBSERVABLES_FILE, PLOTS, SPECTRA_FILE, SUMMARY_FILE, TRAJECTORY_FILE,
+    FINAL_STATE_FILE, OBSERVABLES_FILE, PLOTS, SPECTRA_FILE, SUMMARY_FILE, TRAJECTORY_FILE, RunFolder,
     TRAJECTORY_STRAIN_FILE)
 from mdwrinkle.plots.animation import (  # noqa: E402
     MAX_FRAMES, FrameSpectra, animate_rings, choose_frames, common_magnification, magnified,
@@ -440,14 +440,16 @@ def plot_run(folder: str | Path, gif: bool = True) -> list[Path]:
     if not read_observables(folder / OBSERVABLES_FILE)["step"].size:
         raise ParameterError(f"{folder / OBSERVABLES_FILE}: holds no rows, only its header: "
                              "nothing to plot (rerun the run, starting afresh (overwrite=True))")
-    plots = folder / PLOTS
-    plots.mkdir(exist_ok=True)
+    run_folder = RunFolder(folder)
+    run_folder.check_members()  # nothing read or written through a link
+    run_folder.figures_folder()
+    names = [name for name in FIGURES if gif or not name.endswith(".gif")]
+    # each figure is named in the manifest before it is drawn; a user's file there is refused
+    paths = run_folder.claim(f"{PLOTS}/{name}" for name in names)
     made = []
-    for name, draw in FIGURES.items():
-        if name.endswith(".gif") and not gif:
-            continue
-        with atomic_path(plots / name) as tmp:  # a killed plot leaves the old figure or none
-            draw(folder, tmp)
-        if (plots / name).exists():
-            made.append(plots / name)
+    for name, path in zip(names, paths):
+        with atomic_path(path) as tmp:  # a killed plot leaves the old figure or none
+            FIGURES[name](folder, tmp)
+        if path.exists():
+            made.append(path)
     return made

@@ -27,7 +27,9 @@ import csv
 import errno
 import io
 import os
+import struct
 import sys
+import zipfile
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
@@ -37,6 +39,7 @@ from mdtraj.formats import DCDTrajectoryFile
 
 from mdwrinkle.util.atomic_files import atomic_path, naming, write_json  # noqa: F401 - write_json re-exported
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.util.no_follow import open_member
 from mdwrinkle.model.geometry import to_xyz
 from mdwrinkle.runner.folder import SUMMARY_FILE
 
@@ -86,10 +89,20 @@ def meaning_line() -> str:
         for k, v in OBSERVABLE_COLUMNS.items())
 
 
+#: The date of every member of an ``.npz`` written here (zip's earliest), instead of the
+#: time of writing that ``np.savez`` stamps: the file is the same bytes for the same arrays.
+NPZ_DATE = (1980, 1, 1, 0, 0, 0)
+
+
 def save_npz(path: Path, **arrays) -> None:
-    """``np.savez`` atomically."""
-    with atomic_path(path) as tmp:
-        np.savez(tmp, **arrays)
+    """``np.savez`` atomically, byte for byte the same for the same arrays (members
+    ``NAME.npy`` in an uncompressed zip dated :data:`NPZ_DATE`; no pickles)."""
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED,
+                                                   allowZip64=True) as archive:
+        for name, value in arrays.items():
+            with archive.open(zipfile.ZipInfo(f"{name}.npy", date_time=NPZ_DATE), "w",
+                              force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
 
 def save_npy(path: Path, array: np.ndarray) -> None:
@@ -191,7 +204,9 @@ class ObservablesFile:
                 handle.write(",".join(OBSERVABLE_COLUMNS) + "\n")
                 handle.write(meaning_line() + "\n")
             self.rows, self.last_step = 0, None
-        self.handle = self.path.open("a", newline="")
+        # appended in place: never through a link, nor into a file of other names
+        self.handle = os.fdopen(open_member(self.path, os.O_WRONLY | os.O_APPEND, own=True),
+                                "a", newline="")
         self.writer = csv.writer(self.handle, lineterminator="\n")
 
     @classmethod
@@ -332,8 +347,35 @@ class Trajectory:
         if not self.frames:
             return
         xyz = np.stack(self.frames)
-        with atomic_path(self.dcd_path) as tmp, dcd_file(tmp, "w") as handle:
-            handle.write(xyz)
+        with atomic_path(self.dcd_path) as tmp:
+            with dcd_file(tmp, "w") as handle:
+                handle.write(xyz)
+            reproducible_dcd_header(tmp)
+
+
+#: The second title line of every DCD written here, in place of the writer's "REMARKS
+#: Created <date> at <time>" and the uninitialized bytes after it.
+DCD_REMARK = b"REMARKS written by mdwrinkle (no date: the same frames give the same bytes)"
+#: Where mdtraj's DCD writer (VMD's dcdplugin) puts its title lines: the block
+#: ``164, 2, title[80], remark[80], 164`` after the 92 bytes of the first record.
+DCD_TITLE_BLOCK = 92
+
+
+def reproducible_dcd_header(path: Path) -> None:
+    """Write :data:`DCD_REMARK` (padded with zeros) over the dated second title line of
+    the DCD ``path`` (never through a link), so that the same frames give the same
+    file.  A file of another layout than the writer's is left as it is."""
+    fd = open_member(path, os.O_RDWR)
+    try:
+        head = os.pread(fd, DCD_TITLE_BLOCK + 8 + 160 + 4, 0)
+        layout = (len(head) == DCD_TITLE_BLOCK + 172 and head[4:8] == b"CORD"
+                  and struct.unpack("=i", head[:4]) == (84,)
+                  and struct.unpack("=ii", head[DCD_TITLE_BLOCK:DCD_TITLE_BLOCK + 8]) == (164, 2)
+                  and struct.unpack("=i", head[-4:]) == (164,))
+        if layout:
+            os.pwrite(fd, DCD_REMARK.ljust(80, b"\0")[:80], DCD_TITLE_BLOCK + 8 + 80)
+    finally:
+        os.close(fd)
 
 
 def stack(rows: Sequence[np.ndarray]) -> np.ndarray:

@@ -33,6 +33,7 @@ uninterrupted run; it refuses to resume under different parameters.
 from __future__ import annotations
 
 import math
+import os
 import platform as _platform
 import signal
 import threading
@@ -44,7 +45,8 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from mdwrinkle import __version__
-from mdwrinkle.errors import Interrupted, MdwrinkleError, RunFailure, describe_os_error
+from mdwrinkle.errors import (FolderLocked, Interrupted, MdwrinkleError, RunFailure,
+                              describe_os_error)
 from mdwrinkle.detect.events import EventDetector, broken
 from mdwrinkle.model.engine import Engine
 from mdwrinkle.model.geometry import initial_positions, seeded_noise, split_chains
@@ -60,7 +62,8 @@ from mdwrinkle.runner.reporters import (
     next_multiple,
 )
 from mdwrinkle.runner.checks import after_run_warnings, before_run_warnings, check_state, insanity
-from mdwrinkle.runner.folder import FINAL_STATE_FILE, SUMMARY_FILE, RunFolder
+from mdwrinkle.runner.folder import FINAL_STATE_FILE, RUN_LOCK, SUMMARY_FILE, RunFolder
+from mdwrinkle.util.folder_lock import FolderLock
 from mdwrinkle.detect.spectra import StateSpectra, dominant_mode
 from mdwrinkle.protocols.registry import get_protocol, make_stepper
 from mdwrinkle.protocols.stepper import StepReport
@@ -149,6 +152,12 @@ class ShrinkRun:
         Start afresh even if the folder holds a run.
     progress : bool
         Show a progress bar (tqdm) on the terminal.
+    lock : FolderLock, optional
+        The folder's lock (:meth:`~mdwrinkle.runner.folder.RunFolder.lock`), held by
+        the caller around this run (the command line holds it around the run and its
+        figures); without it the run takes the lock itself, from here to the end of
+        :meth:`run`.  The lock is not re-entrant: a second ``ShrinkRun`` on a folder
+        while another holds it, in any thread, is refused (FolderLocked).
 
     Attributes
     ----------
@@ -181,20 +190,37 @@ class ShrinkRun:
     summary: RunSummary | None = None
 
     def __init__(self, system: SystemParameters, folder: str | Path, overwrite: bool = False,
-                 progress: bool = False):
+                 progress: bool = False, lock: FolderLock | None = None):
         get_platform(system.protocol.platform)  # fail before any work
         get_protocol(system.protocol.kind).check_before_work(system)
+        run_folder = RunFolder(folder)
         # one run per folder: held from here to the end of run() (FolderLocked names a holder)
-        self._folder_lock = RunFolder(folder).lock().acquire()
+        self._own_lock = lock is None
+        if lock is None:
+            lock = run_folder.lock().acquire()
+        elif not (lock.held and os.path.samefile(lock.folder, run_folder.path)
+                  and lock.name == RUN_LOCK):
+            raise ValueError(f"ShrinkRun(lock=...): not the held lock of {run_folder.path}")
+        self._folder_lock = lock
         try:
             self._open(system, folder, overwrite, progress)
         except BaseException:
-            self._folder_lock.release()
+            self._release_lock()
             raise
+
+    def _release_lock(self) -> None:
+        if self._own_lock:
+            self._folder_lock.release()
+
+    def close(self) -> None:
+        """Release the folder's lock held since this run was made, without running it
+        (a run that is not run holds its folder until it is closed or collected;
+        :meth:`run` releases it when it returns)."""
+        self._release_lock()
 
     def __del__(self):
         lock = getattr(self, "_folder_lock", None)
-        if lock is not None:
+        if lock is not None and getattr(self, "_own_lock", False):
             try:
                 lock.release()
             except Exception:  # pragma: no cover - at interpreter shutdown
@@ -204,6 +230,7 @@ class ShrinkRun:
               progress: bool) -> None:
         self.system = system
         self.folder = RunFolder(folder)
+        self.folder.check_members()  # no output, lock or checkpoint is followed as a link
         self.progress = progress
         self.n_steps = number_of_steps(system)
         checkpoint = None if overwrite else self.folder.load_checkpoint(system)
@@ -219,9 +246,11 @@ class ShrinkRun:
         self.step, self.status, self.message, self.finished = 0, "running", "", False
         self.resume_notes: list[str] = []
         self._spectra: StateSpectra | None = None
+        self._spectra_of: np.ndarray | None = None  # the positions whose spectra those are
         self.started_fresh = checkpoint is None
         if checkpoint is None:
-            self.folder.clear_outputs()  # an earlier run's files never mix with this one's
+            # an earlier run's files never mix with this one's; a user's are never removed
+            self.folder.clear_outputs(overwrite)
             self.folder.write_parameters(system, versions())
             for reporter in self.reporters:
                 reporter.start(self.view)
@@ -266,9 +295,12 @@ class ShrinkRun:
         return step * self.system.protocol.delta
 
     def state_spectra(self) -> StateSpectra:
-        """Both chains' spectra of the state now held, computed once for all reporters."""
-        if self._spectra is None or self._spectra.positions is not self.stepper.positions:
-            self._spectra = StateSpectra(self.stepper.positions)
+        """Both chains' spectra of the state now held, computed once for all reporters
+        (on a read-only copy of the positions: a reporter cannot change the run
+        through it)."""
+        if self._spectra is None or self._spectra_of is not self.stepper.positions:
+            self._spectra_of = self.stepper.positions
+            self._spectra = StateSpectra(read_only(self.stepper.positions))
         return self._spectra
 
     # ------------------------------------------------------------ checkpoints
@@ -366,13 +398,17 @@ class ShrinkRun:
         ``max_steps`` stops this call after that many steps with a checkpoint
         (as an interruption would), for tests and for splitting long runs.
         The folder's lock is held until this call returns (taken again if an
-        earlier call released it).
+        earlier call released it, refused if another run holds it meanwhile).
         """
-        self._folder_lock.acquire()
+        if self._own_lock:
+            self._folder_lock.acquire()
+        elif not self._folder_lock.held:
+            raise FolderLocked(f"{self.folder.path}: the lock handed to this run was released; "
+                               "hold it around the whole run")
         try:
             return self._run(max_steps, on_step)
         finally:
-            self._folder_lock.release()
+            self._release_lock()
 
     def _run(self, max_steps: int | None, on_step: Callable[[int], None] | None) -> dict[str, Any]:
         started = time.perf_counter()
@@ -474,6 +510,21 @@ class ShrinkRun:
         return summary
 
 
+def read_only(value: Any) -> Any:
+    """``value`` as a reporter may see it: mappings as read-only proxies, lists as
+    tuples, arrays as read-only copies (their flag cannot make the run's writable),
+    all the way down; numbers and strings as they are."""
+    if isinstance(value, np.ndarray):
+        copy = value.copy()
+        copy.flags.writeable = False
+        return copy
+    if isinstance(value, Mapping):
+        return MappingProxyType({k: read_only(v) for k, v in value.items()})
+    if isinstance(value, (list, tuple)):
+        return tuple(read_only(v) for v in value)
+    return value
+
+
 class ShrinkRunView:
     """The :class:`~mdwrinkle.runner.view.RunView` of a :class:`ShrinkRun`: what its
     reporters see of it, read live from the run (its stepper, detector and folder).
@@ -515,8 +566,9 @@ class ShrinkRunView:
 
     @property
     def positions(self) -> np.ndarray:
-        """The stepper's positions (replaced at each step, never changed in place)."""
-        return self._run.stepper.positions
+        """The stepper's positions, as a read-only copy: a reporter writing into them
+        gets a ValueError, and cannot change the run."""
+        return read_only(self._run.stepper.positions)
 
     @property
     def system(self) -> SystemParameters:
@@ -530,8 +582,8 @@ class ShrinkRunView:
 
     @property
     def events(self) -> Mapping[str, Mapping[str, Any]]:
-        """The detector's records of the events so far (read only)."""
-        return MappingProxyType(self._run.detector.events)
+        """The detector's records of the events so far (read only, each record too)."""
+        return read_only(self._run.detector.events)
 
     @property
     def engine(self) -> Engine:
@@ -589,6 +641,5 @@ def run_shrink(system: SystemParameters, folder: str | Path, **options) -> dict[
     """Run (or resume) a shrink into ``folder`` holding its lock (one run per folder);
     returns the summary dict."""
     run_options = {k: options.pop(k) for k in ("max_steps", "on_step") if k in options}
-    run_folder = RunFolder(folder)
-    with run_folder.lock():
-        return ShrinkRun(system, folder, **options).run(**run_options)
+    with RunFolder(folder).lock() as lock:
+        return ShrinkRun(system, folder, lock=lock, **options).run(**run_options)
