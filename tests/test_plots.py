@@ -387,11 +387,12 @@ def test_plot_sweep_draws_onsets_against_the_key(tmp_path):
 def test_a_killed_plot_keeps_the_old_figure(tmp_path, monkeypatch):
     """Scenario 'a killed `mdwrinkle plot` leaves rings.gif at 0 bytes'."""
     from mdwrinkle.plots import run as plots_run
+    from mdwrinkle.runner.folder import RunFolder
 
     folder = tmp_path / "run"
     run_shrink(system_from_dict(TINY), folder)
-    (folder / "plots").mkdir()
-    (folder / "plots" / "rings.gif").write_bytes(b"GIF89a the old animation")
+    RunFolder(folder).figures_folder()  # a figure of the run's, named in its manifest
+    RunFolder(folder).claim(["plots/rings.gif"])[0].write_bytes(b"GIF89a the old animation")
 
     def killed_midway(run_folder, out):
         Path(out).write_bytes(b"")  # what a writer leaves when it is killed

@@ -87,8 +87,9 @@ class FolderLock:
         key = os.path.abspath(self.path)
         with _GUARD:
             if key in _HELD:
-                raise FolderLocked(f"{self.folder}: being run by this process (another run or "
-                                   f"thread holds its lock file {self.path}); {self.advice}")
+                raise FolderLocked(f"{self.folder}: being run by PID {os.getpid()}, this process "
+                                   f"(another run or thread holds its lock file {self.path}); "
+                                   f"{self.advice}")
             if fcntl is not None:
                 fd = _locked_file(self.path, self.folder, self.name, self.advice)
                 try:
