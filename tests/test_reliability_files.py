@@ -352,3 +352,46 @@ def test_a_reporter_cannot_change_the_run(tmp_path):
         assert ((tmp_path / "plain" / name).read_bytes()
                 == (tmp_path / "meddled" / name).read_bytes()), name
     np.testing.assert_array_equal(plain.stepper.positions, run.stepper.positions)
+
+
+# ------------------------------------------------------------------ the edges of the manifest
+def test_a_run_folder_of_an_earlier_version_adopts_its_outputs(finished, system_toml, capsys):
+    """A folder without a manifest but with a run's checkpoint and parameters (written
+    before the manifest existed): its run's files are its outputs, the user's are not."""
+    (finished / MANIFEST_FILE).unlink()
+    (finished / "notes.txt").write_text("mine")
+    status, _, err = run_cli(["run", system_toml, "--out", finished, "--quiet", "--no-plots",
+                              "--overwrite", "--set", "model.J=0.03"], capsys)
+    assert status == 0, err
+    assert (finished / "notes.txt").read_text() == "mine" and manifest(finished) == set(RUN_OUTPUTS)
+    # a user's checkpoint.npz beside no parameters of mdwrinkle is not adopted
+    folder = finished.parent / "users"
+    folder.mkdir()
+    (folder / "checkpoint.npz").write_bytes(VICTIM_TEXT)
+    (folder / "parameters.json").write_text('{"mine": 1}')
+    assert RunFolder(folder).outputs() == frozenset()
+
+
+def test_a_sweeps_files_in_a_point_folder_are_not_a_users(tmp_path):
+    """The sweep's own files of a point (its lock, its note) do not block the point's run,
+    and a fresh start keeps them."""
+    from mdwrinkle.sweep import LOCK_FILE, POINT_FILE
+
+    folder = tmp_path / "point"
+    folder.mkdir()
+    (folder / POINT_FILE).write_text('{"wall_seconds": 1.0}')
+    run_shrink(system_from_dict(TINY), folder)
+    assert (folder / POINT_FILE).exists() and {LOCK_FILE, POINT_FILE} <= set(COMPANION_FILES)
+
+
+def test_a_lock_handed_to_a_run_must_be_its_folders_and_held(tmp_path):
+    system = system_from_dict(TINY)
+    other = RunFolder(tmp_path / "other").lock()
+    with pytest.raises(ValueError, match="not the held lock"):
+        ShrinkRun(system, tmp_path / "F", lock=other)  # not held
+    with other, pytest.raises(ValueError, match="not the held lock"):
+        ShrinkRun(system, tmp_path / "F", lock=other)  # another folder's
+    with RunFolder(tmp_path / "F").lock() as lock:
+        ShrinkRun(system, tmp_path / "F", lock=lock).run()
+        assert lock.held  # the caller's, released by the caller
+    assert not (tmp_path / "F" / RUN_LOCK).exists()
