@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers.scenarios import TINY, merged, one_line, outputs_of, run_cli, system_file
+from helpers.scenarios import FINITE, TINY, merged, one_line, outputs_of, run_cli, system_file
 import mdwrinkle
 from mdwrinkle.config.schema import system_from_dict
 from mdwrinkle.errors import FolderLocked, ParameterError
@@ -250,10 +250,10 @@ def test_two_shrink_runs_on_one_folder_in_threads_are_refused(tmp_path):
     first.run()
     thread.join()
     assert "this process" in outcome["second"] and "\n" not in outcome["second"]
-    with pytest.raises(FolderLocked):  # in the same thread too, while a run holds the folder
-        held = ShrinkRun(system, folder)  # finds the run complete
+    # in the same thread too, while a run holds the folder (until its end, close() or with)
+    with ShrinkRun(system, folder), pytest.raises(FolderLocked, match="close"):
         ShrinkRun(system.replace(model={"J": 0.03}), folder, overwrite=True)
-    held.close()
+    ShrinkRun(system, folder).close()  # free again
     saved = json.loads((folder / "parameters.json").read_text())["parameters"]["model"]["J"]
     summary = json.loads((folder / "summary.json").read_text())["parameters"]["model"]["J"]
     assert saved == summary == 0.02
@@ -286,10 +286,11 @@ def test_racing_threads_leave_a_folder_of_one_run(tmp_path):
 
 
 # ------------------------------------------------------------------ 7. the same bytes
-def test_two_identical_runs_write_the_same_bytes(tmp_path):
+@pytest.mark.parametrize("kind", ["quasistatic", "finite_rate"])
+def test_two_identical_runs_write_the_same_bytes(tmp_path, kind):
     """Scenario 'trajectory.dcd differs byte for byte between identical runs: a timestamp
     and uninitialized header bytes'; and every other output of the computation."""
-    system = system_from_dict(TINY)
+    system = system_from_dict(TINY if kind == "quasistatic" else FINITE)
     for name in ("a", "b"):
         run_shrink(system, tmp_path / name)
     a, b = outputs_of(tmp_path / "a"), outputs_of(tmp_path / "b")

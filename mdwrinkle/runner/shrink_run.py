@@ -215,8 +215,14 @@ class ShrinkRun:
     def close(self) -> None:
         """Release the folder's lock held since this run was made, without running it
         (a run that is not run holds its folder until it is closed or collected;
-        :meth:`run` releases it when it returns)."""
+        :meth:`run` releases it when it returns); also at the end of ``with``."""
         self._release_lock()
+
+    def __enter__(self) -> "ShrinkRun":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def __del__(self):
         lock = getattr(self, "_folder_lock", None)

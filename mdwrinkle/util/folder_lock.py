@@ -88,8 +88,8 @@ class FolderLock:
         with _GUARD:
             if key in _HELD:
                 raise FolderLocked(f"{self.folder}: being run by PID {os.getpid()}, this process "
-                                   f"(another run or thread holds its lock file {self.path}); "
-                                   f"{self.advice}")
+                                   f"(another run or thread of it holds the lock file "
+                                   f"{self.path}: end or close that one first); {self.advice}")
             if fcntl is not None:
                 fd = _locked_file(self.path, self.folder, self.name, self.advice)
                 try:
