@@ -396,3 +396,22 @@ def test_a_lock_handed_to_a_run_must_be_its_folders_and_held(tmp_path):
         ShrinkRun(system, tmp_path / "F", lock=lock).run()
         assert lock.held  # the caller's, released by the caller
     assert not (tmp_path / "F" / RUN_LOCK).exists()
+
+
+def test_a_run_continued_after_another_wrote_its_folder_is_refused(tmp_path):
+    """Between two calls of ``run(max_steps=...)`` the lock is free; a run that took the
+    folder meanwhile is not overwritten by the first one's stale state."""
+    folder = tmp_path / "F"
+    system = system_from_dict(TINY)
+    first = ShrinkRun(system, folder)
+    first.run(max_steps=3)
+    run_shrink(system.replace(model={"J": 0.03}), folder, overwrite=True)
+    before = outputs_of(folder)
+    with pytest.raises(FolderLocked, match="another run"):
+        first.run()
+    assert outputs_of(folder) == before and not (folder / RUN_LOCK).exists()
+    # and a run left alone continues as before
+    alone = ShrinkRun(system, tmp_path / "G")
+    alone.run(max_steps=3)
+    alone.run()
+    assert alone.finished

@@ -254,6 +254,7 @@ class ShrinkRun:
         self._spectra: StateSpectra | None = None
         self._spectra_of: np.ndarray | None = None  # the positions whose spectra those are
         self.started_fresh = checkpoint is None
+        self._checkpoint_stamp = self._stamp() if checkpoint is not None else None
         if checkpoint is None:
             # an earlier run's files never mix with this one's; a user's are never removed
             self.folder.clear_outputs(overwrite)
@@ -325,6 +326,15 @@ class ShrinkRun:
         meta = {"step": self.step, "status": self.status, "message": self.message,
                 "finished": self.finished, "detector": detector_meta, "reporters": reporters}
         self.folder.save_checkpoint(meta, arrays)
+        self._checkpoint_stamp = self._stamp()
+
+    def _stamp(self) -> tuple[int, int, int] | None:
+        """Which checkpoint file the folder holds (inode, time, size), None if none."""
+        try:
+            info = os.lstat(self.folder.checkpoint_path)
+        except FileNotFoundError:
+            return None
+        return info.st_ino, info.st_mtime_ns, info.st_size
 
     def _restore(self, meta: dict, arrays: dict[str, np.ndarray]) -> None:
         self.step, self.status = meta["step"], meta["status"]
@@ -406,8 +416,13 @@ class ShrinkRun:
         The folder's lock is held until this call returns (taken again if an
         earlier call released it, refused if another run holds it meanwhile).
         """
-        if self._own_lock:
-            self._folder_lock.acquire()
+        if self._own_lock and not self._folder_lock.held:
+            self._folder_lock.acquire()  # taken again: the folder must still be this run's
+            if self._stamp() != self._checkpoint_stamp:
+                self._folder_lock.release()
+                raise FolderLocked(f"{self.folder.path}: written by another run since this "
+                                   "one's last call; make a new ShrinkRun to resume from the "
+                                   "folder as it is")
         elif not self._folder_lock.held:
             raise FolderLocked(f"{self.folder.path}: the lock handed to this run was released; "
                                "hold it around the whole run")
