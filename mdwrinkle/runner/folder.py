@@ -288,10 +288,11 @@ class RunFolder:
         for name in (*RUN_OUTPUTS, *COMPANION_FILES, PLOTS):
             refuse_link(self.path / name)
 
-    def foreign_members(self) -> list[str]:
+    def foreign_members(self, limit: int | None = None) -> list[str]:
         """The files (and empty folders, ``name/``) under the folder that are neither an
         output its manifest names, nor a companion file (:data:`COMPANION_FILES`), nor
-        a temporary file of one (left by a killed writer); relative names, sorted."""
+        a temporary file of one (left by a killed writer); relative names, sorted; the
+        first ``limit`` only (the walk stops there)."""
         owned = self.outputs()
         ours = {name.rpartition("/")[2] for name in owned} | set(COMPANION_FILES)
         found: list[str] = []
@@ -302,6 +303,8 @@ class RunFolder:
             if relative and not listed and relative not in owned:
                 found.append(relative + "/")
             for entry in listed:
+                if limit is not None and len(found) >= limit:
+                    return
                 name = f"{relative}/{entry.name}" if relative else entry.name
                 if entry.is_dir(follow_symlinks=False):
                     walk(name)
@@ -326,11 +329,10 @@ class RunFolder:
             with ``overwrite``).
         """
         self.check_members()
-        foreign = self.foreign_members()
-        if foreign and not overwrite:
-            more = f" (and {len(foreign) - 1} more)" if len(foreign) > 1 else ""
+        foreign = [] if overwrite else self.foreign_members(limit=1)
+        if foreign:
             raise ParameterError(
-                f"{self.path}: holds {foreign[0]}{more}, which no run wrote (its "
+                f"{self.path}: holds {foreign[0]}, which no run wrote (its "
                 f"{MANIFEST_FILE} does not name it); refusing to start a run among files of "
                 f"yours: use a new or empty folder, or start afresh (overwrite=True) "
                 f"here anyway (only a run's own outputs are removed; {foreign[0]} is kept)")
