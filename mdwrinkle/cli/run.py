@@ -3,17 +3,57 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
 
 from mdwrinkle.cli.system_options import add_system_arguments, folder_name, system_from_args
 from mdwrinkle.errors import ParameterError, RunFailure, describe_os_error
-from mdwrinkle.runner.summary import RunSummary, record_plots
+from mdwrinkle.runner.summary import VERIFY_WARNING_PREFIX, EventBrief, RunSummary, record_plots
+
+
+def format_strain(event: EventBrief) -> str:
+    """``strain 0.16850 ± 0.00025 (look) ± 0.0012 (verify)``: the event's strain, half the
+    strain between its rule's looks and, once verified, the shift of the refined rerun."""
+    res, num = event.look_resolution, event.numerical_uncertainty
+    decimals = 5 if not res else max(5, math.ceil(-math.log10(res)) + 1)
+    text = f"strain {event.strain:.{decimals}f}"
+    if res is not None:
+        text += f" ± {res:.2g} (look)"
+    if num is not None:
+        text += f" ± {num:.2g} (verify)"
+    return text
+
+
+def format_band(event: EventBrief) -> str:
+    """``band centroid n = 79.3, width 4.1`` of a first generation, where recorded."""
+    if event.centroid is None:
+        return ""
+    return f", band centroid n = {event.centroid:.1f}, width {event.width:.1f}"
+
+
+def format_verification(summary: RunSummary) -> list[str]:
+    """The refined rerun's settings and each event's shift (``mdwrinkle run --verify``)."""
+    from mdwrinkle.runner.verification import describe_refined
+
+    check = summary.verification
+    if not check:
+        return []
+    lines = [f"verification:      rerun at {describe_refined(check['refined'])} in "
+             f"{check['folder']}/" + ("" if check["finished"] else " (unfinished)")]
+    for name, entry in check["events"].items():
+        moved = ("seen in one run only" if entry["shift"] is None
+                 else f"shift {entry['shift']:+.2g}")
+        strains = " -> ".join("none" if s is None else f"{s:.6g}"
+                              for s in (entry["strain"], entry["refined_strain"]))
+        lines.append(f"  {name.replace('_', ' ') + ':':<17} {strains} ({moved})")
+    return lines
 
 
 def format_summary(summary: RunSummary) -> str:
-    """The short end-of-run summary: events, modes, and the linear-stability prediction."""
+    """The short end-of-run summary: events with their uncertainties, modes, and the
+    linear-stability prediction."""
     lines = [f"status: {summary.status} after {summary.steps} steps "
              f"(strain {summary.final_strain:.5f})"]
     if summary.message:
@@ -21,16 +61,17 @@ def format_summary(summary: RunSummary) -> str:
     for name in ("first_generation", "second_generation"):
         event = summary.event(name)
         text = "not seen" if event is None else (
-            f"strain {event.strain:.5f}, mode n = {event.mode}, amplitude {event.amplitude:.3g}"
-            if event.amplitude is not None else f"strain {event.strain:.5f}, mode n = {event.mode}")
+            f"{format_strain(event)}, mode n = {event.mode}{format_band(event)}"
+            + (f", amplitude {event.amplitude:.3g}" if event.amplitude is not None else ""))
         if event is not None and event.growing_mode != event.mode:
             text += f" (mode that grew first: n = {event.growing_mode})"
         lines.append(f"{name.replace('_', ' ') + ':':<19} {text}")
     if summary.first_generation_life is not None:
         lines.append(f"{'first gen. life:':<19} {summary.first_generation_life:.5f} of strain")
     breakdown = summary.breakdown
-    text = "not seen" if breakdown is None else f"strain {breakdown.strain:.5f}"
+    text = "not seen" if breakdown is None else format_strain(breakdown)
     lines.append(f"{'breakdown:':<19} {text}")
+    lines += format_verification(summary)
     prediction = summary.linear_stability
     if prediction is not None:
         if prediction["onset_strain"] is None:
@@ -91,7 +132,11 @@ def run_main(args: argparse.Namespace) -> int:
             summary = RunSummary.read(out)
             print(f"mdwrinkle run: {out} already complete ({summary.status} after "
                   f"{summary.steps} steps); --overwrite to run it again")
+            if args.verify:
+                summary = verify(out, summary, args)
             print(format_summary(summary))
+            if args.verify:
+                print_warnings([w for w in summary.warnings if w.startswith(VERIFY_WARNING_PREFIX)])
             return 0
         p = system.protocol
         print(f"mdwrinkle run: {name} -> {out} ({p.kind}, N = {system.model.N}, J = "
@@ -104,13 +149,28 @@ def run_main(args: argparse.Namespace) -> int:
         finally:
             if not args.no_plots:
                 draw_plots(out, gif=not args.no_gif)
-    summary = RunSummary.read(out)
+        summary = RunSummary.read(out)
+        if args.verify:
+            summary = verify(out, summary, args)
     print(format_summary(summary))
     print_warnings(summary.warnings[len(run.warnings):])
     print(f"wall time {time.perf_counter() - started:.1f} s")
     names = [SUMMARY_FILE, OBSERVABLES_FILE, SPECTRA_FILE, TRAJECTORY_FILE, FINAL_STATE_FILE]
     print(f"outputs in {out}/ ({', '.join(names + ([PLOTS + '/'] if summary.plots else []))})")
     return 0
+
+
+def verify(out: Path, summary: RunSummary, args: argparse.Namespace) -> RunSummary:
+    """``--verify``: the refined rerun into ``out/verify`` (:mod:`mdwrinkle.runner.verification`),
+    its warnings printed; the updated summary."""
+    from mdwrinkle.config.schema import system_from_dict
+    from mdwrinkle.runner.folder import VERIFICATION_FOLDER
+    from mdwrinkle.runner.verification import describe_refined, refined_system, verify_run
+
+    _, refined = refined_system(system_from_dict(summary.parameters), summary.stepper)
+    print(f"mdwrinkle run: --verify: the same run at {describe_refined(refined)} -> "
+          f"{out / VERIFICATION_FOLDER}", flush=True)
+    return verify_run(out, progress=not args.quiet, overwrite=args.overwrite)
 
 
 def print_warnings(warnings: list[str]) -> None:
@@ -140,4 +200,9 @@ def add_cli(subparsers) -> None:
                         help=f"draw {PLOTS}/ without the animation rings.gif (the other figures "
                              "are kept)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--verify", action="store_true",
+                        help="then rerun with the protocol's numerical setting made finer "
+                             "(finite_rate dt/2, paper_cg ftol/100, quasistatic delta/2) into "
+                             "OUT/verify; each event's shift is its numerical uncertainty, "
+                             "a shift over 1e-3 is warned about"),
     parser.set_defaults(func=run_main)

@@ -60,6 +60,21 @@ constructed configurations where the answer is known (tests/test_events.py).
   other than +-1: a collapse can coil both rings several times with no
   crossing in a short window, a state that is no ring any more).  If the
   first generation has not fired by then, it is recorded at the same state.
+* **The first generation is a band**, not one mode: besides its peak mode
+  (``mode``, the argmax) and its edges, the record holds the band's
+  power-weighted centroid ``band_centroid`` and its width ``band_width``, the
+  power-weighted standard deviation of n over the band
+  (:func:`mdwrinkle.detect.spectra.band_moments`): a band with two near-equal
+  peaks (n = 75 and 83) has an argmax that jumps between them from one setting
+  to the next, and a centroid that does not.
+* **Every event's look resolution.**  A rule fires at the first look at which it
+  holds, so the event lies in the strain bracket ``(s_before, s]`` from the
+  rule's previous look to this one: ``look_bracket = [s_before, s]`` and
+  ``look_resolution = (s - s_before) / 2``, half the strain between looks
+  (printed as ``s ± look_resolution``; the event's ``strain`` stays the look
+  at which it fired, the bracket's upper end).  The amplitude rule and the
+  breakdown look at every step (``delta``); the prominence rule once per
+  ``rise_interval`` (:func:`look_steps`).
 """
 
 from __future__ import annotations
@@ -71,8 +86,8 @@ import numpy as np
 
 from mdwrinkle.model.geometry import split_chains
 from mdwrinkle.detect.intact import IntactCertificate, intact_margins, separated
-from mdwrinkle.detect.spectra import (FIRST_SHAPE_MODE, ChainSpectrum, Peak, defect_measure, dominant_mode,
-                               mode_amplitudes)
+from mdwrinkle.detect.spectra import (FIRST_SHAPE_MODE, ChainSpectrum, Peak, band_moments, defect_measure,
+                               dominant_mode, mode_amplitudes)
 
 
 @dataclass(frozen=True)
@@ -316,6 +331,25 @@ def broken(positions: np.ndarray, window: int | None = None) -> str | None:
 #: Event names, in the order they can happen.
 EVENTS = ("first_generation", "second_generation", "breakdown")
 
+#: The events with a wrinkle pattern, read by the onset rules (the other: the breakdown).
+PATTERN_EVENTS = ("first_generation", "second_generation")
+
+
+def look_steps(name: str, criteria: OnsetCriteria) -> int:
+    """Run steps between two looks of the rule of event ``name``: the prominence rule of
+    the pattern events looks once per ``criteria.interval_steps``, every other rule
+    (the amplitude rule, the breakdown) at every step."""
+    return criteria.interval_steps if (name in PATTERN_EVENTS
+                                       and criteria.detector == "prominence") else 1
+
+
+def look_bracket(step: int, every: int, delta: float) -> tuple[float, float]:
+    """``(s_before, s)``: the strains of the look before ``step`` (the last multiple of
+    ``every`` below it; the start, 0, for the first) and of ``step`` itself, at
+    ``delta`` of strain per step."""
+    before = ((int(step) - 1) // every) * every if step > 0 else 0
+    return max(before, 0) * delta, int(step) * delta
+
 
 class EventDetector:
     """The event policy of a run: which event fires when, and what is recorded.
@@ -336,6 +370,7 @@ class EventDetector:
     def __init__(self, system):
         self.criteria = c = OnsetCriteria.of(system)
         self.crossing_window = system.events.crossing_window
+        self.delta = system.protocol.delta
         self.events: dict[str, dict] = {}
         self.positions: dict[str, np.ndarray] = {}
         self.band_edge: int | None = None
@@ -365,7 +400,11 @@ class EventDetector:
     def record(self, name: str, positions: np.ndarray, strain: float, step: int, a2: float,
                peak: Peak | None = None, **extra) -> dict:
         """Record event ``name`` at this state (its mode, amplitude, wavelength, defect if a peak)."""
+        before = min(look_bracket(step, look_steps(name, self.criteria), self.delta)[0],
+                     float(strain))  # a placed state's strain may lie off the grid
         record = {"strain": float(strain), "step": int(step), "a2": float(a2),
+                  "look_bracket": [before, float(strain)],
+                  "look_resolution": 0.5 * (float(strain) - before),
                   **self._spectra_around(step, positions)}
         if peak is not None:
             record.update(mode=int(peak.mode), amplitude=peak.amplitude, wavelength=peak.wavelength,
@@ -403,8 +442,10 @@ class EventDetector:
             if onset or crossed:
                 peak, power = spectrum.dominant, spectrum.power
                 lo, hi = band_edges(power, len(outer), peak.mode, self.criteria.band_floor)
+                band = band_moments(power, lo, hi)
                 self.record("first_generation", positions, strain, step, a2, peak,
                             band_lowest_mode=lo, band_highest_mode=hi,
+                            band_centroid=band.centroid, band_width=band.width,
                             **({"at_breakdown": True} if crossed else {}))
                 self.band_edge = lo
                 fired.append("first_generation")

@@ -59,6 +59,51 @@ def mode_amplitudes(power: np.ndarray, n_particles: int) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class Band:
+    """A band of modes read as one pattern (the first generation: a finite rate grows a
+    whole band of unstable modes, and its argmax may hop inside it).
+
+    Attributes
+    ----------
+    peak : int
+        The mode of largest power in the band.
+    lowest, highest : int
+        The band's edges, inclusive.
+    centroid : float
+        The power-weighted mean mode, ``sum_n n P_n / sum_n P_n`` over the band.
+    width : float
+        The power-weighted standard deviation of the mode over the band,
+        ``sqrt(sum_n (n - centroid)^2 P_n / sum_n P_n)`` (0 for a single mode).
+    """
+
+    peak: int
+    lowest: int
+    highest: int
+    centroid: float
+    width: float
+
+
+def band_moments(power: np.ndarray, lowest: int, highest: int) -> Band:
+    """The :class:`Band` of the modes ``lowest .. highest`` (inclusive) of a one-sided
+    power spectrum: its peak, power-weighted centroid and width.
+
+    A band of zero power (a state at round-off) has its centroid at the middle of
+    the band and its width that of a flat band."""
+    if not FIRST_SHAPE_MODE <= lowest <= highest < len(power):
+        raise ValueError(f"band {lowest} .. {highest}: needs {FIRST_SHAPE_MODE} <= lowest <= "
+                         f"highest <= {len(power) - 1}")
+    modes = np.arange(lowest, highest + 1, dtype=float)
+    weights = np.asarray(power[lowest:highest + 1], dtype=float)
+    total = float(weights.sum())
+    if not total > 0:
+        weights, total = np.ones_like(modes), float(len(modes))
+    centroid = float(np.dot(modes, weights) / total)
+    width = float(np.sqrt(max(np.dot((modes - centroid) ** 2, weights) / total, 0.0)))
+    return Band(peak=lowest + int(np.argmax(weights)), lowest=int(lowest), highest=int(highest),
+                centroid=centroid, width=width)
+
+
+@dataclass(frozen=True)
 class Peak:
     """The dominant shape mode of a chain."""
 

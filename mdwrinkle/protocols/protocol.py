@@ -19,7 +19,11 @@ switches on its name:
   leave the model swamped or unrelaxed;
 * :meth:`Protocol.title` (figures), :meth:`Protocol.describe_step` (the run's
   header), :attr:`Protocol.divergence_advice` (a diverged state's message) and
-  :attr:`Protocol.figures` (figures of its own, drawn with the run's).
+  :attr:`Protocol.figures` (figures of its own, drawn with the run's);
+* :meth:`Protocol.refined_options`: the ``[protocol]`` keys of the refined
+  rerun of ``mdwrinkle run --verify`` (its numerical setting made finer: the
+  time step, the stopping rule, the shrink step), whose shift of each event
+  is that event's numerical uncertainty (:mod:`mdwrinkle.runner.verification`).
 
 This module imports nothing heavy: the system's validation reads it.
 """
@@ -88,3 +92,12 @@ class Protocol:
     def describe_step(self, system: "mdwrinkle.config.schema.SystemParameters", stepper: Mapping[str, Any]) -> str:
         """The run header's step, from the system and the stepper's :meth:`describe`."""
         return f"delta = {system.protocol.delta:g}"
+
+    def refined_options(self, system: "mdwrinkle.config.schema.SystemParameters",
+                        stepper: Mapping[str, Any]) -> dict[str, Any]:
+        """``{key: value}`` of ``[protocol]`` for the verification rerun of ``system``
+        (``mdwrinkle run --verify``): the protocol's numerical setting made finer, from
+        the system and the stepper's :meth:`describe` as the run recorded it (an
+        automatic setting is refined from the value it took).  Default: empty, the
+        protocol declares no refinement, and ``--verify`` refuses it."""
+        return {}

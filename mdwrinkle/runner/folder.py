@@ -61,6 +61,9 @@ CHECKPOINT_FILE = "checkpoint.npz"
 RUN_LOCK = "run.lock"
 #: The figures' folder (all of it is the run's).
 PLOTS = "plots"
+#: The refined rerun of ``mdwrinkle run --verify``, itself a run folder
+#: (:mod:`mdwrinkle.runner.verification`); all of it is the run's.
+VERIFICATION_FOLDER = "verify"
 
 #: The files a run writes into its folder (README "Outputs"), in the order a fresh
 #: start removes them: the checkpoint first, so that a start killed while
@@ -105,12 +108,14 @@ class RunFolder:
                            reentrant=True)
 
     def clear_outputs(self) -> None:
-        """Remove every output of an earlier run (:data:`RUN_OUTPUTS`, :data:`PLOTS` and
-        temporary files left by a killed writer); other files are not touched."""
+        """Remove every output of an earlier run (:data:`RUN_OUTPUTS`, :data:`PLOTS`,
+        :data:`VERIFICATION_FOLDER` and temporary files left by a killed writer); other
+        files are not touched."""
         for name in RUN_OUTPUTS:
             (self.path / name).unlink(missing_ok=True)
-        if (self.path / PLOTS).is_dir():
-            shutil.rmtree(self.path / PLOTS)
+        for folder in (PLOTS, VERIFICATION_FOLDER):
+            if (self.path / folder).is_dir():
+                shutil.rmtree(self.path / folder)
         for name in RUN_OUTPUTS:
             for leftover in self.path.glob(f".{name}.*.tmp*"):
                 leftover.unlink(missing_ok=True)

@@ -19,30 +19,51 @@ from mdwrinkle.runner.folder import SUMMARY_FILE
 #: Events with a wrinkle pattern (they carry a mode).
 PATTERN_EVENTS = ("first_generation", "second_generation")
 
+#: The start of every warning of ``mdwrinkle run --verify`` (:mod:`mdwrinkle.runner.verification`).
+VERIFY_WARNING_PREFIX = "--verify: "
+
 
 @dataclass(frozen=True)
 class EventBrief:
-    """The headline of an event: its strain, and for a wrinkle pattern its mode.
+    """The headline of an event: its strain and its uncertainty, and for a wrinkle
+    pattern its mode.
 
     ``growing_mode`` is the mode that went unstable where a protocol can tell
     (quasistatic: the softest Hessian eigenvector at the onset step), else
-    ``mode``.
+    ``mode``.  ``centroid`` and ``width`` (the first generation) are its band's
+    power-weighted mean mode and standard deviation
+    (:func:`mdwrinkle.detect.spectra.band_moments`): the band's position, where
+    ``mode`` is its argmax.
+
+    ``look_resolution`` is half the strain between the look at which the event's
+    rule fired and the one before (the event lies in ``(strain - 2 look_resolution,
+    strain]``; :mod:`mdwrinkle.detect.events`).  ``numerical_uncertainty`` is the
+    size of the shift of ``strain`` in the refined rerun of ``mdwrinkle run --verify``
+    (:mod:`mdwrinkle.runner.verification`: |refined strain - this strain|),
+    None until verified or when the rerun has no such event.
     """
 
     strain: float
     mode: int | None = None
     growing_mode: int | None = None
     amplitude: float | None = None
+    centroid: float | None = None
+    width: float | None = None
+    look_resolution: float | None = None
+    numerical_uncertainty: float | None = None
 
     @classmethod
     def of(cls, record: dict | None, with_mode: bool) -> "EventBrief | None":
         if record is None:
             return None
+        uncertainty = {"look_resolution": record.get("look_resolution"),
+                       "numerical_uncertainty": record.get("numerical_uncertainty")}
         if not with_mode:
-            return cls(strain=record["strain"])
+            return cls(strain=record["strain"], **uncertainty)
         return cls(strain=record["strain"], mode=record["mode"],
                    growing_mode=record.get("growing_mode", record["mode"]),
-                   amplitude=record.get("amplitude"))
+                   amplitude=record.get("amplitude"), centroid=record.get("band_centroid"),
+                   width=record.get("band_width"), **uncertainty)
 
     def to_json(self) -> dict[str, Any]:
         return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
@@ -72,6 +93,10 @@ class RunSummary:
     plots : list of str
         The figures drawn into ``plots/`` (names relative to the run folder),
         empty until they are drawn (:func:`record_plots`).
+    verification : dict or None
+        ``mdwrinkle run --verify``: the refined rerun's folder, its settings and
+        each event's strain there and shift (:mod:`mdwrinkle.runner.verification`);
+        None until verified.
 
     Every key, with its meaning: ``docs/outputs.md``; its JSON Schema:
     ``mdwrinkle/runner/summary.schema.json`` (:func:`schema`).
@@ -96,6 +121,7 @@ class RunSummary:
     resume_notes: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     plots: list[str] = field(default_factory=list)
+    verification: dict[str, Any] | None = None
 
     @classmethod
     def from_events(cls, events: dict[str, dict], **fields) -> "RunSummary":

@@ -77,4 +77,10 @@ class FiniteRate(Protocol):
             f", a look every delta = {p.delta:g}"
 
 
+    def refined_options(self, system, stepper: Mapping[str, Any]) -> dict[str, Any]:
+        """Half the time step that ran (an automatic dt: half the value it took), in the
+        same scheme."""
+        return {"dt": 0.5 * float(stepper["dt"]), "scheme": stepper["scheme"]}
+
+
 PROTOCOL = FiniteRate()

@@ -45,4 +45,9 @@ class PaperCG(Protocol):
         return f"the paper's conjugate gradient (ftol = {table.get('ftol'):g})"
 
 
+    def refined_options(self, system, stepper: Mapping[str, Any]) -> dict[str, Any]:
+        """The stopping rule a hundred times tighter: ``ftol / 100``."""
+        return {"ftol": system.protocol.options.ftol / 100.0}
+
+
 PROTOCOL = PaperCG()

@@ -25,4 +25,10 @@ class QuasiStatic(Protocol):
         return f"quasi-static (minimizer {table.get('minimizer')})"
 
 
+    def refined_options(self, system, stepper: Mapping[str, Any]) -> dict[str, Any]:
+        """Half the shrink step, ``delta / 2`` (the automatic tolerance does not depend on
+        it: it is set by a paper-sized step)."""
+        return {"delta": 0.5 * system.protocol.delta}
+
+
 PROTOCOL = QuasiStatic()
