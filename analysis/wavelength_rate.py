@@ -10,7 +10,11 @@ are one :func:`mdwrinkle.sweep.run_sweep` (analysis/lib/common.py, cached).
 For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
 ``lambda = 2 pi R1 / n``, R1 the outer radius the run measured there, for
 
-* ``n1``, the simulated mode (dominant outer-chain mode at the event);
+* ``n1``, the simulated first generation read as a band (issue 25): its
+  power-weighted centroid (``first_centroid``; the fits of ``lambda_centroid``,
+  the exponent of REPORT's C2), and its peak mode, the argmax
+  (``first_mode``, ``lambda_first``), which can jump between two near-equal
+  peaks of the band from one setting to the next;
 * ``n_fast``, the fastest-growing mode of the linear dispersion at ``s1``:
   ``argmin_n lambda_n(s1)``, :func:`mdwrinkle.theory.stability.dispersion` (Eq. sim);
 * ``n_fast(s_eff)``, the same at the strain ``s_eff`` that the circular
@@ -48,6 +52,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from analysis.lib import common, fits, plotting, rate_onset, readings
+from analysis.lib.bands import first_generation_band
 from mdwrinkle.detect.events import OnsetCriteria
 from mdwrinkle.theory.stability import circular_equilibrium, dispersion, linear_onset, with_J
 
@@ -114,7 +119,8 @@ def fit_text(label, J, lam) -> tuple[str, float, float]:
 
 
 #: The modes drawn for each rate: (table key, marker, legend entry).
-MODE_KINDS = (("lambda_first", "o-", "simulated first generation $n_1$"),
+MODE_KINDS = (("lambda_centroid", "o-", "simulated first generation, band centroid $n_1$"),
+              ("lambda_first", "x", "simulated first generation, peak mode"),
               ("lambda_fastest", "^", "fastest-growing mode at $s_1$"),
               ("lambda_fastest_lagged", "<", "fastest-growing, lagged state"),
               ("lambda_accumulated", "v", "most grown up to $s_1$"))
@@ -145,10 +151,13 @@ def main(argv=None) -> int:
         J, rate, s1, n1 = (r["point"]["model.J"], r["point"]["protocol.rate"], r["first_strain"],
                            r["first_mode"])
         model, p = models[J], lin[J]
+        band = first_generation_band(r["folder"]) if s1 is not None else None
         row = {"rate": rate, "J": J, "first_strain": s1, "first_mode": n1,
+               "first_centroid": None if band is None else band.centroid,
+               "first_width": None if band is None else band.width,
                "effective_strain": None, "fastest_mode": None, "fastest_mode_lagged": None,
                "accumulated_mode": None, "s_c": p.onset_strain, "n_c": p.mode,
-               "lambda_first": math.nan, "lambda_fastest": math.nan,
+               "lambda_centroid": math.nan, "lambda_first": math.nan, "lambda_fastest": math.nan,
                "lambda_fastest_lagged": math.nan, "lambda_accumulated": math.nan,
                "lambda_c": wavelength(model, p.onset_strain, p.mode) if p.mode else math.nan}
         if s1 is not None:
@@ -159,7 +168,8 @@ def main(argv=None) -> int:
             row["fastest_mode_lagged"] = fastest_mode(model, s_eff)
             row["accumulated_mode"] = accumulated_mode(
                 rate_onset.growth_table(tables[J], rate, taus[J]), s1)
-            for key, n in (("lambda_first", n1), ("lambda_fastest", row["fastest_mode"]),
+            for key, n in (("lambda_centroid", band.centroid), ("lambda_first", n1),
+                           ("lambda_fastest", row["fastest_mode"]),
                            ("lambda_fastest_lagged", row["fastest_mode_lagged"]),
                            ("lambda_accumulated", row["accumulated_mode"])):
                 row[key] = 2.0 * math.pi * radius / n
@@ -172,7 +182,8 @@ def main(argv=None) -> int:
         writer.writerows(table)
     print(f"wrote {out}")
     for t in table:
-        print(f"rate {t['rate']:g} J {t['J']:g}: s1 = {t['first_strain']}, n1 = {t['first_mode']}, "
+        print(f"rate {t['rate']:g} J {t['J']:g}: s1 = {t['first_strain']}, n1 = {t['first_mode']} "
+              f"(band centroid {t['first_centroid']}, width {t['first_width']}), "
               f"s_eff = {t['effective_strain']}, n_fast(s1) = {t['fastest_mode']}, "
               f"n_fast(s_eff) = {t['fastest_mode_lagged']}, n_acc(s1) = {t['accumulated_mode']}, "
               f"s_c = {t['s_c']:.4f}, n_c = {t['n_c']}")
@@ -192,7 +203,7 @@ def main(argv=None) -> int:
     for k, rate in enumerate(setup["rates"]):
         mine = [t for t in table if t["rate"] == rate]
         J = np.array([t["J"] for t in mine])
-        off = np.array([t["first_mode"] is not None and t["first_mode"] < OFF_LATTICE * N
+        off = np.array([t["first_centroid"] is not None and t["first_centroid"] < OFF_LATTICE * N
                         for t in mine])
         color = f"C{k}"
         for key, marker, label in MODE_KINDS:
@@ -203,7 +214,7 @@ def main(argv=None) -> int:
             text, beta, err = fit_text(f"rate {rate:g} {key}, n1 < {OFF_LATTICE:g} N",
                                        J[off], lam[off])
             lines.append(text)
-            if key == "lambda_first":
+            if key == "lambda_centroid":
                 simulated[rate] = (beta, err)
         seen = [t for t in mine if t["first_mode"] is not None]
         for key in ("fastest_mode", "fastest_mode_lagged", "accumulated_mode"):

@@ -68,7 +68,8 @@ def test_the_summary_read_back_writes_the_same_json(tiny_run):
     first = on_disk["events"]["first_generation"]
     assert summary.first_generation == EventBrief(
         strain=first["strain"], mode=first["mode"], growing_mode=first.get("growing_mode", first["mode"]),
-        amplitude=first.get("amplitude"))
+        amplitude=first.get("amplitude"), centroid=first["band_centroid"],
+        width=first["band_width"], look_resolution=first["look_resolution"])
     assert summary.event("first_generation") is summary.first_generation
 
 
