@@ -22,13 +22,17 @@ the steps that reached ITMAX, and the inset's ratio: the power of the peak just
 after an event over the peak just before it (summary.json ``power_ratio``),
 for the second generation if there is one, else for the breakdown, and
 (``ratio_1st``) the peak power of that event over the first generation's peak
-at its onset, the inset's comparison.  Power-law
-fits s1 ~ J^beta1 and s2 ~ J^beta2 over the default reading at each (ftol, delta).
+at its onset, the inset's comparison; and the first generation read as a band
+(issue 25): its power-weighted centroid c1 (analysis/lib/bands.py).  Power-law
+fits s1 ~ J^beta1 and s2 ~ J^beta2 over the default reading at each (ftol, delta),
+and of the first generation's wavelength lambda1 = 2 pi R1 / c1 ~ J^x (REPORT's
+C2; R1 the outer radius the run measured at the event), beside the same fit of
+the peak mode n1, which can hop between two near-equal peaks of the band.
 The inset picture is drawn from the spectra recorded around the second
 generation (or the breakdown) of the run named in the figure.
 
     .venv/bin/python -m analysis.fig5_paper_cg --tiny              # seconds (the tests)
-    .venv/bin/python -m analysis.fig5_paper_cg --quick --workers 2  # 3 J at 1e-5, 2 ftol, 3 deltas
+    .venv/bin/python -m analysis.fig5_paper_cg --quick --workers 2  # 6 J at 1e-5 (3 J at 2 ftol, 3 deltas)
     .venv/bin/python -m analysis.fig5_paper_cg --workers 2          # 7 J x 3 ftol at 1e-5, 1e-4/1e-3 trend, inset
 
 Writes OUTPUT/fig5_paper_cg.txt (the table), fig5_paper_cg.png (onsets against J)
@@ -43,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.lib import common, fits, paths, plotting
+from analysis.lib.bands import first_generation_band
 from analysis.lib.tables import fmt_spec
 from mdwrinkle.config.schema import load_system
 from mdwrinkle.runner.summary import RunSummary
@@ -65,12 +70,17 @@ def setups(args):
             "checkpoint_every": 1000}, events={"rise_interval": 1e-3})
         return [("default", tiny, grid([0.003, 0.005], [1e-8], [1e-4])), ("inset", None, [])]
     if args.quick:
-        return [("default", default, grid([0.005, 0.02, 0.05], [1e-10, 1e-8], [1e-5])
+        return [("default", default, grid(QUICK_C2_J, [1e-10], [1e-5])
+                 + grid([0.005, 0.02, 0.05], [1e-8], [1e-5])
                  + grid([0.005, 0.02, 0.05], [1e-10], [1e-4, 1e-3])),
                 ("inset", inset, [{"protocol.ftol": 1e-10, "protocol.delta": 1e-4}])]
     js = [0.002, 0.005, 0.01, 0.02, 0.035, 0.05, 0.1]
     return [("default", default, grid(js, [1e-10, 1e-8, 1e-6], [1e-5]) + grid(js, [1e-10], [1e-4, 1e-3])),
             ("inset", inset, [{"protocol.ftol": f, "protocol.delta": 1e-5} for f in (1e-10, 1e-8)])]
+
+
+#: The J of --quick at ftol 1e-10, delta = 1e-5: those of REPORT's table and C2 fit.
+QUICK_C2_J = [0.002, 0.005, 0.01, 0.02, 0.035, 0.05]
 
 
 def grid(js, ftols, deltas) -> list[dict]:
@@ -96,6 +106,7 @@ def reading(row: dict) -> dict:
     first, second, down = (events.get(k) for k in ("first_generation", "second_generation", "breakdown"))
     amp_strain, amp_mode = amplitude_onset(folder, p["events"]["onset_fraction"] * p["model"]["a3"])
     ender = second if second is not None else down
+    band = first_generation_band(folder) if first is not None else None
     inset_event = "second_generation" if second is not None else "breakdown" if down else None
     return {
         "J": p["model"]["J"], "N": p["model"]["N"], "ftol": p["protocol"]["ftol"],
@@ -111,6 +122,9 @@ def reading(row: dict) -> dict:
         "ratio_of": inset_event, "at_itmax": summary.stepper.get("steps_at_itmax"),
         "ratio_first": peak_power_ratio(ender, first),
         "wall": row.get("wall_seconds"), "folder": str(folder),
+        "c1": None if band is None else band.centroid,
+        "lambda1": None if band is None else first["wavelength"] * first["mode"] / band.centroid,
+        "lambda1_peak": None if first is None else first["wavelength"],
     }
 
 
@@ -130,7 +144,7 @@ def fmt(value, spec) -> str:
 
 
 TABLE_HEADER = ("J       N    ftol    delta   s_c     n_c  s1      n1   s1_amp  n1a  s2      n2   "
-                "breakdown kind      gap      ratio     of   itmax  wall_s  ratio_1st")
+                "breakdown kind      gap      ratio     of   itmax  wall_s  ratio_1st c1")
 
 
 def table_line(r: dict) -> str:
@@ -140,7 +154,8 @@ def table_line(r: dict) -> str:
             f"{fmt(r['s1_amp'], '<7.4f')} {fmt(r['n1_amp'], '<4d')} {fmt(r['s2'], '<7.4f')} "
             f"{fmt(r['n2'], '<4d')} {fmt(r['breakdown'], '<9.5f')} {fmt(r['kind'], '<9s')} "
             f"{fmt(r['gap'], '<8.5f')} {fmt(r['ratio'], '<9.2e')} {of:<4s} "
-            f"{fmt(r['at_itmax'], '<6d')} {fmt(r['wall'], '<7.1f')} {fmt(r['ratio_first'], '.2e')}")
+            f"{fmt(r['at_itmax'], '<6d')} {fmt(r['wall'], '<7.1f')} {fmt(r['ratio_first'], '<9.2e')} "
+            f"{fmt(r['c1'], '.2f')}")
 
 
 def exponents(rows: list[dict]) -> list[str]:
@@ -149,11 +164,12 @@ def exponents(rows: list[dict]) -> list[str]:
     for key in sorted({(r["ftol"], r["delta"]) for r in rows}):
         group = [r for r in rows if (r["ftol"], r["delta"]) == key]
         parts = []
-        for name in ("s1", "s2"):
+        for name, label in (("s1", "s1"), ("s2", "s2"), ("lambda1", "lambda1 (band centroid)"),
+                            ("lambda1_peak", "lambda1 (peak mode)")):
             pts = [(r["J"], r[name]) for r in group if r[name]]
             if len(pts) >= 2:
                 beta, err, _ = fits.fit_power(*zip(*pts))
-                parts.append(f"{name} ~ J^{beta:.3f} +- {err:.3f} ({len(pts)} J)")
+                parts.append(f"{label} ~ J^{beta:.3f} +- {err:.3f} ({len(pts)} J)")
             else:
                 parts.append(f"{name}: {len(pts)} point(s), no fit")
         lines.append(f"ftol {key[0]:g}, delta {key[1]:g}: " + "; ".join(parts))

@@ -53,6 +53,11 @@ def test_fig5_paper_cg_tiny(tmp_path):
             assert value(row[14]) == pytest.approx(end["strain"] - first["strain"], abs=5e-6)
             onset = np.array(first["spectrum_after"])
             assert value(row[19]) == pytest.approx(after[2:].max() / onset[2:].max(), rel=1e-2)
+            # the band's power-weighted centroid over its edges, from the record's spectrum
+            lo, hi = first["band_lowest_mode"], first["band_highest_mode"]
+            modes = np.arange(lo, hi + 1)
+            centroid = (modes * onset[lo:hi + 1]).sum() / onset[lo:hi + 1].sum()
+            assert value(row[20]) == pytest.approx(centroid, abs=5e-3)  # printed to 2 decimals
     assert fired >= 1  # the tiny sweep must show an onset
     assert (tmp_path / "fig5_paper_cg_inset.png").stat().st_size > 1000
     assert (tmp_path / "fig5_paper_cg.txt").read_text().strip() in text
