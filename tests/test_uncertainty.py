@@ -10,6 +10,7 @@ import pytest
 
 from helpers.sample_runs import SMALL, sets
 from mdwrinkle.cli import main
+from mdwrinkle.runner.results import load_run
 from mdwrinkle.config.schema import system_from_dict
 from mdwrinkle.detect.events import OnsetCriteria, look_bracket, look_steps
 from mdwrinkle.detect.spectra import band_moments
@@ -167,7 +168,7 @@ def test_verify_reruns_refined_and_reports_each_shift(tmp_path, kind, capsys):
     assert main(["run", *sets(VERIFIED[kind]), "--out", str(out), "--quiet", "--no-plots",
                  "--verify"]) == 0
     assert "already complete" in capsys.readouterr().out
-    assert RunSummary.read(out).verification == check
+    assert RunSummary.read(out).verification == check == load_run(out).verification
     RunFolder(out).clear_outputs()
     assert not (out / VERIFICATION_FOLDER).exists()
 

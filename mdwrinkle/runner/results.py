@@ -39,7 +39,11 @@ class RunResult:
     summary : RunSummary
         ``summary.json`` (events, status, linear-stability prediction, ...).
     first_generation, second_generation, breakdown : EventBrief or None
-        The events, from the summary.
+        The events, from the summary, each with its ``look_resolution`` (and its
+        ``numerical_uncertainty`` once verified); the first generation also its band's
+        ``centroid`` and ``width``.
+    verification : dict or None
+        The shifts of ``mdwrinkle run --verify``.
     system : SystemParameters
         The parameters the run used.
     observables : pandas.DataFrame
@@ -65,7 +69,9 @@ class RunResult:
     def __repr__(self) -> str:
         s = self.summary
         first = s.first_generation
-        seen = "none" if first is None else f"s = {first.strain:.4g}, n = {first.mode}"
+        seen = "none" if first is None else f"s = {first.strain:.4g}" + (
+            "" if first.look_resolution is None else f" ± {first.look_resolution:.2g}") + \
+            f", n = {first.mode}"
         return (f"<RunResult {self.folder}: {s.status}, {s.steps} steps to s = "
                 f"{s.final_strain:.4g}; first generation: {seen}>")
 
@@ -81,6 +87,12 @@ class RunResult:
     @property
     def breakdown(self) -> EventBrief | None:
         return self.summary.breakdown
+
+    @property
+    def verification(self) -> dict[str, Any] | None:
+        """``mdwrinkle run --verify``'s refined rerun: its settings and each event's shift
+        (``summary.json`` ``verification``), or None if the run was not verified."""
+        return self.summary.verification
 
     @functools.cached_property
     def system(self) -> "SystemParameters":

@@ -56,7 +56,9 @@ class RunView(Protocol):
         The run folder (its files: :mod:`mdwrinkle.runner.folder`).
     events : Mapping
         The events fired so far, ``{name: record}``; each record has at least
-        ``strain``, ``step`` and ``a2``, a pattern event its ``mode``
+        ``strain``, ``step``, ``a2`` and its uncertainty from the looks,
+        ``look_bracket`` and ``look_resolution``; a pattern event its ``mode``,
+        the first generation its band's ``band_centroid`` and ``band_width``
         (:class:`mdwrinkle.detect.events.EventDetector`).
     engine : Engine
         The run's one engine of Eq. (sim) (:mod:`mdwrinkle.model.engine`), for a
