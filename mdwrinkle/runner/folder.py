@@ -93,6 +93,10 @@ JSON_BYTES = 16 * 2**20
 SOURCE_MARKERS = ("pyproject.toml", "setup.py", "setup.cfg", ".git", "__init__.py")
 #: The name of a figure (or any file a command writes into :data:`PLOTS`).
 _FIGURE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
+#: The refined rerun of ``mdwrinkle run --verify``, itself a run folder with its own
+#: manifest (:mod:`mdwrinkle.runner.verification`); the parent's manifest names it,
+#: and a fresh start of the parent clears it through its own manifest.
+VERIFICATION_FOLDER = "verify"
 
 #: The files a run writes into its folder (README "Outputs"), in the order a fresh
 #: start removes them: the checkpoint first, so that a start killed while
@@ -106,9 +110,9 @@ START_AFRESH = "use another run folder, or start afresh (overwrite=True)"
 
 def is_output_name(name: str) -> bool:
     """Whether a manifest may name ``name``: one of :data:`RUN_OUTPUTS`, :data:`PLOTS`,
-    or ``plots/NAME`` (a plain file name).  Nothing else (no ``..``, no absolute
+    :data:`VERIFICATION_FOLDER` (a nested run folder, with its own manifest), or ``plots/NAME`` (a plain file name).  Nothing else (no ``..``, no absolute
     path) is ever removed, whatever a manifest says."""
-    if name in RUN_OUTPUTS or name == PLOTS:
+    if name in RUN_OUTPUTS or name in (PLOTS, VERIFICATION_FOLDER):
         return True
     folder, _, figure = name.partition("/")
     return folder == PLOTS and _FIGURE_NAME.fullmatch(figure) is not None
@@ -306,7 +310,11 @@ class RunFolder:
                 if limit is not None and len(found) >= limit:
                     return
                 name = f"{relative}/{entry.name}" if relative else entry.name
-                if entry.is_dir(follow_symlinks=False):
+                if name == VERIFICATION_FOLDER and name in owned and entry.is_dir(follow_symlinks=False):
+                    nested = RunFolder(self.path / name).foreign_members(
+                        None if limit is None else limit - len(found))
+                    found.extend(f"{name}/{member}" for member in nested)
+                elif entry.is_dir(follow_symlinks=False):
                     walk(name)
                 elif name in owned or (not relative and entry.name in COMPANION_FILES):
                     continue
@@ -338,7 +346,7 @@ class RunFolder:
                 f"here anyway (only a run's own outputs are removed; {foreign[0]} is kept)")
         self.claim(RUN_OUTPUTS)  # refuses a user's file where an output goes
         owned = self.outputs()
-        order = [*RUN_OUTPUTS, *sorted(owned - set(RUN_OUTPUTS) - {PLOTS})]
+        order = [*RUN_OUTPUTS, *sorted(owned - set(RUN_OUTPUTS) - {PLOTS, VERIFICATION_FOLDER})]
         for name in order:
             _remove(self.path / name)
         for name in owned:
@@ -348,6 +356,12 @@ class RunFolder:
         if PLOTS in owned:
             with contextlib.suppress(OSError):  # only if empty: a user's files in it stay
                 (self.path / PLOTS).rmdir()
+        nested = self.path / VERIFICATION_FOLDER
+        if VERIFICATION_FOLDER in owned and nested.is_dir() and not nested.is_symlink():
+            RunFolder(nested).clear_outputs(overwrite)  # through its own manifest
+            _remove(nested / MANIFEST_FILE)
+            with contextlib.suppress(OSError):  # only if empty: a user's files in it stay
+                nested.rmdir()
         self._outputs = set(RUN_OUTPUTS)
         self._write_manifest(self._outputs)
 
