@@ -128,9 +128,9 @@ def verify_run(folder: str | Path, progress: bool = False, overwrite: bool = Fal
     fine_system, refined = refined_system(system, summary.stepper)
     sub = folder / VERIFICATION_FOLDER
     RunFolder(folder).record([VERIFICATION_FOLDER])  # the parent's manifest names it first
-    run = ShrinkRun(fine_system, sub, overwrite=overwrite, progress=progress)
-    if not (run.finished and (sub / SUMMARY_FILE).exists()):
-        run.run()
+    with ShrinkRun(fine_system, sub, overwrite=overwrite, progress=progress) as run:
+        if not (run.finished and (sub / SUMMARY_FILE).exists()):
+            run.run()
     fine = RunSummary.read(sub)
     compared = compare_events(summary, fine)
     words = describe_refined(refined)
