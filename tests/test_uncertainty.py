@@ -173,6 +173,21 @@ def test_verify_reruns_refined_and_reports_each_shift(tmp_path, kind, capsys):
     assert not (out / VERIFICATION_FOLDER).exists()
 
 
+def test_a_users_file_in_the_verification_folder_is_refused_and_kept(tmp_path):
+    """verify/ is a run folder of its own: the parent's fresh start clears it through its
+    manifest only, and a file of the user's in it is named (and kept with overwrite)."""
+    out = tmp_path / "run"
+    args = ["run", *sets(VERIFIED["quasistatic"]), "--out", str(out), "--quiet", "--no-plots"]
+    assert main([*args, "--verify"]) == 0
+    mine = out / VERIFICATION_FOLDER / "notes.txt"
+    mine.write_text("mine")
+    with pytest.raises(ParameterError, match="verify/notes.txt"):
+        RunFolder(out).clear_outputs()
+    RunFolder(out).clear_outputs(overwrite=True)
+    assert mine.read_text() == "mine"
+    assert sorted(p.name for p in (out / VERIFICATION_FOLDER).iterdir()) == ["notes.txt"]
+
+
 def test_verify_refuses_an_unfinished_run(tmp_path):
     from mdwrinkle.runner.shrink_run import run_shrink
     from mdwrinkle.runner.verification import verify_run
