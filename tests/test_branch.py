@@ -11,6 +11,8 @@ from mdwrinkle.config.schema import system_from_dict
 from mdwrinkle.model import reference
 from mdwrinkle.protocols.registry import make_stepper
 from mdwrinkle.theory.bifurcation import landau_expansion
+from mdwrinkle.detect.contact import contact_or_crossing, excluded_volume_gap
+from mdwrinkle.model.terms.excluded_volume import WCA_CUTOFF
 from mdwrinkle.theory.branch import FORCE_TOLERANCE, continue_branch, mode_amplitude
 
 #: A small finite-mode reading (N = 24, n_c = 10): supercritical.
@@ -70,6 +72,41 @@ def test_stability_is_what_the_quasistatic_stepper_sees(branch):
         model, first.positions, grows) + 1e-3
 
 
+def test_the_branch_is_followed_until_the_chains_cross():
+    """Without a contact term the continuation ends where the chains cross: that point is
+    broken, every point before it is intact, and the chains came together on the way."""
+    model = system_from_dict({"model": SMALL}).model
+    found = continue_branch(model, points=200)
+    assert found.stopped.startswith("crossing")
+    assert found.events[-1]["event"] == "crossing"
+    *before, last = found.points
+    assert contact_or_crossing(model, last.positions)[0] == "crossing"
+    assert all(contact_or_crossing(model, p.positions)[0] is None for p in before)
+    assert last.gap < 0.25 * found.points[0].gap
+    assert len(found.points) < 200
+
+
+#: The excluded volume of the contact test: its range 2^(1/6) sigma well below a3.
+SIGMA = 0.15
+
+
+def test_with_the_excluded_volume_the_branch_ends_at_contact():
+    """With ``[model.extra.excluded_volume]`` the branch ends at contact: every point is
+    outside the term's range, and the last is within one step of it."""
+    model = system_from_dict({"model": {**SMALL, "extra": {
+        "excluded_volume": {"sigma": SIGMA, "window": 3}}}}).model
+    found = continue_branch(model, points=200)
+    assert found.events[-1]["event"] == "contact"
+    cutoff = WCA_CUTOFF * SIGMA
+    gaps = [excluded_volume_gap(model, p.positions) for p in found.points]
+    assert all(gap >= cutoff for gap in gaps[:-1])
+    assert gaps[0] > 1.5 * cutoff
+    assert gaps[-1] < 1.01 * cutoff
+    for point in found.points:  # the term is part of the equilibria
+        forces = reference.forces(point.positions, model, model.a2_at(point.strain))
+        assert np.max(np.abs(forces)) < 10 * FORCE_TOLERANCE
+
+
 def test_branch_command_writes_the_diagram(tmp_path, capsys):
     system = tmp_path / "small.toml"
     system.write_text("[model]\n" + "".join(
@@ -81,3 +118,4 @@ def test_branch_command_writes_the_diagram(tmp_path, capsys):
         assert (tmp_path / "b" / name).stat().st_size > 0
     rows = (tmp_path / "b" / "branch.csv").read_text().splitlines()
     assert len(rows) == 1 + 5
+    assert rows[0].split(",")[-1] == "gap"

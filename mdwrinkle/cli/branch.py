@@ -2,7 +2,8 @@
 
 Continues the equilibria of Eq. (sim) from the onset (:mod:`mdwrinkle.theory.branch`),
 prints the weakly nonlinear expansion, the stable range and the events (secondary
-bifurcations, folds, crossing), and writes ``branch.csv``, ``branch.json`` and the
+bifurcations, folds, branch switches, and the end: contact or crossing of the
+chains, :mod:`mdwrinkle.detect.contact`), and writes ``branch.csv``, ``branch.json`` and the
 bifurcation diagram ``branch.png`` into ``--out``.
 """
 
@@ -24,10 +25,12 @@ def branch_main(args: argparse.Namespace) -> int:
     from mdwrinkle.theory.bifurcation import landau_expansion
     from mdwrinkle.theory.branch import continue_branch
     from mdwrinkle.util.atomic_files import write_json
+    from mdwrinkle.util.blas_threads import one_blas_thread
 
     system, _ = system_from_args(args)
     model = system.model
-    expansion = landau_expansion(model, system.protocol.max_strain)
+    with one_blas_thread():  # the onset's dense eigenproblems: BLAS threads only spin
+        expansion = landau_expansion(model, system.protocol.max_strain)
     print(f"onset s_c = {expansion.onset_strain:.9g}, n_c = {expansion.mode}: {expansion.kind} "
           f"(C4 = {expansion.quartic:.6g} +- {expansion.quartic_uncertainty:.2g})")
     branch = continue_branch(model, expansion, max_strain=args.to_strain,
@@ -66,9 +69,11 @@ def add_cli(subparsers) -> None:
     add_system_arguments(parser)
     parser.add_argument("--out", default="branch", help="folder of branch.csv, branch.json, "
                                                         "branch.png (default: branch)")
-    parser.add_argument("--points", type=int, default=150, help="most branch points")
+    parser.add_argument("--points", type=int, default=400,
+                        help="most branch points (default 400; the branch ends earlier at "
+                             "contact or crossing)")
     parser.add_argument("--to-strain", dest="to_strain", type=float, default=None,
                         help="stop past this strain")
     parser.add_argument("--max-amplitude", dest="max_amplitude", type=float, default=None,
-                        help="stop at this amplitude of mode n_c (default: a3)")
+                        help="stop at this amplitude of mode n_c (default: none)")
     parser.set_defaults(func=branch_main)

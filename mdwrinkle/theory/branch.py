@@ -35,14 +35,20 @@ amplitude, or where the chains cross (:func:`mdwrinkle.detect.events.broken`).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
+import scipy.sparse
+import scipy.sparse.linalg
 
 from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.detect.contact import chain_gap, contact_or_crossing
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.model import reference
 from mdwrinkle.model.hessian import RingHessian
+from mdwrinkle.util.blas_threads import one_blas_thread
 from mdwrinkle.theory.bifurcation import LandauExpansion, circular_state, critical_mode, landau_expansion
 
 __all__ = ["Branch", "BranchPoint", "continue_branch", "dominant_mode", "mode_amplitude"]
@@ -53,11 +59,30 @@ FORCE_TOLERANCE = 1e-9
 #: Newton iterations allowed per point before the step is halved.
 NEWTON_ITERATIONS = 12
 
-#: The lowest eigenvalues kept per point.
+#: The lowest eigenvalues kept per point, beyond the negative ones (all kept).
 EIGENVALUES = 6
 
 #: Weight of the strain in the arclength (strain is ~1e-4 where amplitudes are ~1e-2).
 STRAIN_WEIGHT = 100.0
+
+#: The longest step, in units of ``a3 sqrt(N)`` (a change of about a3 / 20 in the amplitude).
+MAX_STEP = 0.2
+
+#: The shortest step, relative to the first.
+MIN_STEP = 1.0
+
+#: A step whose Newton converged in at most this many iterations is followed by a longer one.
+FAST_NEWTON = 3
+
+#: ... in at least this many, by a shorter one.
+SLOW_NEWTON = 7
+
+#: The factor of a step's growth or shrinkage.
+GROWTH = 1.5
+
+#: A corrected point farther than this many step lengths from its predictor is refused
+#: (the step halved): a sharp turn of the branch, or Newton drawn onto a crossing branch.
+OFF_PREDICTOR = 1.0
 
 
 def _outer_radial(model: ModelParameters, displacement_or_positions: np.ndarray,
@@ -102,6 +127,9 @@ class BranchPoint:
     stable : bool
         No negative eigenvalue among :attr:`eigenvalues` (beyond round-off).
     positions : (2N, 2) array
+    gap : float
+        The smallest distance between a particle of one chain and a segment of the other
+        (:func:`mdwrinkle.detect.contact.chain_gap`).
     """
 
     strain: float
@@ -112,6 +140,7 @@ class BranchPoint:
     phase_eigenvalue: float
     stable: bool
     positions: np.ndarray = field(repr=False, compare=False)
+    gap: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -127,7 +156,8 @@ class Branch:
         """One row per point (for ``branch.csv``)."""
         return [{"strain": p.strain, "amplitude": p.amplitude, "energy": p.energy,
                  "stable": p.stable, "lowest_eigenvalue": p.eigenvalues[0],
-                 "lowest_mode": p.modes[0], "phase_eigenvalue": p.phase_eigenvalue}
+                 "lowest_mode": p.modes[0], "phase_eigenvalue": p.phase_eigenvalue,
+                 "gap": p.gap}
                 for p in self.points]
 
     def stable_range(self) -> tuple[float, float] | None:
@@ -141,58 +171,75 @@ class Branch:
         return (min(stable), max(stable)) if stable else None
 
 
-def _mirror_basis(n: int) -> np.ndarray:
-    """Orthonormal basis ``(4N, d)`` of the displacements symmetric under the mirror through
-    the rung of particle 0 (particle ``j`` to ``-j``, ``y`` to ``-y``, both chains)."""
-    columns = []
-    for chain in (0, n):
-        for j in range(n // 2 + 1):
-            partner = (-j) % n
+def _mirror_bases(n: int) -> tuple[scipy.sparse.csr_matrix, scipy.sparse.csr_matrix]:
+    """Orthonormal bases ``(4N, d)`` of the displacements symmetric and antisymmetric under
+    the mirror through the rung of particle 0 (particle ``j`` to ``-j``, ``y`` to ``-y``,
+    both chains), sparse, columns ordered by cell (so ``B^T H B`` stays banded)."""
+    columns: dict[bool, list[tuple[tuple[int, ...], tuple[float, ...]]]] = {True: [], False: []}
+    for j in range(n // 2 + 1):
+        partner = (-j) % n
+        for chain in (0, n):
             a, b = 2 * (chain + j), 2 * (chain + partner)
-            column = np.zeros(4 * n)
-            column[a] += 1.0
-            column[b] += 1.0
-            columns.append(column / np.linalg.norm(column))
-            if partner != j:
-                column = np.zeros(4 * n)
-                column[a + 1], column[b + 1] = 1.0, -1.0
-                columns.append(column / np.sqrt(2.0))
-    return np.array(columns).T
+            if partner == j:  # on the mirror: x symmetric, y antisymmetric
+                columns[True].append(((a,), (1.0,)))
+                columns[False].append(((a + 1,), (1.0,)))
+                continue
+            r = 1.0 / math.sqrt(2.0)
+            columns[True] += [((a, b), (r, r)), ((a + 1, b + 1), (r, -r))]
+            columns[False] += [((a, b), (r, -r)), ((a + 1, b + 1), (r, r))]
+    bases = []
+    for symmetric in (True, False):
+        rows, cols, values = [], [], []
+        for k, (dofs, weights) in enumerate(columns[symmetric]):
+            rows += dofs
+            cols += [k] * len(dofs)
+            values += weights
+        bases.append(scipy.sparse.csr_matrix((values, (rows, cols)),
+                                             shape=(4 * n, len(columns[symmetric]))))
+    return bases[0], bases[1]
+
+
+def _lowest(matrix: np.ndarray, rigid: np.ndarray, count: int):
+    """The ``count`` lowest eigenpairs of the symmetric ``matrix`` on the complement of
+    the columns of ``rigid``: those are projected out and lifted above the whole
+    spectrum (a shift beyond Gershgorin's bound), so that the rest is exact."""
+    q, _ = np.linalg.qr(rigid)
+    hq = matrix @ q
+    projected = (matrix - q @ hq.T - hq @ q.T + q @ (q.T @ hq) @ q.T)
+    lift = 2.0 * float(np.max(np.sum(np.abs(matrix), axis=1))) + 1.0
+    projected += lift * (q @ q.T)
+    projected = 0.5 * (projected + projected.T)
+    return scipy.linalg.eigh(projected, subset_by_index=[0, count - 1])
 
 
 class _System:
     """The bordered equilibrium system of one model (see the module docstring), solved in
     the mirror-symmetric subspace where the branch lies: the rotation, the pattern's phase
     and every antisymmetric mode are out of it, so that an antisymmetric eigenvalue crossing
-    zero (half of a degenerate pair) leaves Newton's matrix regular."""
+    zero (half of a degenerate pair) leaves Newton's matrix regular.  The Hessian is sparse
+    throughout; its mirror blocks are dense only for the eigenvalues."""
 
     def __init__(self, model: ModelParameters, mode: int):
         self.model = model
         n = model.N
         phi = 2.0 * np.pi * np.arange(n) / n
-        tangential = np.column_stack((-np.sin(phi), np.cos(phi)))
-        gauge = np.zeros((4, 2 * n, 2))
-        gauge[0, :, 0] = 1.0
-        gauge[1, :, 1] = 1.0
-        gauge[2] = np.vstack((tangential, tangential))
-        # the pattern's phase: no sin(n_c phi) in the outer radial displacement.  The branch is
-        # mirror-symmetric (through the rung of particle 0), so its multiplier is zero there;
-        # it keeps Newton off the nearly free phase mode
+        self.symmetric, self.antisymmetric = _mirror_bases(n)
+        # the x-translation is the one rigid motion (gauge) left in the symmetric subspace
+        gauge = np.zeros((2 * n, 2))
+        gauge[:, 0] = 1.0
+        reduced = self.symmetric.T @ gauge.ravel()
+        self.gauge = (reduced / np.linalg.norm(reduced))[None, :]
         radial = np.column_stack((np.cos(phi), np.sin(phi)))
-        gauge[3, :n] = np.sin(mode * phi)[:, None] * radial
-        gauge = gauge.reshape(4, -1)
-        self.symmetric = _mirror_basis(n)
-        reduced = gauge @ self.symmetric  # the gauges left in the mirror-symmetric subspace
-        keep = np.linalg.norm(reduced, axis=1) > 1e-8
-        self.gauge = reduced[keep] / np.linalg.norm(reduced[keep], axis=1)[:, None]
+        self.phase_probe = np.zeros((2 * n, 2))
+        self.phase_probe[:n] = np.sin(mode * phi)[:, None] * radial
         self.rings = RingHessian(model)
 
     def forces(self, x: np.ndarray, strain: float) -> np.ndarray:
         return reference.forces(x.reshape(-1, 2), self.model, self.model.a2_at(strain)).ravel()
 
-    def hessian(self, x: np.ndarray, strain: float) -> np.ndarray:
-        """The analytic Hessian of Eq. (sim) and its terms (:mod:`mdwrinkle.model.hessian`), dense."""
-        return self.rings.matrix(x.reshape(-1, 2), self.model.a2_at(strain)).toarray()
+    def hessian(self, x: np.ndarray, strain: float) -> scipy.sparse.csr_matrix:
+        """The analytic Hessian of Eq. (sim) and its terms (:mod:`mdwrinkle.model.hessian`), sparse."""
+        return self.rings.matrix(x.reshape(-1, 2), self.model.a2_at(strain))
 
     def force_slope(self, x: np.ndarray, strain: float) -> np.ndarray:
         """``d(-F)/ds`` at fixed positions."""
@@ -200,22 +247,41 @@ class _System:
         return -(self.forces(x, strain + ds) - self.forces(x, strain - ds)) / (2 * ds)
 
     def spectrum(self, x: np.ndarray, strain: float, phase: np.ndarray):
-        """The lowest eigenvalues and eigenvectors of the Hessian without the rigid motions,
-        and the eigenvalue of the one most like ``phase`` (the phase mode), apart."""
+        """The lowest eigenvalues and eigenvectors of the Hessian without the rigid motions
+        (every negative one and the next :data:`EIGENVALUES`, at least), and the eigenvalue
+        of the one most like ``phase`` (the phase mode), apart.
+
+        The Hessian of a mirror-symmetric state splits into its symmetric and
+        antisymmetric blocks; the x-translation lies in the first, the
+        y-translation, the rotation and the phase mode in the second."""
         hessian = self.hessian(x, strain)
         positions = x.reshape(-1, 2)
         rigid = np.zeros((3,) + positions.shape)
         rigid[0, :, 0] = 1.0
         rigid[1, :, 1] = 1.0
         rigid[2] = np.column_stack((-positions[:, 1], positions[:, 0]))  # the rotation z x r
-        q, _ = np.linalg.qr(rigid.reshape(3, -1).T, mode="complete")
-        basis = q[:, 3:]  # the complement of the exact rigid motions of this state
-        values, vectors = np.linalg.eigh(basis.T @ hessian @ basis)
-        vectors = (basis @ vectors[:, :EIGENVALUES + 1]).T
-        values = values[:EIGENVALUES + 1]
+        rigid = rigid.reshape(3, -1).T
+        found_values, found_vectors = [], []
+        for basis, motions, extra in ((self.symmetric, rigid[:, :1], 0),
+                                      (self.antisymmetric, rigid[:, 1:], 1)):
+            block = (basis.T @ hessian @ basis).toarray()
+            count = EIGENVALUES + extra
+            while True:  # until the block's negative eigenvalues are all among those found
+                values, vectors = _lowest(block, basis.T @ motions, min(count, block.shape[0]))
+                if np.sum(values < 0.0) + EIGENVALUES + extra <= count or count >= block.shape[0]:
+                    break
+                count *= 2
+            found_values.append(values)
+            found_vectors.append((basis @ vectors).T)
+        values = np.concatenate(found_values)
+        vectors = np.vstack(found_vectors)
+        order = np.argsort(values)
+        values, vectors = values[order], vectors[order]
         overlap = np.abs(vectors @ (phase / np.linalg.norm(phase)))
         k = int(np.argmax(overlap))
-        others = [i for i in range(len(values)) if i != k][:EIGENVALUES]
+        others = [i for i in range(len(values)) if i != k]
+        keep = max(EIGENVALUES, int(np.sum(values[others] < 0.0)) + 1)
+        others = others[:keep]
         return values[others], vectors[others], float(values[k])
 
 
@@ -223,18 +289,20 @@ def _solve_point(system: _System, y_guess: np.ndarray, reference_x: np.ndarray,
                  tangent: np.ndarray | None, anchor: np.ndarray | None, step: float,
                  amplitude_row: np.ndarray | None = None, amplitude: float = 0.0):
     """Newton on the bordered system; ``y = (x, s)``.  With ``tangent``: the arclength
-    condition; else the amplitude condition ``amplitude_row . (x - x_circle) = amplitude``."""
+    condition; else the amplitude condition ``amplitude_row . (x - x_circle) = amplitude``.
+    Returns the solution and the number of Newton iterations it took."""
     y = y_guess.copy()
     size = y.size - 1
     weights = np.ones(y.size)
     weights[-1] = STRAIN_WEIGHT
-    for _ in range(NEWTON_ITERATIONS):
+    basis = system.symmetric
+    for iteration in range(NEWTON_ITERATIONS + 1):
         x, s = y[:-1], float(y[-1])
         force = system.forces(x, s)
-        gauge_residual = system.gauge @ (system.symmetric.T @ (x - reference_x))
+        gauge_residual = system.gauge @ (basis.T @ (x - reference_x))
         if tangent is not None:
             extra = float(tangent @ (weights * (y - anchor))) - step
-            extra_row = np.concatenate((tangent[:-1] * weights[:-1], [tangent[-1] * weights[-1]]))
+            extra_row = tangent * weights
         else:
             circle = circular_state(system.model, s).ravel()
             extra = float(amplitude_row @ (x - circle)) - amplitude
@@ -244,21 +312,46 @@ def _solve_point(system: _System, y_guess: np.ndarray, reference_x: np.ndarray,
             extra_row = np.concatenate((amplitude_row, [slope]))
         if (np.max(np.abs(force)) < FORCE_TOLERANCE and np.max(np.abs(gauge_residual)) < 1e-12
                 and abs(extra) < 1e-12):
-            return y
-        hessian = system.hessian(x, s)
-        basis = system.symmetric
-        d, k = basis.shape[1], len(system.gauge)
-        matrix = np.zeros((d + 1 + k, d + 1 + k))
-        matrix[:d, :d] = basis.T @ hessian @ basis
-        matrix[:d, d] = basis.T @ system.force_slope(x, s)
-        matrix[:d, d + 1:] = system.gauge.T
-        matrix[d + 1:, :d] = system.gauge
-        matrix[d, :d] = extra_row[:size] @ basis
-        matrix[d, d] = extra_row[size]
+            return y, iteration
+        if iteration == NEWTON_ITERATIONS or not np.all(np.isfinite(y)):
+            break
+        block = basis.T @ system.hessian(x, s) @ basis
+        slope_column = basis.T @ system.force_slope(x, s)
+        matrix = scipy.sparse.bmat([
+            [block, slope_column[:, None], system.gauge.T],
+            [(basis.T @ extra_row[:size])[None, :], np.array([[extra_row[size]]]), None],
+            [system.gauge, None, None]], format="csc")
         rhs = np.concatenate((basis.T @ force, [-extra], -gauge_residual))
-        solution = np.linalg.solve(matrix, rhs)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", scipy.sparse.linalg.MatrixRankWarning)
+            try:
+                solution = scipy.sparse.linalg.spsolve(matrix, rhs)
+            except scipy.sparse.linalg.MatrixRankWarning as error:
+                raise np.linalg.LinAlgError("singular Newton matrix") from error
+        d = block.shape[0]
         y = y + np.concatenate((basis @ solution[:d], [solution[d]]))
     raise ArithmeticError("Newton did not converge")
+
+
+def _point(system: _System, y: np.ndarray, n: int, phase_field: np.ndarray) -> BranchPoint:
+    """The branch point at ``y = (x, s)``: amplitude, energy, spectrum, gap."""
+    model = system.model
+    x, s = y[:-1].reshape(-1, 2), float(y[-1])
+    values, vectors, phase_value = system.spectrum(y[:-1], s, phase_field)
+    floor = 1e-8 * max(1.0, float(np.max(np.abs(values))))
+    return BranchPoint(
+        strain=s, amplitude=mode_amplitude(model, x, n),
+        energy=float(reference.energy(x, model, model.a2_at(s))
+                     - reference.energy(circular_state(model, s), model, model.a2_at(s))),
+        eigenvalues=tuple(float(e) for e in values),
+        modes=tuple(dominant_mode(model, w.reshape(-1, 2)) for w in vectors),
+        phase_eigenvalue=phase_value, stable=bool(values[0] > -floor), positions=x,
+        gap=chain_gap(x))
+
+
+def _unstable_count(point: BranchPoint) -> int:
+    floor = 1e-8 * max(1.0, max(abs(e) for e in point.eigenvalues))
+    return sum(e < -floor for e in point.eigenvalues)
 
 
 def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = None,
@@ -273,30 +366,36 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
     expansion : LandauExpansion, optional
         The weakly nonlinear expansion (computed if not given).
     max_strain, max_amplitude : float, optional
-        Stop past this strain or amplitude (default amplitude: the rung length a3).
+        Stop past this strain or amplitude (default: neither; the branch ends at
+        contact or crossing, :func:`mdwrinkle.detect.contact.contact_or_crossing`).
     points : int
         Most branch points.
     first_amplitude : float, optional
         Amplitude of the first point (default ``a3 / 100``).
     step : float, optional
-        Arclength of a step in (amplitude, STRAIN_WEIGHT strain) (default ``a3 / 100``).
+        First arclength of a step in (positions, STRAIN_WEIGHT strain) (default
+        ``a3 / 100``); it then adapts between ``step / 64`` and :data:`MAX_STEP`
+        ``a3 sqrt(N)`` (:func:`_adapted`).
 
     Raises
     ------
     ParameterError
         If the bifurcation cannot be expanded (:func:`~mdwrinkle.theory.bifurcation.landau_expansion`).
     """
-    from mdwrinkle.detect.events import broken
-
     expansion = landau_expansion(model) if expansion is None else expansion
+    with one_blas_thread():  # dense blocks of a few hundred: BLAS threads only spin
+        return _continue(model, expansion, max_strain, max_amplitude, points, first_amplitude, step)
+
+
+def _continue(model, expansion, max_strain, max_amplitude, points, first_amplitude, step) -> Branch:
     if expansion.kind in ("undecided", "transcritical") or expansion.quadratic_slope >= 0:
         raise ParameterError(f"the bifurcation is {expansion.kind}: no branch to start from")
     if 2 * expansion.mode == model.N:
         raise ParameterError(f"mode {expansion.mode} = N/2: the zigzag has no phase to pin and "
                              "is not continued here")
-    max_amplitude = model.a3 if max_amplitude is None else max_amplitude
     first = model.a3 / 100.0 if first_amplitude is None else first_amplitude
     step = model.a3 / 100.0 if step is None else step
+    shortest, longest = step * MIN_STEP, MAX_STEP * model.a3 * math.sqrt(model.N)
     s_c, n = expansion.onset_strain, expansion.mode
     system = _System(model, n)
     v = critical_mode(model, s_c, n)
@@ -309,7 +408,6 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
     def strain_at(a):  # the Landau branch: q'(s - s_c) a^2 + C4 a^4 stationary in a
         return s_c - 2.0 * expansion.quartic * a * a / expansion.quadratic_slope
 
-    found: list[BranchPoint] = []
     events: list[dict] = []
     for _ in range(4):  # the Landau guess is good at small amplitude: smaller if Newton fails
         try:
@@ -318,7 +416,7 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
                 s = strain_at(a)
                 guess = np.concatenate(((circular_state(model, s) + a * v).ravel(), [s]))
                 reference_x = guess[:-1].copy()
-                ys.append(_solve_point(system, guess, reference_x, None, None, 0.0, row, a))
+                ys.append(_solve_point(system, guess, reference_x, None, None, 0.0, row, a)[0])
             break
         except (ArithmeticError, np.linalg.LinAlgError):
             first /= 3.0
@@ -330,39 +428,32 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
     weights[-1] = STRAIN_WEIGHT
     stopped = f"{points} points"
     y_prev, y = ys
-    candidates = [y_prev, y]
+    found = [_point(system, y_prev, n, phase_field)]
+    candidates = [y]
     while True:
         for y_point in candidates:
-            x, s = y_point[:-1].reshape(-1, 2), float(y_point[-1])
-            values, vectors, phase_value = system.spectrum(y_point[:-1], s, phase_field)
-            floor = 1e-8 * max(1.0, float(np.max(np.abs(values))))
-            point = BranchPoint(
-                strain=s, amplitude=mode_amplitude(model, x, n),
-                energy=float(reference.energy(x, model, model.a2_at(s))
-                             - reference.energy(circular_state(model, s), model, model.a2_at(s))),
-                eigenvalues=tuple(float(e) for e in values),
-                modes=tuple(dominant_mode(model, w.reshape(-1, 2)) for w in vectors),
-                phase_eigenvalue=phase_value, stable=bool(values[0] > -floor), positions=x)
-            if found:
-                previous = found[-1]
-                before = sum(e < -floor for e in previous.eigenvalues)
-                now = sum(e < -floor for e in point.eigenvalues)
-                if now != before:  # the eigenvalue that crossed zero, by its place in the order
-                    crossed = point.modes[before] if now > before else previous.modes[now]
-                    events.append({"event": "secondary bifurcation", "strain": 0.5 * (s + previous.strain),
-                                   "amplitude": 0.5 * (point.amplitude + previous.amplitude),
-                                   "mode": crossed, "change": int(now - before)})
-                if len(found) >= 2 and (s - previous.strain) * (previous.strain - found[-2].strain) < 0:
-                    events.append({"event": "fold", "strain": previous.strain,
-                                   "amplitude": previous.amplitude})
+            point = _point(system, y_point, n, phase_field)
+            previous = found[-1]
+            before, now = _unstable_count(previous), _unstable_count(point)
+            if now != before:  # the eigenvalue that crossed zero, by its place in the order
+                crossed = point.modes[before] if now > before else previous.modes[now]
+                events.append({"event": "secondary bifurcation",
+                               "strain": 0.5 * (point.strain + previous.strain),
+                               "amplitude": 0.5 * (point.amplitude + previous.amplitude),
+                               "mode": crossed, "change": int(now - before)})
+            if len(found) >= 2 and (point.strain - previous.strain) * (previous.strain - found[-2].strain) < 0:
+                events.append({"event": "fold", "strain": previous.strain,
+                               "amplitude": previous.amplitude})
             found.append(point)
         candidates = []
         last = found[-1]
-        if broken(last.positions) is not None:
-            events.append({"event": "crossing", "strain": last.strain, "amplitude": last.amplitude})
-            stopped = "the chains cross"
+        met, why = contact_or_crossing(model, last.positions)
+        if met is not None:
+            events.append({"event": met, "strain": last.strain, "amplitude": last.amplitude,
+                           "gap": last.gap, "why": why})
+            stopped = f"{met}: {why}"
             break
-        if last.amplitude >= max_amplitude:
+        if max_amplitude is not None and last.amplitude >= max_amplitude:
             stopped = f"amplitude {max_amplitude:g} reached"
             break
         if max_strain is not None and last.strain >= max_strain:
@@ -372,24 +463,45 @@ def continue_branch(model: ModelParameters, expansion: LandauExpansion | None = 
             break
         secant = weights * (y - y_prev)
         tangent = secant / np.linalg.norm(secant)
-        # the step, then smaller ones (a fold), then larger ones: a branch point (an eigenvalue
-        # pair crossing zero) leaves the Jacobian singular nearby, and a longer step passes it
-        for length in step * np.array([1.0, 0.5, 0.25, 0.125, 2.0, 4.0]):
-            guess = y + length * tangent / weights
+        # Newton from the secant's predictor; a step Newton fails or lands far off the
+        # predictor from (a fold's turn, or a branch crossing this one) is halved
+        while True:
+            guess = y + step * tangent / weights
             try:
-                y_next = _solve_point(system, guess, reference_x, tangent, y, length)
+                y_next, iterations = _solve_point(system, guess, reference_x, tangent, y, step)
+                off = np.linalg.norm(weights * (y_next - guess)) / step
             except (ArithmeticError, np.linalg.LinAlgError):
-                continue
-            # far off the predictor, Newton has gone onto a branch that crosses this one
-            moved = weights * (y_next - y)
-            switched = np.linalg.norm(moved - length * tangent) > 0.5 * length
+                y_next, off = None, math.inf
+            if off <= OFF_PREDICTOR:
+                step = _adapted(step, iterations, longest)
+                break
+            if step / 2.0 < shortest:
+                break
+            step /= 2.0
+        if y_next is None:
+            # a contact term switching on (its stiffness jumps at its range) or the chains
+            # crossing just past the last point: the branch's end, met one step on
+            met, why = contact_or_crossing(model, guess[:-1].reshape(-1, 2))
+            if met is not None:
+                events.append({"event": met, "strain": last.strain, "amplitude": last.amplitude,
+                               "gap": last.gap, "why": f"{why}, one step on (Newton stops there)"})
+                stopped = f"{met}: {why}, one step on"
+            else:
+                stopped = f"Newton failed down to the step {step:.3g}"
             break
-        else:
-            stopped = "Newton failed at every step length"
-            break
-        if switched:
+        if off > OFF_PREDICTOR:  # at the shortest step: Newton has gone onto another branch
             events.append({"event": "branch switch", "strain": float(y_next[-1]),
                            "amplitude": mode_amplitude(model, y_next[:-1].reshape(-1, 2), n)})
         y_prev, y = y, y_next
         candidates = [y]
     return Branch(expansion=expansion, points=tuple(found), events=tuple(events), stopped=stopped)
+
+
+def _adapted(step: float, iterations: int, longest: float) -> float:
+    """The next step: longer after a quick Newton (at most :data:`FAST_NEWTON` iterations),
+    shorter after a slow one (at least :data:`SLOW_NEWTON`), at most ``longest``."""
+    if iterations <= FAST_NEWTON:
+        return min(GROWTH * step, longest)
+    if iterations >= SLOW_NEWTON:
+        return step / GROWTH
+    return step
