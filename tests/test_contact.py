@@ -56,3 +56,15 @@ def test_contact_needs_the_excluded_volume_and_its_range():
     assert excluded_volume_gap(model(wca), near) == pytest.approx(chain_gap(near))
     assert contact_or_crossing(model(wca), near)[0] == "contact"
     assert contact_or_crossing(model(wca), far) == (None, "")
+
+
+def test_the_gap_is_that_of_every_pair():
+    """The pruned search of chain_gap against every particle-segment pair, on random states."""
+    rng = np.random.default_rng(1)
+    for _ in range(100):
+        n = int(rng.integers(5, 40))
+        x = rng.normal(size=(2 * n, 2)) * rng.uniform(0.1, 3.0)
+        outer, inner = x[:n], x[n:]
+        every = min(segment_distances(p[:, None, :], c[None, :, :], np.roll(c, -1, axis=0)[None, :, :]).min()
+                    for p, c in ((inner, outer), (outer, inner)))
+        assert chain_gap(x) == pytest.approx(every, rel=1e-12)

@@ -23,6 +23,7 @@ chains meet.
 from __future__ import annotations
 
 import numpy as np
+import scipy.spatial.distance
 
 from mdwrinkle.detect.events import broken
 from mdwrinkle.model.terms.excluded_volume import WCA_CUTOFF
@@ -42,13 +43,21 @@ def segment_distances(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) 
 
 def chain_gap(positions: np.ndarray) -> float:
     """The smallest distance from a particle of one chain to a segment of the other
-    (``positions`` ``(2N, 2)``, outer chain first), over every pair."""
+    (``positions`` ``(2N, 2)``, outer chain first), over every pair.
+
+    The nearest point of a segment lies within half its length of one of its ends, so
+    a segment whose ends are both farther than the nearest particle of the other chain
+    plus that half length is passed over; the rest are measured exactly."""
     n = len(positions) // 2
     outer, inner = positions[:n], positions[n:]
     gaps = []
     for points, chain in ((inner, outer), (outer, inner)):
-        gaps.append(segment_distances(points[:, None, :], chain[None, :, :],
-                                      np.roll(chain, -1, axis=0)[None, :, :]).min())
+        ends = np.roll(chain, -1, axis=0)
+        distance = scipy.spatial.distance.cdist(points, chain)
+        half = 0.5 * np.linalg.norm(ends - chain, axis=1)
+        lower = np.minimum(distance, np.roll(distance, -1, axis=1)) - half[None, :]
+        i, j = np.nonzero(lower <= distance.min())
+        gaps.append(segment_distances(points[i], chain[j], ends[j]).min())
     return float(min(gaps))
 
 

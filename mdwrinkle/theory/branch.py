@@ -6,21 +6,29 @@ which passes the folds where the strain turns back.  The unknowns are the
 positions ``x`` (2N x 2) and the strain ``s``; the equations are the
 equilibrium of Eq. (sim) (the reference forces, ``[model.extra]`` terms
 included) and the arclength condition ``t . (y - y_prev) = step`` along the
-secant ``t`` of the last two points.  The branch is symmetric under the
+secant ``t`` of the last two points, ``y`` weighted as (positions,
+:data:`STRAIN_WEIGHT` strain): near the onset, where ``ds/da -> 0``, the step is
+one in amplitude.  The step adapts (:func:`_adapted`): longer after a Newton of
+at most :data:`FAST_NEWTON` iterations, shorter after a slow one, halved (down to
+the first step) when Newton fails or lands farther than :data:`OFF_PREDICTOR`
+steps from the predictor.  The branch is symmetric under the
 mirror through the rung of particle 0, so each point is solved by Newton's
 method in the subspace of mirror-symmetric displacements (which leaves out
 the rotation, the pattern's phase and every antisymmetric mode), with the
 x-translation pinned by a Lagrange multiplier and the analytic Hessian of
-:mod:`mdwrinkle.model.hessian` (its ``[model.extra]`` blocks included), dense:
-meant for N of a few hundred.  Where Newton lands far from the predictor,
-next to a secondary bifurcation, it has gone onto the branch that crosses
-there; the continuation follows it and records a ``branch switch``.
+:mod:`mdwrinkle.model.hessian` (its ``[model.extra]`` blocks included), sparse,
+the bordered system solved by a sparse LU.  Where Newton lands far from the
+predictor even at the shortest step, next to a secondary bifurcation, it has gone
+onto the branch that crosses there; the continuation follows it and records a
+``branch switch``.
 
 The branch starts from the weakly nonlinear prediction of
 :mod:`mdwrinkle.theory.bifurcation` (two points at small amplitude, on the
 side of ``s_c`` where the branch exists).  At every point the lowest
-eigenvalues of the Hessian (rigid motions projected out) say whether the
-equilibrium is stable (none negative); the pattern's *phase mode* (its
+eigenvalues of the Hessian (rigid motions projected out), every negative one
+among them, say whether the equilibrium is stable (none negative); they are
+computed in the Hessian's mirror-symmetric and antisymmetric blocks apart
+(dense, on one BLAS thread).  The pattern's *phase mode* (its
 sliding along the ring, the quadrature partner of the critical mode, a
 Goldstone mode of the continuum whose curvature the lattice makes tiny) is
 recognised by its overlap with that partner and reported apart.  Where the
@@ -28,8 +36,13 @@ count of the other negative eigenvalues changes, the branch meets a secondary
 bifurcation, and the eigenvector that
 crossed zero is named by its dominant mode of the outer chain's radial
 displacement (a long wave, period doubling ``n_c / 2``, or a localized
-pattern of many modes).  The continuation stops at a target strain, an
-amplitude, or where the chains cross (:func:`mdwrinkle.detect.events.broken`).
+pattern of many modes).  The continuation ends where the chains meet:
+**contact** (with ``[model.extra.excluded_volume]``, a particle entering the
+term's range) or **crossing** (the chains broken, or a rung inverted),
+:func:`mdwrinkle.detect.contact.contact_or_crossing`; a contact term's stiffness
+jumps at its range, so Newton may stop one step short of it, and the event is
+then read on the predictor.  It also stops at a target strain or amplitude, or
+after a number of points.
 """
 
 from __future__ import annotations
@@ -233,6 +246,7 @@ class _System:
         self.phase_probe = np.zeros((2 * n, 2))
         self.phase_probe[:n] = np.sin(mode * phi)[:, None] * radial
         self.rings = RingHessian(model)
+        self._counts = [EIGENVALUES, EIGENVALUES + 1]  # eigenpairs sought per mirror block
 
     def forces(self, x: np.ndarray, strain: float) -> np.ndarray:
         return reference.forces(x.reshape(-1, 2), self.model, self.model.a2_at(strain)).ravel()
@@ -262,15 +276,17 @@ class _System:
         rigid[2] = np.column_stack((-positions[:, 1], positions[:, 0]))  # the rotation z x r
         rigid = rigid.reshape(3, -1).T
         found_values, found_vectors = [], []
-        for basis, motions, extra in ((self.symmetric, rigid[:, :1], 0),
-                                      (self.antisymmetric, rigid[:, 1:], 1)):
+        for side, (basis, motions, extra) in enumerate(((self.symmetric, rigid[:, :1], 0),
+                                                        (self.antisymmetric, rigid[:, 1:], 1))):
             block = (basis.T @ hessian @ basis).toarray()
-            count = EIGENVALUES + extra
+            count = self._counts[side]  # as many as the last point needed
             while True:  # until the block's negative eigenvalues are all among those found
                 values, vectors = _lowest(block, basis.T @ motions, min(count, block.shape[0]))
-                if np.sum(values < 0.0) + EIGENVALUES + extra <= count or count >= block.shape[0]:
+                wanted = int(np.sum(values < 0.0)) + EIGENVALUES + extra
+                if wanted <= count or count >= block.shape[0]:
                     break
-                count *= 2
+                count = max(2 * count, wanted + 2)
+            self._counts[side] = max(EIGENVALUES + extra, wanted + 2)
             found_values.append(values)
             found_vectors.append((basis @ vectors).T)
         values = np.concatenate(found_values)
@@ -296,9 +312,18 @@ def _solve_point(system: _System, y_guess: np.ndarray, reference_x: np.ndarray,
     weights = np.ones(y.size)
     weights[-1] = STRAIN_WEIGHT
     basis = system.symmetric
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a diverging Newton
+        return _newton(system, y, reference_x, tangent, anchor, step, amplitude_row, amplitude,
+                       basis, size, weights)
+
+
+def _newton(system, y, reference_x, tangent, anchor, step, amplitude_row, amplitude, basis,
+            size, weights):
     for iteration in range(NEWTON_ITERATIONS + 1):
         x, s = y[:-1], float(y[-1])
         force = system.forces(x, s)
+        if not np.all(np.isfinite(force)):
+            break
         gauge_residual = system.gauge @ (basis.T @ (x - reference_x))
         if tangent is not None:
             extra = float(tangent @ (weights * (y - anchor))) - step
@@ -325,8 +350,8 @@ def _solve_point(system: _System, y_guess: np.ndarray, reference_x: np.ndarray,
         with warnings.catch_warnings():
             warnings.simplefilter("error", scipy.sparse.linalg.MatrixRankWarning)
             try:
-                solution = scipy.sparse.linalg.spsolve(matrix, rhs)
-            except scipy.sparse.linalg.MatrixRankWarning as error:
+                solution = scipy.sparse.linalg.splu(matrix, permc_spec="MMD_AT_PLUS_A").solve(rhs)
+            except (scipy.sparse.linalg.MatrixRankWarning, RuntimeError) as error:
                 raise np.linalg.LinAlgError("singular Newton matrix") from error
         d = block.shape[0]
         y = y + np.concatenate((basis @ solution[:d], [solution[d]]))
