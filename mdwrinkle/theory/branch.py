@@ -461,10 +461,15 @@ def _continue(model, expansion, max_strain, max_amplitude, points, first_amplitu
             previous = found[-1]
             before, now = _unstable_count(previous), _unstable_count(point)
             if now != before:  # the eigenvalue that crossed zero, by its place in the order
-                crossed = point.modes[before] if now > before else previous.modes[now]
+                place = min(before, now)
+                crossed = point.modes[place] if now > before else previous.modes[place]
+                # where it crossed: linear in the arclength between the two points
+                old_value, new_value = previous.eigenvalues[place], point.eigenvalues[place]
+                t = old_value / (old_value - new_value) if old_value != new_value else 0.5
+                t = min(max(t, 0.0), 1.0)
                 events.append({"event": "secondary bifurcation",
-                               "strain": 0.5 * (point.strain + previous.strain),
-                               "amplitude": 0.5 * (point.amplitude + previous.amplitude),
+                               "strain": previous.strain + t * (point.strain - previous.strain),
+                               "amplitude": previous.amplitude + t * (point.amplitude - previous.amplitude),
                                "mode": crossed, "change": int(now - before)})
             if len(found) >= 2 and (point.strain - previous.strain) * (previous.strain - found[-2].strain) < 0:
                 events.append({"event": "fold", "strain": previous.strain,
