@@ -308,6 +308,10 @@ def _solve_point(system: _System, y_guess: np.ndarray, reference_x: np.ndarray,
     condition; else the amplitude condition ``amplitude_row . (x - x_circle) = amplitude``.
     Returns the solution and the number of Newton iterations it took."""
     y = y_guess.copy()
+    # onto the mirror-symmetric states: Newton moves only in them, and an antisymmetric
+    # round-off carried from point to point by the predictor would grow into a residual
+    # force it cannot remove
+    y[:-1] = system.symmetric @ (system.symmetric.T @ y[:-1])
     size = y.size - 1
     weights = np.ones(y.size)
     weights[-1] = STRAIN_WEIGHT
@@ -495,23 +499,27 @@ def _continue(model, expansion, max_strain, max_amplitude, points, first_amplitu
         tangent = secant / np.linalg.norm(secant)
         # Newton from the secant's predictor; a step Newton fails or lands far off the
         # predictor from (a fold's turn, or a branch crossing this one) is halved
+        first_try = step
         while True:
-            guess = y + step * tangent / weights
-            try:
-                y_next, iterations = _solve_point(system, guess, reference_x, tangent, y, step)
-                off = np.linalg.norm(weights * (y_next - guess)) / step
-            except (ArithmeticError, np.linalg.LinAlgError):
-                y_next, off = None, math.inf
+            y_next, off, iterations, guess = _step(system, y, tangent, weights, reference_x, step)
             if off <= OFF_PREDICTOR:
                 step = _adapted(step, iterations, longest)
                 break
             if step / 2.0 < shortest:
                 break
             step /= 2.0
+        met, why = (None, "") if y_next is not None else contact_or_crossing(model, guess[:-1].reshape(-1, 2))
+        if y_next is None and met is None:
+            # a singular point (a branch point) where Newton fails at every shorter step:
+            # longer steps pass it
+            for length in (2.0 * first_try, 4.0 * first_try):
+                y_next, off, iterations, _ = _step(system, y, tangent, weights, reference_x, length)
+                if y_next is not None:
+                    step = length
+                    break
         if y_next is None:
             # a contact term switching on (its stiffness jumps at its range) or the chains
             # crossing just past the last point: the branch's end, met one step on
-            met, why = contact_or_crossing(model, guess[:-1].reshape(-1, 2))
             if met is not None:
                 events.append({"event": met, "strain": last.strain, "amplitude": last.amplitude,
                                "gap": last.gap, "why": f"{why}, one step on (Newton stops there)"})
@@ -525,6 +533,18 @@ def _continue(model, expansion, max_strain, max_amplitude, points, first_amplitu
         y_prev, y = y, y_next
         candidates = [y]
     return Branch(expansion=expansion, points=tuple(found), events=tuple(events), stopped=stopped)
+
+
+def _step(system: _System, y: np.ndarray, tangent: np.ndarray, weights: np.ndarray,
+          reference_x: np.ndarray, length: float):
+    """One predictor-corrector step of ``length`` along ``tangent`` from ``y``:
+    ``(y_next or None, distance from the predictor in steps, Newton's iterations, predictor)``."""
+    guess = y + length * tangent / weights
+    try:
+        y_next, iterations = _solve_point(system, guess, reference_x, tangent, y, length)
+    except (ArithmeticError, np.linalg.LinAlgError):
+        return None, math.inf, 0, guess
+    return y_next, float(np.linalg.norm(weights * (y_next - guess))) / length, iterations, guess
 
 
 def _adapted(step: float, iterations: int, longest: float) -> float:
