@@ -28,6 +28,7 @@ import openmm
 from openmm import unit
 
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.util import stop_flag
 from mdwrinkle.model.terms.registry import term_names, terms_of
 from mdwrinkle.model.geometry import to_xyz
 from mdwrinkle.config.schema import ModelParameters
@@ -143,6 +144,17 @@ def build_system(model: ModelParameters, a2: float | None = None) -> BuiltForces
     return BuiltForces(system=system, forces=forces, model=model)
 
 
+class StopOnSignal(openmm.MinimizationReporter):
+    """Ends OpenMM's L-BFGS after the iteration in which a signal raised the stop flag
+    (:mod:`mdwrinkle.util.stop_flag`); one look at a flag per iteration."""
+
+    def report(self, iteration, x, grad, args):  # noqa: D102 - OpenMM's interface
+        return stop_flag.requested()
+
+
+_STOP_ON_SIGNAL = StopOnSignal()
+
+
 class OpenMMRings:
     """An OpenMM ``Context`` on the rings, in the plane, in the paper's units.
 
@@ -250,5 +262,9 @@ class OpenMMRings:
         ``tolerance`` is the RMS force (kJ/mol/nm, i.e. the paper's units) at
         which OpenMM stops; it ignores line-search failure, so check
         :meth:`forces` afterwards.
+
+        A signal stops it between two iterations (:class:`StopOnSignal`); then
+        :class:`~mdwrinkle.util.stop_flag.StopRequested` is raised.
         """
-        openmm.LocalEnergyMinimizer.minimize(self.context, tolerance, max_iterations)
+        openmm.LocalEnergyMinimizer.minimize(self.context, tolerance, max_iterations, _STOP_ON_SIGNAL)
+        stop_flag.check()

@@ -66,6 +66,7 @@ from mdwrinkle.protocols.registry import get_protocol, make_stepper
 from mdwrinkle.protocols.stepper import StepReport
 from mdwrinkle.runner.summary import PATTERN_EVENTS, EventBrief, RunSummary
 from mdwrinkle.runner.openmm_reporters import ReporterList
+from mdwrinkle.util import stop_flag
 
 #: Relative slack of the step count: ``max_strain / delta`` computed in floating
 #: point may fall just below the integer it should be.
@@ -430,6 +431,16 @@ class ShrinkRun:
                     self.finish(time.perf_counter() - started)
                     raise Interrupted(stop.signum, f"{stop.name} at step {self.step}: checkpoint "
                                                    "written; rerun the same command to resume")
+        except stop_flag.StopRequested:
+            # a signal during a long step (mdwrinkle.util.stop_flag): the stepper still holds
+            # the last completed step (its engine a whole number of time steps past it)
+            self.step -= 1
+            self.write_checkpoint()
+            self.finish(time.perf_counter() - started)
+            signum = signal.SIGTERM if stop.signum is None else stop.signum
+            raise Interrupted(signum, f"{GracefulStop.SIGNALS[signum]} at step {self.step}, during "
+                                      f"step {self.step + 1}: checkpoint written; rerun the same "
+                                      "command to resume") from None
         except MdwrinkleError as exc:
             self.finished, self.status, self.message = True, "failed", str(exc)
             self.write_checkpoint()
@@ -550,6 +561,8 @@ class ShrinkRunView:
 class GracefulStop:
     """SIGINT and SIGTERM during a run's loop: the first one stops the run at the end
     of the step under way (a checkpoint, then :class:`~mdwrinkle.errors.Interrupted`),
+    or, where that step is a long engine call, within about a second by leaving it
+    (:mod:`mdwrinkle.util.stop_flag`: the checkpoint is then of the step before);
     a second one at once.
 
     Installed only in the main thread and not over a signal that is ignored (a
@@ -578,11 +591,13 @@ class GracefulStop:
             raise Interrupted(signum, f"{self.SIGNALS[signum]} again: stopped at once; the last "
                                       "checkpoint stands, rerun the same command to resume")
         self.signum = signum
+        stop_flag.request_stop()
 
     def restore(self) -> None:
         for signum, handler in self.previous.items():
             signal.signal(signum, handler)
         self.previous = {}
+        stop_flag.clear()
 
 
 def run_shrink(system: SystemParameters, folder: str | Path, **options) -> dict[str, Any]:

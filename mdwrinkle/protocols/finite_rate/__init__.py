@@ -39,10 +39,14 @@ class FiniteRate(Protocol):
     divergence_advice = "a smaller protocol.dt or noise.temperature"
 
     def check_before_work(self, system) -> None:
-        """An explicit step above its stability limit, or a run of too many time steps."""
+        """An explicit step above its stability limit, a run of too many time steps, or a
+        time step the run cannot make work (too many steps per look; an implicit step
+        that fails at the start: :func:`.integrators.check_time_step_before_work`)."""
         from mdwrinkle.protocols.finite_rate.explicit_stepper import requested_time_step
+        from mdwrinkle.protocols.finite_rate.implicit_stepper import MAX_HALVINGS
+        from mdwrinkle.protocols.finite_rate.integrators import check_time_step_before_work
 
-        requested_time_step(system)
+        check_time_step_before_work(system, requested_time_step(system), MAX_HALVINGS)
 
     def warnings(self, system) -> list[str]:
         p, noise = system.protocol, system.noise

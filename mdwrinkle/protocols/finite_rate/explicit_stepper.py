@@ -52,6 +52,7 @@ points one after the other).
 from __future__ import annotations
 
 import math
+import time
 from abc import abstractmethod
 from typing import Any
 
@@ -64,6 +65,7 @@ from mdwrinkle.model.openmm_system import A2_PARAMETER
 from mdwrinkle.config.schema import INT32_MAX, MAX_STEPS, ModelParameters, SystemParameters
 from mdwrinkle.theory.stability import mode_eigenvalues
 from mdwrinkle.protocols.stepper import StepReport, Stepper, residuals
+from mdwrinkle.util import stop_flag
 
 #: Fraction of the explicit-Euler stability limit ``2 / lambda_max`` that the
 #: automatic time step uses (1/2: ``dt = 1 / lambda_max``).
@@ -136,6 +138,22 @@ def requested_time_step(system: SystemParameters, lambda_max: float | None = Non
             f"{wanted:.4g} ({per_delta:.3g} per delta); accepted: rate >= {lowest:.3g} (at most "
             f"{INT32_MAX} time steps per delta and {MAX_STEPS} in all), or a larger protocol.delta")
     return wanted
+
+
+#: Time steps of the first ``integrator.step`` call of a run (:meth:`FiniteRateStepper.take_steps`).
+FIRST_CHUNK = 256
+
+
+def next_chunk(count: int, seconds: float, chunk: int) -> int:
+    """The steps of the next ``integrator.step`` call after ``count`` steps took ``seconds``:
+    aimed at :data:`~mdwrinkle.util.stop_flag.CHUNK_SECONDS`, at most doubling at a time (a
+    short call, the tail of a look, says little), at least one, at most ``2^31 - 1``."""
+    if seconds <= 0.0 or count <= 0:
+        return min(INT32_MAX, 2 * chunk) if count >= chunk else chunk
+    aimed = int(count * stop_flag.CHUNK_SECONDS / seconds)
+    if count < chunk:  # a tail: only shrink on its evidence
+        return max(1, min(chunk, aimed))
+    return max(1, min(INT32_MAX, 2 * chunk, aimed))
 
 
 #: A look lands on an engine step when their strains agree within this fraction
@@ -327,6 +345,9 @@ class FiniteRateStepper(OverdampedStepper):
         plane = [openmm.Vec3(1.0, 1.0, 0.0)] * (2 * system.model.N)
         self.integrator.setPerDofVariableByName("plane", plane)
         self._failed = self._positions
+        #: Time steps of one ``integrator.step`` call (:meth:`take_steps`), adapted so that a
+        #: call lasts about :data:`~mdwrinkle.util.stop_flag.CHUNK_SECONDS`.
+        self.chunk = FIRST_CHUNK
 
     @property
     def step(self) -> float:
@@ -337,8 +358,17 @@ class FiniteRateStepper(OverdampedStepper):
         return self.rate_dt * self.step
 
     def take_steps(self, n: int) -> None:
-        if n > 0:
-            self.integrator.step(n)
+        """``n`` time steps in calls of :attr:`chunk` steps, looking at the stop flag between
+        two (:mod:`mdwrinkle.util.stop_flag`: a signal is honoured within about
+        ``CHUNK_SECONDS``); the trajectory is the same however the steps are split."""
+        while n > 0:
+            count = min(n, self.chunk)
+            started = time.perf_counter()
+            self.integrator.step(count)
+            n -= count
+            self.chunk = next_chunk(count, time.perf_counter() - started, self.chunk)
+            if n > 0:
+                stop_flag.check()
 
     def engine_state(self) -> tuple[float, np.ndarray, np.ndarray]:
         positions, forces = self.rings.positions_and_forces()

@@ -55,6 +55,7 @@ import numpy as np
 import scipy.linalg
 
 from mdwrinkle.errors import ParameterError, RunFailure
+from mdwrinkle.util import stop_flag
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.model.hessian import RingHessian, hessian  # noqa: F401 (the Hessian of the steps; old path)
 
@@ -119,6 +120,70 @@ def automatic_time_step(model: ModelParameters, rate: float, max_strain: float,
     sigma = -float(np.nanmin(dispersion(model, max_strain)))
     limit = MAX_STRAIN_PER_STEP / rate
     return min(limit, accuracy / sigma) if sigma > 0 else limit
+
+
+#: The most time steps between two looks of a run (``protocol.delta / (rate dt)``) that a
+#: run accepts before work: the default explicit run takes about 1e3, its implicit run
+#: about 10; at 1e7 a look already lasts minutes (a signal is still honoured within a
+#: second: :mod:`mdwrinkle.util.stop_flag`).
+MAX_STEPS_PER_LOOK = 10**7
+
+
+def start_factorizes(model: ModelParameters, positions: np.ndarray, dt: float) -> bool:
+    """Whether ``I + dt H`` is positive definite at ``positions`` and zero strain (the first
+    factorization of a run, :meth:`LinearlyImplicitStepper._factorize`)."""
+    band = RingHessian(model).banded(np.asarray(positions, dtype=float), model.a2_0, dt)
+    try:
+        scipy.linalg.cholesky_banded(band, lower=False, check_finite=False)
+    except (np.linalg.LinAlgError, ValueError):
+        return False
+    return True
+
+
+def check_time_step_before_work(system, dt: float, halvings: int = 0) -> None:
+    """Refuse, before work, a finite-rate time step ``dt`` that the run cannot make work
+    (issue 29 item 4); :func:`automatic_time_step` itself is not changed.
+
+    * any scheme: more than :data:`MAX_STEPS_PER_LOOK` time steps per look (an explicit
+      run of very stiff springs: ``model.V1 = 1e8`` gives dt = 1.25e-9, 2e9 steps a look);
+    * ``protocol.scheme = "implicit"``: ``I + dt H`` not positive definite at the run's
+      start (the stress-free circle plus its noise, zero strain) for ``dt`` and for each
+      of its ``halvings`` halvings (the stepper's own remedy), so that the run would fail
+      at step 1 (``model.V1 = 3e7``): the message names the largest ``dt / 2^k`` that works.
+
+    Raises
+    ------
+    ParameterError
+        Naming the key to change and the accepted range.
+    """
+    from mdwrinkle.model.geometry import initial_positions, seeded_noise
+
+    p, model = system.protocol, system.model
+    per_look = p.delta / (p.rate * dt)
+    if per_look > MAX_STEPS_PER_LOOK:
+        largest_delta = MAX_STEPS_PER_LOOK * p.rate * dt
+        raise ParameterError(
+            f"protocol.delta: got {p.delta!r}, for which each look takes {per_look:.3g} time steps "
+            f"of dt = {dt:.4g} (scheme {p.scheme!r}, rate {p.rate:g}); accepted: at most "
+            f"{MAX_STEPS_PER_LOOK:.0e} time steps per look: protocol.delta <= {largest_delta:.3g}, "
+            f"a larger protocol.rate, or protocol.scheme = 'implicit' (a step set by the growth "
+            "rates, not by the stiffest spring)")
+    if p.scheme not in ("implicit", "auto"):
+        return
+    start = initial_positions(model) + seeded_noise(2 * model.N, system.noise.amplitude,
+                                                    system.noise.seed, draw=0)
+    if any(start_factorizes(model, start, dt / 2 ** k) for k in range(halvings + 1)):
+        return
+    stable = next((dt / 2 ** k for k in range(halvings + 1, 64)
+                   if start_factorizes(model, start, dt / 2 ** k)), None)
+    key = "protocol.dt" if p.dt > 0 else "protocol.dt (0: automatic)"
+    accepted = ("no dt down to dt / 2^63 works: softer springs or a smaller noise.amplitude"
+                if stable is None else f"protocol.dt <= {stable:.3g} (set it), or softer springs")
+    raise ParameterError(
+        f"{key}: the implicit step dt = {dt:.4g} (and its {halvings} halvings) cannot be made "
+        f"stable for this system: I + dt H is not positive definite at the run's start "
+        f"(model.V1 = {model.V1:g}, V2 = {model.V2:g}, V3 = {model.V3:g}, noise.amplitude = "
+        f"{system.noise.amplitude:g}), so the run would fail at step 1; accepted: {accepted}")
 
 
 # ------------------------------------------------------------ the stepper
@@ -333,6 +398,7 @@ class LinearlyImplicitStepper:
 
     def _advance(self, n_steps: int, model: ModelParameters, order: np.ndarray, shape) -> None:
         for _ in range(n_steps):
+            stop_flag.check()  # a signal leaves between two whole steps (mdwrinkle.util.stop_flag)
             x, k = self._x, self._step
             if self._factor is None or k - self._factor_step >= self.jacobian_every:
                 self._factorize(x, k)
@@ -375,6 +441,7 @@ class ExplicitEulerStepper(LinearlyImplicitStepper):
             raise ParameterError(f"n_steps: got {n_steps!r}; accepted: an integer >= 0")
         shape = self._x.shape
         for _ in range(int(n_steps)):
+            stop_flag.check()
             x = self._x + self.dt * self.forces()
             self._x = x + self._noise * self._rng.standard_normal(shape)
             self._step, self._forces = self._step + 1, None

@@ -44,6 +44,8 @@ from typing import Callable
 
 import numpy as np
 
+from mdwrinkle.util import stop_flag
+
 #: frprmn: guards the relative energy rule against F ~ 0.
 EPS = 1e-10
 #: frprmn: the book's iteration limit (it calls nrerror past it).
@@ -363,6 +365,7 @@ def frprmn(p: np.ndarray, func: Callable[[np.ndarray], float],
     xi = g.copy()
     fret = fp
     for its in range(1, itmax + 1):
+        stop_flag.check()  # a signal leaves between two iterations (mdwrinkle.util.stop_flag)
         p, xi, fret = linmin(p, xi, line_of, derivative)
         if within_ftol(fret, fp, ftol):
             return FrprmnResult(p, fret, its, True)

@@ -61,6 +61,7 @@ import numpy as np
 import scipy.linalg
 
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.util import stop_flag
 from mdwrinkle.model.hessian import RingHessian
 from mdwrinkle.config.schema import ModelParameters
 
@@ -253,6 +254,7 @@ class NewtonMinimizer:
         fresh = False  # band is the Hessian at x
         factor, lagged = None, False  # lagged: factor is of an earlier state's Hessian
         while iterations < self.max_iterations and np.isfinite(rms):
+            stop_flag.check()  # a signal leaves between two iterations (mdwrinkle.util.stop_flag)
             if rms <= tolerance or factor is None:
                 if not fresh:  # the Hessian at the current state
                     band = rings.banded(x, a2, 1.0)

@@ -56,6 +56,7 @@ import numpy as np
 
 from mdwrinkle.model.engine import Engine, OpenMMEngine
 from mdwrinkle.errors import ParameterError, RunFailure
+from mdwrinkle.util import stop_flag
 from mdwrinkle.protocols.quasistatic.newton import NewtonMinimizer
 from mdwrinkle.model.openmm_system import OpenMMRings
 from mdwrinkle.config.schema import ModelParameters
@@ -313,6 +314,7 @@ class QuasiStaticRelaxer:
             return energy, -forces.ravel()
 
         def stop_at_tolerance(intermediate_result):
+            stop_flag.check()  # a signal leaves between two iterations
             forces = last.pop(intermediate_result.x.tobytes(), None)
             last.clear()
             if forces is not None and residuals(forces)[0] <= self.tolerance:
@@ -358,7 +360,13 @@ class QuasiStaticRelaxer:
                     break
         else:
             extrapolated += kick
-        relaxed, rms, fmax, calls, iterations = self._minimize(extrapolated) if result is None else result
+        try:
+            relaxed, rms, fmax, calls, iterations = (self._minimize(extrapolated) if result is None
+                                                     else result)
+        except stop_flag.StopRequested:  # a signal: the state stays the last relaxed one
+            self.engine.set_a2(a2_before)
+            self._context_stale = True
+            raise
         if not np.isfinite(rms):
             self.failed = relaxed
             raise RunFailure(f"a2 = {a2:.10g}: the energy or forces became NaN")
