@@ -30,8 +30,19 @@ releases it when its holder dies, however it dies), and the file names the
 holder's PID and host.  A second sweep that finds the lock held does not touch
 the point: its row has status ``locked`` and names the holder.
 
-No orphan workers.  Each local worker process (:func:`local_pool`) ignores
-Ctrl-C (the parent handles it and kills the workers) and dies with its parent:
+Signals.  Each local worker process (:func:`local_pool`) ignores Ctrl-C (the
+whole foreground group gets it; the parent handles it).  On Ctrl-C or SIGTERM
+the parent forwards SIGTERM to its workers (:func:`stop_pool`): each running
+point writes its checkpoint within about a second (as a single ``mdwrinkle
+run`` does), its row says ``interrupted``, no new point starts, and a rerun of
+the sweep resumes every point; a worker that has not ended after
+:data:`STOP_GRACE_S` is killed, and a second signal kills them at once.
+
+Overlapping sweeps.  A point that another sweep was running (``locked``) is
+looked at again before the final table is written: if that sweep has finished
+it meanwhile, its row is the finished run (``reused``), not ``locked``.
+
+No orphan workers.  Each local worker process dies with its parent:
 on Linux ``prctl(PR_SET_PDEATHSIG, SIGKILL)``, elsewhere too a watchdog thread
 that polls ``os.getppid()`` (:func:`worker_initializer`).  So a sweep killed
 with SIGKILL leaves no process behind, and a restart finds no live writer.
@@ -64,7 +75,8 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from mdwrinkle.util.atomic_files import atomic_path, write_json
 from mdwrinkle.config.overrides import apply_overrides, format_value, parse_value, point_name
-from mdwrinkle.errors import FolderLocked, MdwrinkleError, ParameterError, RunFailure
+from mdwrinkle.errors import FolderLocked, Interrupted, MdwrinkleError, ParameterError, RunFailure
+from mdwrinkle.util import stop_flag
 from mdwrinkle.util.folder_lock import folder_lock, lock_holder as folder_lock_holder
 from mdwrinkle.runner.folder import SUMMARY_FILE
 from mdwrinkle.runner.summary import RunSummary
@@ -90,6 +102,16 @@ LOCKED = "locked"
 
 #: Seconds between two looks of a worker's watchdog at its parent.
 WATCHDOG_INTERVAL = 0.25
+
+#: Status of a point whose worker was stopped by a signal (its checkpoint written).
+INTERRUPTED = "interrupted"
+
+#: Seconds the parent waits for its workers to checkpoint after forwarding a signal.
+STOP_GRACE_S = 30.0
+
+#: Whether this process is a sweep's worker (:func:`worker_initializer`), and whether a
+#: signal has asked it to stop (then it starts no further point).
+_WORKER = {"in_worker": False, "stopping": False}
 
 #: ``PR_SET_PDEATHSIG`` of ``<linux/prctl.h>``.
 PR_SET_PDEATHSIG = 1
@@ -184,6 +206,30 @@ def run_point(system_dict: dict, folder: str, options: dict | None = None) -> di
     """
     system = system_from_dict(system_dict)
     folder_path = Path(folder)
+    if _WORKER["stopping"]:  # a signal came: start nothing more
+        return _interrupted_row(folder_path, "stopped by a signal before it started")
+    try:
+        return _run_point(system, folder_path, options)
+    except Interrupted as exc:
+        if not _WORKER["in_worker"]:
+            raise  # a serial sweep: the command stops (one line, 130/143)
+        _WORKER["stopping"] = True
+        return _interrupted_row(folder_path, str(exc))
+
+
+def _interrupted_row(folder_path: Path, message: str) -> dict[str, Any]:
+    row = {c: None for c in COLUMNS}
+    if (folder_path / SUMMARY_FILE).exists():
+        try:
+            row.update(summary_row(RunSummary.read(folder_path)))
+        except MdwrinkleError:
+            pass
+    row.update(status=INTERRUPTED, finished=False, message=message, reused=False,
+               folder=str(folder_path))
+    return row
+
+
+def _run_point(system: SystemParameters, folder_path: Path, options: dict | None) -> dict[str, Any]:
     done = finished_summary(folder_path, system)
     if done is not None:
         previous = _read_point_file(folder_path)
@@ -312,6 +358,8 @@ def worker_initializer(parent_pid: int) -> None:
       gone (re-parenting changes it).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _worker_terminated)
+    _WORKER["in_worker"] = True
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -322,6 +370,13 @@ def worker_initializer(parent_pid: int) -> None:
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True,
                      name="mdwrinkle-parent-watchdog").start()
+
+
+def _worker_terminated(signum, frame) -> None:
+    """A worker's SIGTERM outside a run's loop (that loop has its own handler): no new
+    point starts, and a run being built stops at its first step."""
+    _WORKER["stopping"] = True
+    stop_flag.request_stop()
 
 
 def _watch_parent(parent_pid: int) -> None:
@@ -349,6 +404,33 @@ def kill_pool(pool: ProcessPoolExecutor) -> None:
             process.kill()
     for process in processes:
         process.join(timeout=5)
+
+
+def stop_pool(pool: ProcessPoolExecutor, futures: Mapping[Any, int],
+              record: Callable[[int, dict], None], grace: float = STOP_GRACE_S) -> None:
+    """After a signal: cancel what has not started, forward SIGTERM to every worker, record
+    the rows of the points they were running (each checkpoints, status ``interrupted``) and
+    kill a worker that has not ended after ``grace`` seconds; a second signal kills at once."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    try:
+        for process in processes:
+            if process.is_alive():
+                try:
+                    os.kill(process.pid, signal.SIGTERM)
+                except (ProcessLookupError, PermissionError):
+                    pass
+        deadline = time.monotonic() + grace
+        for future, index in futures.items():
+            if future.cancelled():
+                continue
+            try:
+                row = future.result(timeout=max(0.0, deadline - time.monotonic()))
+            except Exception:  # noqa: BLE001 - a worker killed or hung: its checkpoint stands
+                continue
+            record(index, row)
+    finally:
+        kill_pool(pool)
 
 
 def check_out_folder(out: str | Path) -> Path:
@@ -469,13 +551,31 @@ def run_sweep(
                     "a worker process of the sweep died (killed, or out of memory); finished "
                     f"points are kept in {out}: rerun the sweep to go on"
                 ) from None
-            except BaseException:  # Ctrl-C, or an error: no worker may go on
+            except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the workers checkpoint, then stop
+                stop_pool(pool, futures, record)
+                _write_final(out, base, keys, rows, prepared)
+                raise
+            except BaseException:  # an error: no worker may go on
                 kill_pool(pool)
                 raise
             pool.shutdown(wait=True)
 
+    _write_final(out, base, keys, rows, prepared)
+    return [row for row in rows if row is not None]
+
+
+def _write_final(out: Path, base: SystemParameters, keys: list[str], rows: list[dict | None],
+                 prepared: list) -> None:
+    """``sweep.json`` and ``sweep.csv`` at the end of a sweep; a point found ``locked`` that
+    the other sweep has finished meanwhile is its finished run (``reused``)."""
+    for index, row in enumerate(rows):
+        if row is not None and row.get("status") == LOCKED:
+            done = finished_summary(row["folder"], prepared[index][1])
+            if done is not None:
+                previous = _read_point_file(Path(row["folder"]))
+                rows[index] = {**row, **summary_row(done), "wall_seconds": previous.get("wall_seconds"),
+                               "reused": True}
     with atomic_path(out / "sweep.json") as tmp:
         tmp.write_text(json.dumps({"base": base.to_dict(), "keys": keys, "rows": rows}, indent=1,
                                   default=str))
     write_table(out / "sweep.csv", keys, rows)
-    return [row for row in rows if row is not None]

@@ -382,15 +382,24 @@ class ShrinkRun:
         if self.progress:
             reporters.append(ProgressReporter(self.n_steps, self.step))
         due = {id(r): r.next_report(self.step) for r in reporters}  # asked before any report
+        stop = GracefulStop()
         if self.started_fresh and self.step == 0 and self.observables.rows == 0:
-            self.stepper.settle()
+            try:
+                self.stepper.settle()
+            except stop_flag.StopRequested:  # nothing done yet: no checkpoint, a rerun starts afresh
+                stop.restore()
+                signum = signal.SIGTERM if stop.signum is None else stop.signum
+                raise Interrupted(signum, f"{GracefulStop.SIGNALS[signum]} before step 1: nothing "
+                                          "to keep; rerun the same command to start again") from None
+            except BaseException:
+                stop.restore()
+                raise
             for reporter in reporters:
                 if reporter.on_events:
                     reporter.report(view, None)
         last = self.n_steps if max_steps is None else min(self.n_steps, self.step + max_steps)
         p = self.system.protocol
         checkpoint_due = next_multiple(self.step, p.checkpoint_every)
-        stop = GracefulStop()
         try:
             while not self.finished and self.step < last:
                 self.step += 1
