@@ -28,8 +28,10 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from mdwrinkle.errors import ParameterError  # noqa: E402
 from mdwrinkle.runner.summary import RunSummary  # noqa: E402
+from mdwrinkle.runner.untrusted import (  # noqa: E402
+    checked_npz, read_array, read_dcd_frames, read_observables_checked as read_observables)
 from mdwrinkle.model.geometry import split_chains  # noqa: E402
-from mdwrinkle.runner.files import atomic_path, dcd_file, read_observables  # noqa: E402
+from mdwrinkle.runner.files import atomic_path  # noqa: E402
 from mdwrinkle.runner.folder import (  # noqa: E402
     FINAL_STATE_FILE, OBSERVABLES_FILE, PLOTS, SPECTRA_FILE, SUMMARY_FILE, TRAJECTORY_FILE,
     TRAJECTORY_STRAIN_FILE)
@@ -92,8 +94,7 @@ def read_frames(folder: str | Path) -> np.ndarray:
     path = Path(folder) / TRAJECTORY_FILE
     if not path.is_file():
         return np.zeros((0, 0, 2))
-    with dcd_file(path, "r") as handle:
-        xyz = handle.read()[0]
+    xyz = read_dcd_frames(path)  # a damaged file: one line
     return xyz[:, :, :2].astype(float) / 10.0  # float32 Angstrom -> nm
 
 
@@ -122,7 +123,7 @@ def frame_strains(folder: str | Path, n_frames: int | None = None) -> np.ndarray
         n_frames = len(read_frames(folder))
     stored = folder / FRAME_STRAIN_FILE
     if stored.is_file():
-        strains = np.load(stored)
+        strains = read_array(stored)
         return strains if len(strains) == n_frames else np.full(n_frames, np.nan)
     summary = read_summary(folder)
     unknown = np.full(n_frames, np.nan)
@@ -195,7 +196,7 @@ def plot_spectrogram_of(folder: str | Path, out: str | Path | None = None) -> Fi
     titled with the model and the protocol (its rate or step)."""
     folder = Path(folder)
     summary = read_summary(folder)
-    with np.load(folder / SPECTRA_FILE) as data:
+    with checked_npz(folder / SPECTRA_FILE) as data:
         strain, mode, power = data["strain"], data["mode"], data["outer"]
     spectrogram = spectrogram_array(strain, mode, power)
     note = [f"powers below {spectrogram.floor:.1e} clipped"] if np.any(power[:, mode >= 2] <= 0) else []
@@ -214,7 +215,7 @@ def frame_spectra(folder: Path, strains: np.ndarray) -> FrameSpectra | None:
     """The spectrum (``spectra.npz`` row nearest in strain) beside each animation frame."""
     if not (folder / SPECTRA_FILE).is_file() or not np.all(np.isfinite(strains)):
         return None
-    with np.load(folder / SPECTRA_FILE) as data:
+    with checked_npz(folder / SPECTRA_FILE) as data:
         spectrogram = spectrogram_array(data["strain"], data["mode"], data["outer"])
     if len(spectrogram.strain) == 0:
         return None
@@ -257,7 +258,7 @@ def plot_animation(folder: Path, out: Path, cap: int = MAX_FRAMES, on_frame=None
 def ring_panels(folder: Path) -> list[tuple[str, np.ndarray]]:
     """(title, positions) of each event in order and of the final state; the final state
     is not a panel of its own where it is the last event's state (a run that stopped there)."""
-    with np.load(folder / FINAL_STATE_FILE) as data:
+    with checked_npz(folder / FINAL_STATE_FILE) as data:
         panels = [(f"{name.replace('_', ' ')} (s = {event['strain']:.4f})", data[f"{name}_positions"])
                   for name, event in read_events(folder).items() if f"{name}_positions" in data.files]
         final = data["positions"]
@@ -302,7 +303,7 @@ def plot_spectra(folder: str | Path, out: str | Path | None = None) -> Figure:
     folder = Path(folder)
     summary = read_summary(folder)
     events = {k: v for k, v in read_events(folder).items() if "mode" in v}
-    with np.load(folder / SPECTRA_FILE) as data:
+    with checked_npz(folder / SPECTRA_FILE) as data:
         strain, power, modes = data["strain"], data["outer"], data["mode"]
     threshold = onset_threshold(summary)
     panels = max(1, len(events))

@@ -121,13 +121,15 @@ class RunFolder:
 
     def saved_parameters(self) -> dict[str, dict[str, Any]]:
         """The parameters of the run in the folder (:data:`PARAMETERS_FILE`)."""
-        try:
-            data = json.loads(self.parameters_path.read_text())
-        except FileNotFoundError:
+        from mdwrinkle.runner.untrusted import read_json
+
+        if not self.parameters_path.exists():
             raise ParameterError(f"{self.parameters_path}: missing next to a checkpoint; "
-                                 f"{START_AFRESH}") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ParameterError(f"{self.parameters_path}: damaged ({exc}); {START_AFRESH}") from None
+                                 f"{START_AFRESH}")
+        try:
+            data = read_json(self.parameters_path)  # bounded, nesting checked
+        except ParameterError as exc:
+            raise ParameterError(f"{exc}; {START_AFRESH}") from None
         saved = data.get("parameters") if isinstance(data, dict) else None
         if not (isinstance(saved, dict) and all(isinstance(v, dict) for v in saved.values())):
             raise ParameterError(f"{self.parameters_path}: not a parameters file of mdwrinkle; "
@@ -150,16 +152,17 @@ class RunFolder:
 
         Refuses (one line) a checkpoint of other parameters, or a damaged one.
         """
-        import numpy as np
+        from mdwrinkle.runner.untrusted import parse_json, read_arrays
 
         if not self.checkpoint_path.exists():
             return None
         self.check_parameters(system)
-        try:
-            with np.load(self.checkpoint_path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-            meta = json.loads(str(arrays.pop("meta")))
+        try:  # plain arrays only, bounded (mdwrinkle.runner.untrusted); the meta's values: ShrinkRun
+            arrays = read_arrays(self.checkpoint_path, {})
+            meta = parse_json(str(arrays.pop("meta")), str(self.checkpoint_path))
             meta["step"], meta["reporters"]  # noqa: B018 - a checkpoint of this version has both
+        except ParameterError as exc:
+            raise ParameterError(f"{exc}; {START_AFRESH}") from None
         except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError, TypeError) as exc:
             raise ParameterError(f"{self.checkpoint_path}: damaged or of another version "
                                  f"({type(exc).__name__}: {exc}); {START_AFRESH}") from None

@@ -39,6 +39,7 @@ from mdwrinkle.errors import ParameterError
 from mdwrinkle.runner.files import ObservablesFile, Trajectory, save_npy, save_npz
 from mdwrinkle.runner.folder import (OBSERVABLES_FILE, SPECTRA_FILE, TOPOLOGY_FILE,
                                      TRAJECTORY_FILE, TRAJECTORY_STRAIN_FILE)
+from mdwrinkle.runner.untrusted import rows_checksum
 from mdwrinkle.runner.view import RunView
 from mdwrinkle.model.reference import TERMS
 from mdwrinkle.detect.spectra import StateSpectra, defect_measures, transform_together
@@ -201,12 +202,23 @@ class ObservablesReporter(Reporter):
         }
 
     def checkpoint(self):
+        """The rows on disk, the last one's step, and the SHA-256 of those rows (a resume
+        refuses a kept row that was changed)."""
         self.save()
-        return {"rows": self.file.rows, "last_step": self.file.last_step}, {}
+        rows = self.file.rows
+        return {"rows": rows, "last_step": self.file.last_step,
+                "rows_sha256": rows_checksum(self.path, rows)}, {}
 
     def resume(self, meta, arrays) -> list[str]:
         self.pending.clear()
-        self.file, notes = ObservablesFile.resume(self.path, meta["rows"], meta.get("last_step"))
+        rows = meta["rows"]
+        saved = meta.get("rows_sha256")
+        if saved is not None and rows_checksum(self.path, rows) not in (None, saved):
+            raise ParameterError(
+                f"{self.path}: a row kept by the checkpoint (rows 1 to {rows}) differs from the "
+                "checkpoint's checksum (changed or corrupted); cannot resume; start afresh "
+                "(overwrite=True)")
+        self.file, notes = ObservablesFile.resume(self.path, rows, meta.get("last_step"))
         return notes
 
     def close(self) -> None:

@@ -5,7 +5,10 @@
 >>> r.observables.plot(x="strain", y="outer_amplitude", logy=True)  # doctest: +SKIP
 
 Each file is read when its attribute is first used, and kept.  What every
-file and column means: ``docs/outputs.md``.
+file and column means: ``docs/outputs.md``.  A run folder is untrusted input
+(:mod:`mdwrinkle.runner.untrusted`): every file is checked as it is read (size,
+dtypes, dimensions, JSON types), and anything wrong is one line
+(:class:`~mdwrinkle.errors.ParameterError`), never a traceback.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from mdwrinkle.errors import ParameterError
 from mdwrinkle.runner.folder import (FINAL_STATE_FILE, OBSERVABLES_FILE, SPECTRA_FILE, TOPOLOGY_FILE,
                                      TRAJECTORY_FILE, TRAJECTORY_STRAIN_FILE)
 from mdwrinkle.runner.summary import EventBrief, RunSummary
+from mdwrinkle.runner.untrusted import MAX_ARRAY_BYTES, read_array, read_arrays
 
 if TYPE_CHECKING:  # pragma: no cover
     import mdtraj
@@ -101,24 +105,35 @@ class RunResult:
 
         from mdwrinkle.runner.files import OBSERVABLE_COLUMNS, OBSERVABLE_UNITS
 
-        frame = pandas.read_csv(self._path(OBSERVABLES_FILE), comment="#")
+        path = self._path(OBSERVABLES_FILE)
+        if path.stat().st_size > MAX_ARRAY_BYTES:
+            raise ParameterError(f"{path}: {path.stat().st_size} bytes; accepted: at most "
+                                 f"{MAX_ARRAY_BYTES}")
+        try:
+            frame = pandas.read_csv(path, comment="#")
+        except (ValueError, UnicodeDecodeError, pandas.errors.ParserError,
+                pandas.errors.EmptyDataError) as exc:
+            raise ParameterError(f"{path}: damaged ({type(exc).__name__}: {exc})") from None
+        wrong = [c for c in OBSERVABLE_COLUMNS if c in frame and frame[c].dtype.kind not in "biuf"]
+        if list(frame.columns) != list(OBSERVABLE_COLUMNS) or wrong:
+            raise ParameterError(f"{path}: " + (f"column {wrong[0]!r} holds no numbers" if wrong else
+                                                "its columns are not this version's") +
+                                 f"; accepted: the columns {list(OBSERVABLE_COLUMNS)}, numbers")
         frame.attrs["meanings"] = dict(OBSERVABLE_COLUMNS)
         frame.attrs["units"] = dict(OBSERVABLE_UNITS)
         return frame
 
     @functools.cached_property
     def spectra(self) -> dict[str, np.ndarray]:
-        with np.load(self._path(SPECTRA_FILE)) as data:
-            return {k: data[k] for k in data.files}
+        return read_arrays(self._path(SPECTRA_FILE))
 
     @functools.cached_property
     def final_state(self) -> dict[str, np.ndarray]:
-        with np.load(self._path(FINAL_STATE_FILE)) as data:
-            return {k: data[k] for k in data.files}
+        return read_arrays(self._path(FINAL_STATE_FILE))
 
     @functools.cached_property
     def frame_strain(self) -> np.ndarray:
-        return np.load(self._path(TRAJECTORY_STRAIN_FILE))
+        return read_array(self._path(TRAJECTORY_STRAIN_FILE))
 
     @functools.cached_property
     def trajectory(self) -> "mdtraj.Trajectory":
@@ -126,8 +141,14 @@ class RunResult:
 
         from mdwrinkle.runner.files import ascii_name
 
-        with ascii_name(self._path(TRAJECTORY_FILE)) as dcd:  # any path, non-ASCII too
-            trajectory = mdtraj.load_dcd(dcd, top=str(self._path(TOPOLOGY_FILE)))
+        try:
+            with ascii_name(self._path(TRAJECTORY_FILE)) as dcd:  # any path, non-ASCII too
+                trajectory = mdtraj.load_dcd(dcd, top=str(self._path(TOPOLOGY_FILE)))
+        except ParameterError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - mdtraj raises IOError, ValueError, ... on damaged files
+            raise ParameterError(f"{self.folder}: {TRAJECTORY_FILE} or {TOPOLOGY_FILE} unreadable "
+                                 f"({type(exc).__name__}: {exc})") from None
         strain = self.frame_strain
         if len(strain) != trajectory.n_frames:
             raise ParameterError(f"{self.folder}: {TRAJECTORY_FILE} has {trajectory.n_frames} "

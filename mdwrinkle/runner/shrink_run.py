@@ -44,7 +44,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from mdwrinkle import __version__
-from mdwrinkle.errors import Interrupted, MdwrinkleError, RunFailure, describe_os_error
+from mdwrinkle.errors import Interrupted, MdwrinkleError, ParameterError, RunFailure, describe_os_error
 from mdwrinkle.detect.events import EventDetector, broken
 from mdwrinkle.model.engine import Engine
 from mdwrinkle.model.geometry import initial_positions, seeded_noise, split_chains
@@ -60,7 +60,8 @@ from mdwrinkle.runner.reporters import (
     next_multiple,
 )
 from mdwrinkle.runner.checks import after_run_warnings, before_run_warnings, check_state, insanity
-from mdwrinkle.runner.folder import FINAL_STATE_FILE, SUMMARY_FILE, RunFolder
+from mdwrinkle.runner.folder import FINAL_STATE_FILE, PARAMETERS_FILE, SUMMARY_FILE, RunFolder
+from mdwrinkle.runner.untrusted import check_checkpoint_meta, read_json
 from mdwrinkle.detect.spectra import StateSpectra, dominant_mode
 from mdwrinkle.protocols.registry import get_protocol, make_stepper
 from mdwrinkle.protocols.stepper import StepReport
@@ -135,6 +136,27 @@ def linear_prediction(system: SystemParameters) -> dict[str, Any]:
 
     onset = linear_onset(system.model, max_strain=system.protocol.max_strain)
     return {"onset_strain": onset.onset_strain, "mode": onset.mode}
+
+
+def check_same_version(folder: RunFolder) -> None:
+    """Refuse to resume a run begun under another version of mdwrinkle (its
+    ``parameters.json`` ``versions.mdwrinkle``): the two halves of the run would come from
+    two codes, and its files would name only one.  The documented choice (issue 29 item 6):
+    refuse, in one line naming both versions; the git commit of a source checkout is not
+    compared (a development tree changes it at every commit).
+
+    Raises
+    ------
+    ParameterError
+        Another version, or a ``parameters.json`` without one.
+    """
+    saved = read_json(folder / PARAMETERS_FILE).get("versions")
+    began = saved.get("mdwrinkle") if isinstance(saved, dict) else None
+    if began != __version__:
+        raise ParameterError(
+            f"{folder.path}: holds a run begun under mdwrinkle {began!r}, this is {__version__!r}; "
+            "refusing to resume across versions (the run would mix two codes). Finish it with "
+            f"mdwrinkle {began!r}, use another run folder, or start afresh (overwrite=True).")
 
 
 class ShrinkRun:
@@ -227,7 +249,7 @@ class ShrinkRun:
             for reporter in self.reporters:
                 reporter.start(self.view)
         else:
-            self._restore(*checkpoint)
+            self._resume(*checkpoint)
         self.prediction = linear_prediction(system)
         self.warnings = before_run_warnings(system, self.prediction)
 
@@ -288,6 +310,23 @@ class ShrinkRun:
         meta = {"step": self.step, "status": self.status, "message": self.message,
                 "finished": self.finished, "detector": detector_meta, "reporters": reporters}
         self.folder.save_checkpoint(meta, arrays)
+
+    def _resume(self, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+        """Continue from a checkpoint read back (a run folder is untrusted input,
+        :mod:`mdwrinkle.runner.untrusted`): its meta's types and ranges, the package
+        version it was begun under (:func:`check_same_version`), then every part of it;
+        whatever else is wrong with it is one line (ParameterError), never a traceback."""
+        path = self.folder.checkpoint_path
+        check_checkpoint_meta(meta, self.n_steps, str(path))
+        check_same_version(self.folder)
+        try:
+            self._restore(meta, arrays)
+        except ParameterError:
+            raise
+        except (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError) as exc:
+            raise ParameterError(f"{path}: damaged or of another version ({type(exc).__name__}: "
+                                 f"{exc}); use another run folder, or start afresh "
+                                 "(overwrite=True)") from None
 
     def _restore(self, meta: dict, arrays: dict[str, np.ndarray]) -> None:
         self.step, self.status = meta["step"], meta["status"]

@@ -132,16 +132,15 @@ class RunSummary:
     @classmethod
     def read(cls, folder: str | Path) -> "RunSummary":
         """The summary of a run folder; a one-line error if it has none or it is damaged."""
+        from mdwrinkle.runner.untrusted import check_summary, read_json
+
         path = Path(folder) / SUMMARY_FILE
-        try:
-            data = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise ParameterError(f"{folder}: holds no {SUMMARY_FILE} (not a run folder?)") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ParameterError(f"{path}: damaged ({exc})") from None
+        if not path.exists():
+            raise ParameterError(f"{folder}: holds no {SUMMARY_FILE} (not a run folder?)")
+        data = read_json(path)  # bounded, nesting checked (a run folder is untrusted input)
         if not isinstance(data, dict):
             raise ParameterError(f"{path}: not a run summary")
-        return cls.from_json(data)
+        return cls.from_json(check_summary(data, str(path)))
 
     def event(self, name: str) -> EventBrief | None:
         """The brief of event ``name`` (one of ``first_generation``, ``second_generation``, ``breakdown``)."""
