@@ -273,10 +273,15 @@ def _run_locked(system: SystemParameters, folder_path: Path, options: dict | Non
 
 
 def _read_point_file(folder: Path) -> dict:
+    from mdwrinkle.runner.untrusted import read_json
+
     try:
-        return json.loads((folder / POINT_FILE).read_text())
-    except (OSError, ValueError):
+        data = read_json(folder / POINT_FILE, max_bytes=2**16)  # bounded: untrusted input
+    except MdwrinkleError:
         return {}
+    seconds = data.get("wall_seconds") if isinstance(data, dict) else None
+    ok = isinstance(seconds, (int, float)) and not isinstance(seconds, bool) and math.isfinite(seconds)
+    return {"wall_seconds": seconds} if ok else {}
 
 
 # ------------------------------------------------------------------ the sweep
@@ -318,7 +323,10 @@ def check_before_work(system: SystemParameters) -> None:
 
     from mdwrinkle.protocols.registry import get_protocol
 
+    from mdwrinkle.runner.checks import check_before_run
+
     get_platform(system.protocol.platform)
+    check_before_run(system)
     get_protocol(system.protocol.kind).check_before_work(system)
 
 

@@ -528,6 +528,10 @@ def system_from_dict(data: Mapping[str, Any]) -> SystemParameters:
     )
 
 
+#: The largest system file read (bytes): a system file is a few hundred bytes.
+MAX_SYSTEM_FILE_BYTES = 2**20
+
+
 def read_tables(path: str | Path) -> dict[str, Any]:
     """The raw tables of a TOML file (nothing validated, nothing filled in).
 
@@ -540,7 +544,14 @@ def read_tables(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     try:
         with path.open("rb") as handle:
-            return tomllib.loads(decode_utf8(handle.read(), path, "a system file (TOML)"))
+            raw = handle.read(MAX_SYSTEM_FILE_BYTES + 1)  # never read unbounded
+        if len(raw) > MAX_SYSTEM_FILE_BYTES:
+            raise ParameterError(f"{path}: more than {MAX_SYSTEM_FILE_BYTES} bytes; accepted: a "
+                                 f"system file (TOML) of at most {MAX_SYSTEM_FILE_BYTES} bytes")
+        return tomllib.loads(decode_utf8(raw, path, "a system file (TOML)"))
+    except RecursionError:
+        raise ParameterError(f"{path}: nested too deeply; accepted: a system file (TOML) of "
+                             "tables of keys") from None
     except FileNotFoundError:
         raise ParameterError(f"{path}: no such system file") from None
     except IsADirectoryError:

@@ -31,7 +31,8 @@ from mdwrinkle.config.schema import SystemParameters
 from mdwrinkle.errors import Diverged
 from mdwrinkle.protocols.registry import get_protocol
 
-__all__ = ["SANE_SIZE", "after_run_warnings", "before_run_warnings", "check_state", "insanity"]
+__all__ = ["SANE_SIZE", "after_run_warnings", "before_run_warnings", "check_before_run", "check_state",
+           "insanity"]
 
 #: A sane state has every particle within this many outer radii ``R0 + a3`` of
 #: the start's centre (the rings only shrink; a fold or a coil stays inside).
@@ -69,6 +70,23 @@ def check_state(positions: np.ndarray, system: SystemParameters, strain: float) 
     advice = get_protocol(system.protocol.kind).divergence_advice
     raise Diverged(f"strain {strain:.6g}: the integration diverged ({what}); not an event: "
                    f"the state has no physical meaning. Try {advice}")
+
+
+def check_before_run(system: SystemParameters) -> None:
+    """Refuse, before work, a system that validation accepts but the model contradicts: each
+    term of ``[model.extra]`` whose parameters define ``check_before_run(model)`` (the
+    excluded volume: a range that the circle already feels, a window that misses segments in
+    range) checks itself against ``[model]``.
+
+    Raises
+    ------
+    ParameterError
+        One line naming the field and the accepted range.
+    """
+    for _, parameters in system.model.extra.items():
+        check = getattr(parameters, "check_before_run", None)
+        if check is not None:
+            check(system.model)
 
 
 def before_run_warnings(system: SystemParameters, prediction: Mapping[str, Any]) -> list[str]:

@@ -59,7 +59,8 @@ from mdwrinkle.runner.reporters import (
     TrajectoryReporter,
     next_multiple,
 )
-from mdwrinkle.runner.checks import after_run_warnings, before_run_warnings, check_state, insanity
+from mdwrinkle.runner.checks import (after_run_warnings, before_run_warnings, check_before_run,
+                                     check_state, insanity)
 from mdwrinkle.runner.folder import FINAL_STATE_FILE, PARAMETERS_FILE, SUMMARY_FILE, RunFolder
 from mdwrinkle.runner.untrusted import check_checkpoint_meta, read_json
 from mdwrinkle.detect.spectra import StateSpectra, dominant_mode
@@ -206,6 +207,7 @@ class ShrinkRun:
     def __init__(self, system: SystemParameters, folder: str | Path, overwrite: bool = False,
                  progress: bool = False):
         get_platform(system.protocol.platform)  # fail before any work
+        check_before_run(system)  # [model.extra] against [model]
         get_protocol(system.protocol.kind).check_before_work(system)
         # one run per folder: held from here to the end of run() (FolderLocked names a holder)
         self._folder_lock = RunFolder(folder).lock().acquire()

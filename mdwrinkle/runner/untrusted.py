@@ -175,11 +175,19 @@ def read_arrays(path: str | Path, expected: Mapping[str, int] | None = None,
     expected = RUN_ARRAYS.get(path.name, {}) if expected is None else expected
     _size_checked(path, max_bytes, ".npz file")
     try:
+        if zipfile.is_zipfile(path):  # what it would unpack to, before unpacking (no zip bomb)
+            with zipfile.ZipFile(path) as archive:
+                unpacked = sum(member.file_size for member in archive.infolist())
+            if unpacked > max_bytes:
+                raise ParameterError(f"{path}: unpacks to {unpacked} bytes; accepted: at most "
+                                     f"{max_bytes}")
         data = np.load(path, allow_pickle=False)
         if not isinstance(data, np.lib.npyio.NpzFile):
             raise ValueError("not an .npz archive")
         with data:
             arrays = {k: data[k] for k in data.files}
+    except ParameterError:
+        raise
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError, TypeError,
             NotImplementedError, RuntimeError) as exc:
         raise ParameterError(f"{path}: damaged ({type(exc).__name__}: {exc}); accepted: an .npz "
@@ -342,6 +350,9 @@ def rows_checksum(path: str | Path, rows: int) -> str | None:
     """SHA-256 (hex) of the first ``rows`` complete rows of ``observables.csv`` (header and
     comment lines left out), or None if the file is missing or has fewer rows."""
     try:
+        if Path(path).stat().st_size > MAX_ARRAY_BYTES:
+            raise ParameterError(f"{path}: more than {MAX_ARRAY_BYTES} bytes; accepted: at most "
+                                 f"{MAX_ARRAY_BYTES}")
         lines = Path(path).read_bytes().splitlines(keepends=True)
     except OSError:
         return None

@@ -155,6 +155,36 @@ def _column(name: str, values, allow_zero: bool) -> np.ndarray:
     return arr
 
 
+#: The physical range of a balloon (one row), each ``(name, accepted range in words, test)``:
+#: the balloon deflates to the onset (``R_f <= R``), the strip is thin (``h <= R_f / 10``:
+#: Eqs. 1-13 are those of a thin strip), a wavelength fits on the balloon
+#: (``lambda = 2 pi R_f / n_0 <= 2 pi R_f``, Eq. 11), and an uncertainty is smaller
+#: than its value.
+PHYSICAL_ROWS = (
+    ("R_f", "R_f <= R (the radius at the onset of wrinkling, after deflation)",
+     lambda d: d.R_f <= d.R),
+    ("h", "h <= R_f / 10 (a thin strip)", lambda d: d.h <= 0.1 * d.R_f),
+    ("wavelength", "wavelength <= 2 pi R_f (at least one wave around the balloon)",
+     lambda d: d.wavelength <= 2.0 * math.pi * d.R_f),
+    ("h_err", "h_err < h", lambda d: d.h_err < d.h),
+    ("wavelength_err", "wavelength_err < wavelength", lambda d: d.wavelength_err < d.wavelength),
+    ("R_err", "R_err < R", lambda d: d.R_err < d.R),
+    ("R_f_err", "R_f_err < R_f", lambda d: d.R_f_err < d.R_f),
+    ("P_f_err", "P_f_err < P_f", lambda d: d.P_f_err < d.P_f),
+)
+
+
+def check_physical_rows(data: "BalloonData") -> None:
+    """Refuse the first balloon (row) outside :data:`PHYSICAL_ROWS`, naming the row, the
+    column, its value and the accepted range."""
+    for name, accepted, test in PHYSICAL_ROWS:
+        bad = np.flatnonzero(~np.asarray(test(data), dtype=bool))
+        if bad.size:
+            row = int(bad[0])
+            raise ParameterError(f"column '{name}' row {row + 1}: {float(getattr(data, name)[row])!r} "
+                                 f"is not physical; accepted: {accepted} (SI units: {UNITS[name]})")
+
+
 @dataclass(frozen=True)
 class BalloonData:
     """Measurements on a set of balloons, one element per balloon (SI units).
@@ -186,6 +216,7 @@ class BalloonData:
             elif arr.size != size:
                 raise ParameterError(f"column '{name}' has {arr.size} rows, column 'h' has {size}")
             object.__setattr__(self, name, arr)
+        check_physical_rows(self)
 
     def __len__(self) -> int:
         return self.h.size

@@ -40,6 +40,29 @@ class ExcludedVolumeParameters(CheckedOnBuild):
                 f"model.extra.excluded_volume.window: got {self.window} with N = {model.N}; "
                 f"accepted: 1 <= window <= (N - 2) // 2 = {(model.N - 2) // 2}")
 
+    def check_before_run(self, model) -> None:
+        """Against the model, before a run (issue 29 item 4; a term built by hand, e.g. to
+        test a contact, is not refused): the circle does not feel the repulsion (its range
+        ``2^(1/6) sigma`` below the rest distance ``a3`` between the chains), and the window
+        reaches every segment within that range (``window min(a1, a2) >= 2^(1/6) sigma``,
+        the rest distances along the chains)."""
+        import math
+
+        reach = 2.0 ** (1.0 / 6.0) * self.sigma
+        if reach >= model.a3:
+            raise ParameterError(
+                f"model.extra.excluded_volume.sigma: got {self.sigma!r}, whose range 2^(1/6) sigma "
+                f"= {reach:.4g} reaches the rest distance between the chains a3 = {model.a3:g}: the "
+                f"circle itself would feel the repulsion; accepted: 0 < sigma < a3 / 2^(1/6) = "
+                f"{model.a3 / 2.0 ** (1.0 / 6.0):.4g}")
+        along = min(model.a1, model.a2_0)
+        if self.window * along < reach:
+            raise ParameterError(
+                f"model.extra.excluded_volume.window: got {self.window}, whose segments span "
+                f"window min(a1, a2) = {self.window * along:.4g} along the other chain, less than "
+                f"the range 2^(1/6) sigma = {reach:.4g}: a segment within range is not watched; "
+                f"accepted: window >= {math.ceil(reach / along)} (and <= (N - 2) // 2)")
+
 
 @dataclass(frozen=True)
 class QuarticRungParameters(CheckedOnBuild):
