@@ -220,12 +220,13 @@ def test_a_signal_inside_a_step_checkpoints_the_step_before_and_the_resume_is_id
 
     system = system_from_dict(PROTOCOLS[name])
     whole = tmp_path / "whole"
-    calls = _stop_inside_a_step(monkeypatch, at_call=0)  # counts, never stops
-    run_shrink(system, whole)
-    assert calls[0] > 4, "the stepper never looks at the stop flag"
+    run_shrink(system, whole)  # OpenMM's steps in chunks of its own choice
     # chunks of 7 OpenMM steps: the trajectory does not depend on how the steps are split
     monkeypatch.setattr(explicit_stepper, "FIRST_CHUNK", 7)
     monkeypatch.setattr(explicit_stepper, "next_chunk", lambda count, seconds, chunk: 7)
+    calls = _stop_inside_a_step(monkeypatch, at_call=0)  # counts, never stops
+    run_shrink(system, tmp_path / "counted")
+    assert calls[0] > 4, "the stepper never looks at the stop flag"
     _stop_inside_a_step(monkeypatch, at_call=calls[0] // 2)
     folder = tmp_path / "interrupted"
     with pytest.raises(Interrupted, match="during step") as info:
@@ -237,8 +238,11 @@ def test_a_signal_inside_a_step_checkpoints_the_step_before_and_the_resume_is_id
     monkeypatch.undo()
     run_shrink(system, folder)
     assert RunSummary.read(folder).finished
-    for file in ("observables.csv", "trajectory.dcd", "spectra.npz", "final_state.npz"):
+    for file in ("observables.csv", "spectra.npz", "final_state.npz"):
         assert (folder / file).read_bytes() == (whole / file).read_bytes(), file
+    # the DCD's header holds a timestamp (issue 29 item 7, another branch): its frames
+    np.testing.assert_array_equal(untrusted.read_dcd_frames(folder / "trajectory.dcd"),
+                                  untrusted.read_dcd_frames(whole / "trajectory.dcd"))
 
 
 def test_a_sweep_forwards_sigterm_and_its_points_checkpoint(tmp_path):
