@@ -35,6 +35,8 @@ from typing import Any, Iterator, Mapping
 import numpy as np
 
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.runner.folder import (CHECKPOINT_FILE, FINAL_STATE_FILE, SPECTRA_FILE, SUMMARY_FILE,
+                                     TRAJECTORY_STRAIN_FILE)
 
 __all__ = ["MAX_ARRAY_BYTES", "MAX_JSON_BYTES", "MAX_JSON_DEPTH", "RUN_ARRAYS", "check_checkpoint_meta",
            "check_summary", "checked_npz", "read_array", "read_arrays", "read_json", "rows_checksum"]
@@ -53,9 +55,9 @@ STATUSES = ("running", "completed", "breakdown", "failed")
 #: What the readers of a run folder expect of its arrays: ``{file: {name: ndim}}``
 #: (numeric, finite where they are states).
 RUN_ARRAYS: dict[str, dict[str, int]] = {
-    "spectra.npz": {"mode": 1, "strain": 1, "step": 1, "outer": 2, "inner": 2},
-    "final_state.npz": {"positions": 2, "a2": 0, "strain": 0, "step": 0},
-    "trajectory_strain.npy": {"": 1},
+    SPECTRA_FILE: {"mode": 1, "strain": 1, "step": 1, "outer": 2, "inner": 2},
+    FINAL_STATE_FILE: {"positions": 2, "a2": 0, "strain": 0, "step": 0},
+    TRAJECTORY_STRAIN_FILE: {"": 1},
 }
 
 
@@ -267,7 +269,7 @@ def _check_event(where: str, name: str, record: Any) -> None:
             _refuse(where, f"events.{name}.{key}", record[key], "a number or null")
 
 
-def check_summary(data: Any, where: str = "summary.json") -> dict:
+def check_summary(data: Any, where: str = SUMMARY_FILE) -> dict:
     """Refuse a ``summary.json`` whose values are not of their types and ranges (the
     keys a reader uses: status, steps, strains, events, tables); returns ``data``."""
     if not isinstance(data, dict):
@@ -307,7 +309,7 @@ def check_summary(data: Any, where: str = "summary.json") -> dict:
     return data
 
 
-def check_checkpoint_meta(meta: Any, n_steps: int, where: str = "checkpoint.npz") -> dict:
+def check_checkpoint_meta(meta: Any, n_steps: int, where: str = CHECKPOINT_FILE) -> dict:
     """Refuse a checkpoint ``meta`` whose values are not of their types and ranges: ``step``
     an integer in ``[0, n_steps]``, ``status`` a run status, ``message`` text,
     ``finished`` a boolean, ``detector`` and ``reporters`` objects, each reporter's
