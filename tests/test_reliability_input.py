@@ -33,7 +33,7 @@ from mdwrinkle.util import stop_flag
 
 # ------------------------------------------------------------------ helpers
 #: An explicit finite-rate run whose every look is millions of OpenMM steps (seconds each).
-SLOW_LOOKS = merged(FINITE, protocol={"rate": 1e-7, "max_strain": 0.002, "report_every": 1,
+SLOW_LOOKS = merged(FINITE, protocol={"rate": 4e-8, "max_strain": 0.002, "report_every": 1,
                                       "trajectory_every": 1, "checkpoint_every": 1})
 
 
@@ -153,6 +153,13 @@ def test_a_system_file_beyond_its_size_limit_is_refused(tmp_path, capsys):
     assert status == 2 and f"at most {MAX_SYSTEM_FILE_BYTES} bytes" in one_line(err)
 
 
+def test_a_system_file_nested_too_deeply_is_one_line(tmp_path, capsys):
+    path = tmp_path / "deep.toml"
+    path.write_text("[model]\nN = " + "[" * 50_000 + "]" * 50_000 + "\n")
+    status, _, err = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
+    assert status == 2 and "nested too deeply" in one_line(err)
+
+
 def test_json_and_npz_files_are_read_within_their_limits(tmp_path):
     path = tmp_path / "big.json"
     path.write_text(json.dumps({"x": "a" * 200}))
@@ -168,21 +175,29 @@ def test_json_and_npz_files_are_read_within_their_limits(tmp_path):
 # ------------------------------------------------------------------ 5. signals
 def test_sigterm_during_a_long_openmm_call_checkpoints_within_the_call(tmp_path):
     """Scenario 'SIGTERM ignored for over 40 s during one integrator.step call': the look
-    is millions of steps; the signal ends it with a checkpoint of the step before."""
+    is millions of steps; the signal ends it with a checkpoint of the step before.  A signal
+    that comes before the loop (the run still being built: one line, no checkpoint) is
+    sent again to a fresh run, a little later."""
     path = system_file(tmp_path, SLOW_LOOKS)
-    folder = tmp_path / "run"
-    command = [sys.executable, "-m", "mdwrinkle.cli", "run", str(path), "--out", str(folder),
-               "--quiet", "--no-plots"]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + SAFETY_NET_S
-    while not (folder / "parameters.json").exists() and process.poll() is None and time.time() < deadline:
-        time.sleep(0.02)
-    time.sleep(0.5)  # into the first look
-    process.send_signal(signal.SIGTERM)
-    err = process.communicate(timeout=SAFETY_NET_S)[1]
-    if process.returncode == 0:
-        pytest.skip("the run finished before SIGTERM arrived")
-    assert process.returncode == 143, err
+    for attempt, wait in enumerate((0.5, 2.0, 6.0)):
+        folder = tmp_path / f"run{attempt}"
+        command = [sys.executable, "-m", "mdwrinkle.cli", "run", str(path), "--out", str(folder),
+                   "--quiet", "--no-plots"]
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                   text=True)
+        deadline = time.time() + SAFETY_NET_S
+        while (not (folder / "parameters.json").exists() and process.poll() is None
+               and time.time() < deadline):
+            time.sleep(0.02)
+        time.sleep(wait)  # into the first look
+        process.send_signal(signal.SIGTERM)
+        err = process.communicate(timeout=SAFETY_NET_S)[1]
+        if process.returncode == 0:
+            pytest.skip("the run finished before SIGTERM arrived")
+        assert process.returncode == 143, err
+        if (folder / "checkpoint.npz").exists():
+            break
+        assert one_line(err) == "mdwrinkle run: terminated (SIGTERM)"  # before the loop
     assert one_line(err).startswith("mdwrinkle run: terminated (SIGTERM) at step 0, during step 1")
     assert checkpoint_meta(folder)["step"] == 0
     assert RunSummary.read(folder).status == "running"
@@ -369,6 +384,11 @@ def test_an_object_array_or_a_damaged_meta_in_the_checkpoint_is_refused(unfinish
     folder = copy_of(original, tmp_path / "3")
     rewrite_checkpoint(folder, lambda meta, arrays: meta["detector"].update(band_edge="abc"))
     with pytest.raises(ParameterError, match="band_edge"):
+        ShrinkRun(system, folder)
+    folder = copy_of(original, tmp_path / "4")
+    rewrite_checkpoint(folder, lambda meta, arrays: arrays.update(
+        spectra_outer=arrays["spectra_outer"].ravel()))
+    with pytest.raises(ParameterError, match="its spectra are not"):
         ShrinkRun(system, folder)
 
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.runner.files import ObservablesFile, Trajectory, save_npy, save_npz
-from mdwrinkle.runner.folder import (OBSERVABLES_FILE, SPECTRA_FILE, TOPOLOGY_FILE,
+from mdwrinkle.runner.folder import (CHECKPOINT_FILE, OBSERVABLES_FILE, SPECTRA_FILE, TOPOLOGY_FILE,
                                      TRAJECTORY_FILE, TRAJECTORY_STRAIN_FILE)
 from mdwrinkle.runner.untrusted import rows_checksum
 from mdwrinkle.runner.view import RunView
@@ -281,6 +281,13 @@ class SpectraReporter(Reporter):
         return {}, {f"spectra_{k}": v for k, v in self.arrays().items()}
 
     def resume(self, meta, arrays) -> list[str]:
+        rows = np.shape(arrays["spectra_step"])
+        if not (len(rows) == 1 and np.shape(arrays["spectra_strain"]) == rows
+                and all(np.shape(arrays[f"spectra_{chain}"]) in ((rows[0], self.n_modes), (0, 0))
+                        for chain in ("outer", "inner"))):
+            raise ParameterError(f"{self.path.parent / CHECKPOINT_FILE}: its spectra are not "
+                                 f"(rows, {self.n_modes}) arrays of one row per step; cannot "
+                                 "resume; start afresh (overwrite=True)")
         self.strain = list(arrays["spectra_strain"])
         self.step = [int(s) for s in arrays["spectra_step"]]
         self.outer = list(arrays["spectra_outer"])
