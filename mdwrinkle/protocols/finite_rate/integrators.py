@@ -129,10 +129,12 @@ def automatic_time_step(model: ModelParameters, rate: float, max_strain: float,
 MAX_STEPS_PER_LOOK = 10**7
 
 
-def start_factorizes(model: ModelParameters, positions: np.ndarray, dt: float) -> bool:
+def start_factorizes(model: ModelParameters, positions: np.ndarray, dt: float,
+                     hessian: RingHessian | None = None) -> bool:
     """Whether ``I + dt H`` is positive definite at ``positions`` and zero strain (the first
     factorization of a run, :meth:`LinearlyImplicitStepper._factorize`)."""
-    band = RingHessian(model).banded(np.asarray(positions, dtype=float), model.a2_0, dt)
+    hessian = RingHessian(model) if hessian is None else hessian
+    band = hessian.banded(np.asarray(positions, dtype=float), model.a2_0, dt)
     try:
         scipy.linalg.cholesky_banded(band, lower=False, check_finite=False)
     except (np.linalg.LinAlgError, ValueError):
@@ -172,10 +174,11 @@ def check_time_step_before_work(system, dt: float, halvings: int = 0) -> None:
         return
     start = initial_positions(model) + seeded_noise(2 * model.N, system.noise.amplitude,
                                                     system.noise.seed, draw=0)
-    if any(start_factorizes(model, start, dt / 2 ** k) for k in range(halvings + 1)):
+    hessian = RingHessian(model)
+    if any(start_factorizes(model, start, dt / 2 ** k, hessian) for k in range(halvings + 1)):
         return
     stable = next((dt / 2 ** k for k in range(halvings + 1, 64)
-                   if start_factorizes(model, start, dt / 2 ** k)), None)
+                   if start_factorizes(model, start, dt / 2 ** k, hessian)), None)
     key = "protocol.dt" if p.dt > 0 else "protocol.dt (0: automatic)"
     accepted = ("no dt down to dt / 2^63 works: softer springs or a smaller noise.amplitude"
                 if stable is None else f"protocol.dt <= {stable:.3g} (set it), or softer springs")
