@@ -45,7 +45,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from mdwrinkle import __version__
-from mdwrinkle.errors import (FolderLocked, Interrupted, MdwrinkleError, RunFailure,
+from mdwrinkle.errors import (FolderLocked, Interrupted, MdwrinkleError, ParameterError, RunFailure,
                               describe_os_error)
 from mdwrinkle.detect.events import EventDetector, broken
 from mdwrinkle.model.engine import Engine
@@ -61,14 +61,17 @@ from mdwrinkle.runner.reporters import (
     TrajectoryReporter,
     next_multiple,
 )
-from mdwrinkle.runner.checks import after_run_warnings, before_run_warnings, check_state, insanity
-from mdwrinkle.runner.folder import FINAL_STATE_FILE, RUN_LOCK, SUMMARY_FILE, RunFolder
+from mdwrinkle.runner.checks import (after_run_warnings, before_run_warnings, check_before_run,
+                                     check_state, insanity)
+from mdwrinkle.runner.folder import FINAL_STATE_FILE, PARAMETERS_FILE, RUN_LOCK, SUMMARY_FILE, RunFolder
+from mdwrinkle.runner.untrusted import check_checkpoint_meta, read_json
 from mdwrinkle.util.folder_lock import FolderLock
 from mdwrinkle.detect.spectra import StateSpectra, dominant_mode
 from mdwrinkle.protocols.registry import get_protocol, make_stepper
 from mdwrinkle.protocols.stepper import StepReport
 from mdwrinkle.runner.summary import PATTERN_EVENTS, EventBrief, RunSummary
 from mdwrinkle.runner.openmm_reporters import ReporterList
+from mdwrinkle.util import stop_flag
 
 #: Relative slack of the step count: ``max_strain / delta`` computed in floating
 #: point may fall just below the integer it should be.
@@ -139,6 +142,27 @@ def linear_prediction(system: SystemParameters) -> dict[str, Any]:
     return {"onset_strain": onset.onset_strain, "mode": onset.mode}
 
 
+def check_same_version(folder: RunFolder) -> None:
+    """Refuse to resume a run begun under another version of mdwrinkle (its
+    ``parameters.json`` ``versions.mdwrinkle``): the two halves of the run would come from
+    two codes, and its files would name only one.  The documented choice (issue 29 item 6):
+    refuse, in one line naming both versions; the git commit of a source checkout is not
+    compared (a development tree changes it at every commit).
+
+    Raises
+    ------
+    ParameterError
+        Another version, or a ``parameters.json`` without one.
+    """
+    saved = read_json(folder / PARAMETERS_FILE).get("versions")
+    began = saved.get("mdwrinkle") if isinstance(saved, dict) else None
+    if began != __version__:
+        raise ParameterError(
+            f"{folder.path}: holds a run begun under mdwrinkle {began!r}, this is {__version__!r}; "
+            "refusing to resume across versions (the run would mix two codes). Finish it with "
+            f"mdwrinkle {began!r}, use another run folder, or start afresh (overwrite=True).")
+
+
 class ShrinkRun:
     """A shrink run writing into ``folder``.
 
@@ -192,6 +216,7 @@ class ShrinkRun:
     def __init__(self, system: SystemParameters, folder: str | Path, overwrite: bool = False,
                  progress: bool = False, lock: FolderLock | None = None):
         get_platform(system.protocol.platform)  # fail before any work
+        check_before_run(system)  # [model.extra] against [model]
         get_protocol(system.protocol.kind).check_before_work(system)
         run_folder = RunFolder(folder)
         # one run per folder: held from here to the end of run() (FolderLocked names a holder)
@@ -262,7 +287,7 @@ class ShrinkRun:
             for reporter in self.reporters:
                 reporter.start(self.view)
         else:
-            self._restore(*checkpoint)
+            self._resume(*checkpoint)
         self.prediction = linear_prediction(system)
         self.warnings = before_run_warnings(system, self.prediction)
 
@@ -335,6 +360,23 @@ class ShrinkRun:
         except FileNotFoundError:
             return None
         return info.st_ino, info.st_mtime_ns, info.st_size
+
+    def _resume(self, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+        """Continue from a checkpoint read back (a run folder is untrusted input,
+        :mod:`mdwrinkle.runner.untrusted`): its meta's types and ranges, the package
+        version it was begun under (:func:`check_same_version`), then every part of it;
+        whatever else is wrong with it is one line (ParameterError), never a traceback."""
+        path = self.folder.checkpoint_path
+        check_checkpoint_meta(meta, self.n_steps, str(path))
+        check_same_version(self.folder)
+        try:
+            self._restore(meta, arrays)
+        except ParameterError:
+            raise
+        except (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError) as exc:
+            raise ParameterError(f"{path}: damaged or of another version ({type(exc).__name__}: "
+                                 f"{exc}); use another run folder, or start afresh "
+                                 "(overwrite=True)") from None
 
     def _restore(self, meta: dict, arrays: dict[str, np.ndarray]) -> None:
         self.step, self.status = meta["step"], meta["status"]
@@ -438,15 +480,24 @@ class ShrinkRun:
         if self.progress:
             reporters.append(ProgressReporter(self.n_steps, self.step))
         due = {id(r): r.next_report(self.step) for r in reporters}  # asked before any report
+        stop = GracefulStop()
         if self.started_fresh and self.step == 0 and self.observables.rows == 0:
-            self.stepper.settle()
+            try:
+                self.stepper.settle()
+            except stop_flag.StopRequested:  # nothing done yet: no checkpoint, a rerun starts afresh
+                stop.restore()
+                signum = signal.SIGTERM if stop.signum is None else stop.signum
+                raise Interrupted(signum, f"{GracefulStop.SIGNALS[signum]} before step 1: nothing "
+                                          "to keep; rerun the same command to start again") from None
+            except BaseException:
+                stop.restore()
+                raise
             for reporter in reporters:
                 if reporter.on_events:
                     reporter.report(view, None)
         last = self.n_steps if max_steps is None else min(self.n_steps, self.step + max_steps)
         p = self.system.protocol
         checkpoint_due = next_multiple(self.step, p.checkpoint_every)
-        stop = GracefulStop()
         try:
             while not self.finished and self.step < last:
                 self.step += 1
@@ -487,6 +538,16 @@ class ShrinkRun:
                     self.finish(time.perf_counter() - started)
                     raise Interrupted(stop.signum, f"{stop.name} at step {self.step}: checkpoint "
                                                    "written; rerun the same command to resume")
+        except stop_flag.StopRequested:
+            # a signal during a long step (mdwrinkle.util.stop_flag): the stepper still holds
+            # the last completed step (its engine a whole number of time steps past it)
+            self.step -= 1
+            self.write_checkpoint()
+            self.finish(time.perf_counter() - started)
+            signum = signal.SIGTERM if stop.signum is None else stop.signum
+            raise Interrupted(signum, f"{GracefulStop.SIGNALS[signum]} at step {self.step}, during "
+                                      f"step {self.step + 1}: checkpoint written; rerun the same "
+                                      "command to resume") from None
         except MdwrinkleError as exc:
             self.finished, self.status, self.message = True, "failed", str(exc)
             self.write_checkpoint()
@@ -623,6 +684,8 @@ class ShrinkRunView:
 class GracefulStop:
     """SIGINT and SIGTERM during a run's loop: the first one stops the run at the end
     of the step under way (a checkpoint, then :class:`~mdwrinkle.errors.Interrupted`),
+    or, where that step is a long engine call, within about a second by leaving it
+    (:mod:`mdwrinkle.util.stop_flag`: the checkpoint is then of the step before);
     a second one at once.
 
     Installed only in the main thread and not over a signal that is ignored (a
@@ -651,11 +714,13 @@ class GracefulStop:
             raise Interrupted(signum, f"{self.SIGNALS[signum]} again: stopped at once; the last "
                                       "checkpoint stands, rerun the same command to resume")
         self.signum = signum
+        stop_flag.request_stop()
 
     def restore(self) -> None:
         for signum, handler in self.previous.items():
             signal.signal(signum, handler)
         self.previous = {}
+        stop_flag.clear()
 
 
 def run_shrink(system: SystemParameters, folder: str | Path, **options) -> dict[str, Any]:
