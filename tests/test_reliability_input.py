@@ -111,10 +111,17 @@ def test_an_excluded_volume_window_that_misses_segments_in_range_is_refused(tmp_
         ShrinkRun(system_from_dict(data), tmp_path / "run")
 
 
-def test_an_automatic_implicit_dt_that_fails_at_step_1_is_refused_before_work(tmp_path, capsys):
-    """Scenario '--set model.V1=3e7 fails at step 1 (I + dt H is not positive definite)'."""
-    status, _, err = run_cli(["run", "--set", "model.V1=3e7", "--max-strain", "0.001",
-                              "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
+def test_an_implicit_dt_that_fails_at_step_1_is_refused_before_work(tmp_path, capsys):
+    """Scenario '--set model.V1=3e7 fails at step 1 (I + dt H is not positive definite)'.
+
+    The automatic dt (growth rates at twice the onset) now runs this system; the
+    issue's dt of 0.5 (the old automatic choice) is the one refused before work."""
+    status, _, _ = run_cli(["run", "--set", "model.V1=3e7", "--max-strain", "0.001",
+                            "--out", tmp_path / "auto", "--quiet", "--no-plots"], capsys)
+    assert status == 0
+    status, _, err = run_cli(["run", "--set", "model.V1=3e7", "--set", "protocol.dt=0.5",
+                              "--max-strain", "0.001", "--out", tmp_path / "run", "--quiet",
+                              "--no-plots"], capsys)
     assert status == 2
     line = one_line(err)
     assert "protocol.dt" in line and "I + dt H is not positive definite" in line
