@@ -47,7 +47,6 @@ bit-identical runs, and :meth:`LinearlyImplicitStepper.state` /
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 
@@ -56,13 +55,10 @@ import scipy.linalg
 
 from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.util import stop_flag
+from mdwrinkle.util.blas_threads import one_blas_thread  # LAPACK's banded Cholesky is sequential
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.model.hessian import RingHessian, hessian  # noqa: F401 (the Hessian of the steps; old path)
 
-try:  # optional: LAPACK's banded Cholesky is sequential, BLAS threads only spin
-    from threadpoolctl import ThreadpoolController
-except ImportError:  # pragma: no cover - depends on the environment
-    ThreadpoolController = None
 
 #: Name of the scheme, stored in :meth:`LinearlyImplicitStepper.state`.
 SCHEME = "linearly_implicit_euler"
@@ -82,20 +78,6 @@ HORIZON_FACTOR = 2.0
 #: Automatic step: at most this strain per step (a tenth of the events' 1e-3 resolution).
 MAX_STRAIN_PER_STEP = 1e-4
 
-_CONTROLLER = []
-
-
-def _one_blas_thread():
-    """Context limiting BLAS to one thread (threadpoolctl), or a no-op without it.
-
-    ``pbtrf`` on a band of half-width ~20 is a sequence of tiny BLAS-2 calls;
-    OpenBLAS's threads only slow it down (measured in analysis/BENCHMARK.md).
-    """
-    if ThreadpoolController is None:
-        return contextlib.nullcontext()
-    if not _CONTROLLER:
-        _CONTROLLER.append(ThreadpoolController())
-    return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 def time_step_horizon(model: ModelParameters) -> float | None:
@@ -430,7 +412,7 @@ class LinearlyImplicitStepper:
             raise ParameterError(f"n_steps: got {n_steps!r}; accepted: an integer >= 0")
         model, order = self.model, self._hessian.order
         shape = self._x.shape
-        with _one_blas_thread():
+        with one_blas_thread():
             self._advance(int(n_steps), model, order, shape)
 
     def _advance(self, n_steps: int, model: ModelParameters, order: np.ndarray, shape) -> None:

@@ -54,7 +54,6 @@ Its iteration counts and costs per step are measured in analysis/BENCHMARK.md
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,13 +61,10 @@ import scipy.linalg
 
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.util import stop_flag
+from mdwrinkle.util.blas_threads import one_blas_thread  # LAPACK's banded Cholesky is sequential
 from mdwrinkle.model.hessian import RingHessian
 from mdwrinkle.config.schema import ModelParameters
 
-try:  # optional: LAPACK's banded Cholesky is sequential, BLAS threads only spin
-    from threadpoolctl import ThreadpoolController
-except ImportError:  # pragma: no cover - depends on the environment
-    ThreadpoolController = None
 
 #: Smallest shift, relative to the largest diagonal entry of H: keeps the
 #: factorization defined on the exact zero modes (translations, rotation).
@@ -99,16 +95,6 @@ INVERSE_ITERATIONS = 30
 #: Iterations of one minimization (each: one Hessian, one or more factorizations, one force evaluation).
 MAX_ITERATIONS = 1000
 
-_CONTROLLER = []
-
-
-def _one_blas_thread():
-    """Limit BLAS to one thread around the banded solves (threadpoolctl), else a no-op."""
-    if ThreadpoolController is None:
-        return contextlib.nullcontext()
-    if not _CONTROLLER:
-        _CONTROLLER.append(ThreadpoolController())
-    return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 @dataclass(frozen=True)
@@ -237,7 +223,7 @@ class NewtonMinimizer:
             or the shift ceiling is reached, or the state stops being finite;
             ``positions`` is then the lowest-energy finite state reached.
         """
-        with _one_blas_thread():
+        with one_blas_thread():
             return self._minimize(np.array(start, dtype=float), float(a2), float(tolerance))
 
     def _minimize(self, x: np.ndarray, a2: float, tolerance: float) -> NewtonResult:
