@@ -28,6 +28,7 @@ Usage::
     .venv/bin/python -m analysis.finite_rate_explore            # every candidate
     .venv/bin/python -m analysis.finite_rate_explore --only A B  # some of them
     .venv/bin/python -m analysis.finite_rate_explore --tiny      # CI smoke test, ~5 s
+    .venv/bin/python -m analysis.finite_rate_explore --quick     # every candidate, implicit scheme, tally
     .venv/bin/python -m analysis.finite_rate_explore --plot NAME # rings + spectrogram of a run
 
 Results: ``OUT/NAME/`` run folders, ``OUT/explore.jsonl`` (one line per run),
@@ -304,6 +305,9 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--only", nargs="*", help="names of candidates to run")
     parser.add_argument("--tiny", action="store_true", help="one small fast run (CI, < 60 s)")
+    parser.add_argument("--quick", action="store_true",
+                        help="every candidate with the implicit scheme (protocol.scheme = auto, "
+                             "the package default), then one tally line")
     parser.add_argument("--plot", nargs="*", help="only plot these finished runs")
     parser.add_argument("--list", action="store_true", help="list the candidates")
     parser.add_argument("--scheme", choices=("explicit", "implicit", "auto"),
@@ -330,13 +334,27 @@ def main(argv=None) -> None:
         run_candidate("tiny", tiny, args.out)
         print(plot("tiny", args.out))
         return
+    if args.quick and not args.scheme:
+        args.scheme = "auto"
     names = args.only or list(CANDIDATES)
+    rows = []
     for name in names:
         if args.scheme:
-            run_candidate(f"{name}_{args.scheme}", CANDIDATES[name][0], args.out,
-                          {"protocol": {"scheme": args.scheme}})
+            rows.append(run_candidate(f"{name}_{args.scheme}", CANDIDATES[name][0], args.out,
+                                      {"protocol": {"scheme": args.scheme}}))
         else:
-            run_candidate(name, CANDIDATES[name][0], args.out)
+            rows.append(run_candidate(name, CANDIDATES[name][0], args.out))
+    print(tally(rows), flush=True)
+
+
+def tally(rows: list[dict]) -> str:
+    """One line: how many runs, with a first generation, a detected second one, a genuine one."""
+    first = sum(row["first_generation"] is not None for row in rows)
+    second = sum(row["second_generation"] is not None for row in rows)
+    genuine = sum(row["verdict"] == "GENUINE" for row in rows)
+    return (f"{len(rows)} runs: {first} with a first generation, {second} with a detected second "
+            f"generation, {genuine} genuine (extended, pr >= {PR_EXTENDED}, spread >= "
+            f"{SPREAD_EXTENDED}, and {GAP_MIN} of strain before the chains cross)")
 
 
 if __name__ == "__main__":
