@@ -27,7 +27,8 @@ def format_summary(summary: RunSummary) -> str:
             text += f" (mode that grew first: n = {event.growing_mode})"
         lines.append(f"{name.replace('_', ' ') + ':':<19} {text}")
     if summary.first_generation_life is not None:
-        lines.append(f"{'first gen. life:':<19} {summary.first_generation_life:.5f} of strain")
+        lines.append(f"{'first gen. lasted:':<19} {summary.first_generation_life:.5f} of strain (to the second "
+                     "generation or the breakdown)")
     breakdown = summary.breakdown
     text = "not seen" if breakdown is None else f"strain {breakdown.strain:.5f}"
     lines.append(f"{'breakdown:':<19} {text}")

@@ -231,8 +231,7 @@ class ProtocolParameters(CheckedOnBuild):
 
     kind: str = param(
         "quasistatic", one_of(protocol_kinds),
-        "how the rings follow the shrink: a registered protocol (mdwrinkle.protocols; README, "
-        "'The protocols')",
+        "how the rings follow the shrink: a registered protocol (mdwrinkle.protocols; docs/protocols.md)",
     )
     delta: float = param(
         0.0, check(float, "a finite number with 0 <= value < 1 (0: the protocol's default)",
