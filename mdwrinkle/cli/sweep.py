@@ -16,6 +16,7 @@ from pathlib import Path
 
 from mdwrinkle.cli.system_options import add_shortcut_options, parse_sweep_set, shortcut_overrides
 from mdwrinkle.errors import ParameterError
+from mdwrinkle.runner.folder import PLOTS
 from mdwrinkle.config.overrides import apply_overrides
 from mdwrinkle.config.schema import default_system, load_system
 from mdwrinkle.sweep import (
@@ -86,7 +87,7 @@ def sweep_main(args: argparse.Namespace) -> int:
         drawn = draw_point_figures(rows)
         if drawn:
             print(f"each point's figures (without the animation): {drawn} point(s), in "
-                  "<point folder>/plots/")
+                  f"<point folder>/{PLOTS}/")
     return 1 if failed or locked else 0
 
 
@@ -134,5 +135,5 @@ def add_cli(subparsers) -> None:
                         help="Dask distributed scheduler address (e.g. tcp://host:8786) to run on")
     parser.add_argument("--no-plot", action="store_true",
                         help="do not draw OUT/sweep.png (the onsets against the first key) nor "
-                             "each point's figures (its plots/, without the animation)")
+                             f"each point's figures (its {PLOTS}/, without the animation)")
     parser.set_defaults(func=sweep_main)
