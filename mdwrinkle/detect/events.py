@@ -71,6 +71,7 @@ import numpy as np
 
 from mdwrinkle.model.geometry import split_chains
 from mdwrinkle.detect.intact import IntactCertificate, intact_margins, separated
+from mdwrinkle.detect import long_wave
 from mdwrinkle.detect.spectra import (FIRST_SHAPE_MODE, ChainSpectrum, Peak, defect_measure, dominant_mode,
                                mode_amplitudes)
 
@@ -413,7 +414,8 @@ class EventDetector:
             if peak is not None:
                 first = events["first_generation"]
                 self.record("second_generation", positions, strain, step, a2, peak,
-                            first_generation_life=float(strain) - first["strain"])
+                            first_generation_life=float(strain) - first["strain"],
+                            **long_wave.describe(outer))  # extended, or a localized fold
                 fired.append("second_generation")
         if crossed:
             self.record("breakdown", positions, strain, step, a2, kind=why)

@@ -34,7 +34,7 @@ import numpy as np
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.model.reference import CHORD_OFFSETS
-from mdwrinkle.model.terms.registry import term_class, terms_of
+from mdwrinkle.model.terms.registry import shared_terms_of, term_class
 
 
 def check_line_energies(model: ModelParameters) -> None:
@@ -80,7 +80,7 @@ class RingLine:
 
     def __init__(self, model: ModelParameters, a2: float):
         check_line_energies(model)
-        self.terms = terms_of(model)
+        self.terms = shared_terms_of(model)
         n = model.N
         self.n = n
         self.rest = np.concatenate([np.full(n, model.a1), np.full(n, float(a2)), np.full(n, model.a3)])
@@ -123,10 +123,13 @@ class RingLine:
         extras = [term.line_energy(p, xi) for term in self.terms]
 
         def f1dim(alpha: float) -> float:
-            values = c0 + alpha * (c1 + alpha * c2)
+            values = c2 * alpha
+            values += c1
+            values *= alpha
+            values += c0
             stretch = root_stiffness * np.sqrt(values[springs]) - scaled_rest
             chord_sq = values[chords]
-            inverse = 1.0 / np.sqrt(chord_sq * chord_sq[nxt])
+            inverse = 1.0 / np.sqrt(chord_sq * np.concatenate((chord_sq[1:], chord_sq[:1])))
             energy = float(np.dot(stretch, stretch)) - J * float(np.dot(values[dots], inverse))
             for extra in extras:
                 energy += extra(alpha)

@@ -35,7 +35,7 @@ from typing import Callable
 
 import numpy as np
 
-from mdwrinkle.model.terms.registry import terms_of
+from mdwrinkle.model.terms.registry import shared_terms_of
 from mdwrinkle.model.geometry import split_chains
 from mdwrinkle.config.schema import ModelParameters
 
@@ -46,41 +46,50 @@ TERMS = ("bending", "outer_springs", "inner_springs", "rungs")
 CHORD_OFFSETS = {"neighbor": (-1, 1), "bond": (0, 1)}
 
 
+def _shift(a: np.ndarray, k: int) -> np.ndarray:
+    """``a[(i + k) % n]`` row by row (``np.roll(a, -k, axis=0)``, without its overhead)."""
+    return np.concatenate((a[k:], a[:k])) if k else a
+
+
+def _norms(u: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("ij,ij->i", u, u))
+
+
 def _chords(chain: np.ndarray, lo: int, hi: int) -> np.ndarray:
     """Chord ``i`` = ``chain[i + hi] - chain[i + lo]`` on the closed chain."""
-    return np.roll(chain, -hi, axis=0) - np.roll(chain, -lo, axis=0)
+    return _shift(chain, hi) - _shift(chain, lo)
 
 
 def _bending(outer: np.ndarray, J: float, bending: str, with_gradient: bool):
     lo, hi = CHORD_OFFSETS[bending]
     u = _chords(outer, lo, hi)
-    length = np.linalg.norm(u, axis=1)
+    length = _norms(u)
     t = u / length[:, None]
-    t_next = np.roll(t, -1, axis=0)
+    t_next = _shift(t, 1)
     energy = -J * float(np.sum(np.einsum("ij,ij->i", t_next, t)))
     if not with_gradient:
         return energy, None
     # dE/du_i = -J [s_i - (s_i . t_i) t_i] / |u_i|, with s_i = t_{i+1} + t_{i-1}
-    s = t_next + np.roll(t, 1, axis=0)
+    s = t_next + _shift(t, -1)
     g = -J * (s - np.einsum("ij,ij->i", s, t)[:, None] * t) / length[:, None]
     # u_i = r_{i+hi} - r_{i+lo}  =>  dE/dr_k = g_{k-hi} - g_{k-lo}
-    return energy, np.roll(g, hi, axis=0) - np.roll(g, lo, axis=0)
+    return energy, _shift(g, -hi) - _shift(g, -lo)
 
 
 def _spring_chain(chain: np.ndarray, V: float, rest: float, with_gradient: bool):
-    d = np.roll(chain, -1, axis=0) - chain
-    length = np.linalg.norm(d, axis=1)
+    d = _shift(chain, 1) - chain
+    length = _norms(d)
     stretch = length - rest
     energy = V * float(np.dot(stretch, stretch))
     if not with_gradient:
         return energy, None
     h = (2.0 * V * stretch / length)[:, None] * d  # dE/d(d_i)
-    return energy, np.roll(h, 1, axis=0) - h  # d_i = r_{i+1} - r_i
+    return energy, _shift(h, -1) - h  # d_i = r_{i+1} - r_i
 
 
 def _rungs(outer: np.ndarray, inner: np.ndarray, V: float, rest: float, with_gradient: bool):
     d = outer - inner
-    length = np.linalg.norm(d, axis=1)
+    length = _norms(d)
     stretch = length - rest
     energy = V * float(np.dot(stretch, stretch))
     if not with_gradient:
@@ -97,7 +106,7 @@ def _evaluate(positions: np.ndarray, model: ModelParameters, a2: float, with_gra
     e_inner, g_inner = _spring_chain(inner, model.V2, a2, with_gradient)
     e_rung, g_rung = _rungs(outer, inner, model.V3, model.a3, with_gradient)
     energies = dict(zip(TERMS, (e_bend, e_outer, e_inner, e_rung)))
-    extras = terms_of(model)
+    extras = shared_terms_of(model)
     if not with_gradient:
         for term in extras:
             energies[term.name] = term.energy(positions)

@@ -12,11 +12,21 @@ other: the chains cannot cross.
 * Hessian: central differences of the analytic gradient (the default of
   :class:`~mdwrinkle.model.terms.term.Term`, step ``HESSIAN_STEP sigma``),
   only on the compound terms inside the cut-off;
+* neighbour list: the particle-segment distance is 1-Lipschitz in the particle
+  and in the segment's ends, so if no particle has moved more than ``D`` from a
+  reference state, a distance has changed by at most ``2 D``.  The compound
+  terms within ``cutoff + skin`` of the reference (:data:`SKIN` sigma) are the
+  only ones that can be nonzero while ``2 D <= skin``; the list is rebuilt
+  (one distance per compound term) when that fails.  The energy and gradient
+  of the NumPy reference evaluate only the listed terms;
 * line energy: the term's own NumPy energy on the compound terms within reach
-  of the line at each alpha: the particle-segment distance is 1-Lipschitz in
-  the particle and in the segment's ends, so at ``x + alpha xi`` it is at least
+  of the line at each alpha: at ``x + alpha xi`` the distance is at least
   ``d_0 - |alpha| (|xi_q| + max(|xi_a|, |xi_b|))``; a compound term with that
-  bound beyond the cut-off is zero there and is not evaluated;
+  bound beyond the cut-off is zero there and is not evaluated.  The search is
+  made once per line, among the listed terms (valid for ``|alpha| max|xi|``
+  up to the list's remaining skin), sorted by the ``|alpha|`` at which each
+  comes within reach, so that an evaluation is a prefix of that order; beyond
+  the list's room (a far bracket point of mnbrak) among all the terms, once;
 * the circle: with ``2^(1/6) sigma < a3`` the circular branch of Eq. (sim)
   (rung length ``R1 - R2 >= a3``) does not feel it: it adds nothing to the
   circle's equilibrium or stability (the default
@@ -32,6 +42,15 @@ from mdwrinkle.model.terms.term import Term
 
 #: WCA cut-off, in units of sigma (the minimum of the Lennard-Jones potential).
 WCA_CUTOFF = 2.0 ** (1.0 / 6.0)
+#: Neighbour list skin, in units of sigma (module docstring): a larger skin lists more
+#: terms, a smaller one is rebuilt more often; the energies do not depend on it.
+SKIN = 0.5
+
+
+def _distances(p: np.ndarray) -> np.ndarray:
+    """Particle-segment distance of each compound term at ``p`` ``(M, 3, 2)``."""
+    d = _nearest(p)[1]
+    return np.sqrt(np.einsum("ij,ij->i", d, d))
 
 
 def _nearest(p: np.ndarray):
@@ -51,7 +70,12 @@ class ExcludedVolume(Term):
     def __init__(self, model, parameters: ExcludedVolumeParameters):
         self.epsilon, self.sigma, self.window = parameters.epsilon, parameters.sigma, parameters.window
         self.cutoff = WCA_CUTOFF * self.sigma
+        self.skin = SKIN * self.sigma
         super().__init__(model, parameters)
+        self._reference: np.ndarray | None = None  # the neighbour list's reference state
+        self._near = np.zeros(0, dtype=np.int64)   # its compound terms
+        self._list_skin = self.skin
+        self.list_builds = 0
 
     @property
     def length_scale(self) -> float:
@@ -92,18 +116,78 @@ class ExcludedVolume(Term):
         g = (de_dr / np.where(inside, r, 1.0))[:, None] * d
         return energy, np.stack((g, -(1.0 - t)[:, None] * g, -t[:, None] * g), axis=1)
 
+    # ------------------------------------------------------------ the neighbour list
+    def _moved(self, positions: np.ndarray) -> float:
+        """Largest displacement of a particle from the list's reference state."""
+        step = positions - self._reference
+        return float(np.sqrt(np.max(np.einsum("ij,ij->i", step, step))))
+
+    def near_rows(self, positions: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """Indices of the compound terms that may be nonzero at any state whose particles lie
+        within ``margin`` of ``positions`` ``(2N, 2)`` (module docstring: the neighbour list,
+        rebuilt here when its skin no longer covers it)."""
+        if (self._reference is None or self._reference.shape != positions.shape
+                or 2.0 * (self._moved(positions) + margin) > self._list_skin):
+            self._list_skin = self.skin + 2.0 * margin
+            distance = _distances(positions[self.particles])
+            self._near = np.flatnonzero(distance < self.cutoff + self._list_skin)
+            self._reference = np.array(positions, dtype=float)
+            self.list_builds += 1
+        return self._near
+
+    def energy_and_gradient(self, positions):
+        """Only the listed compound terms (:meth:`near_rows`); the others are zero."""
+        gradient = np.zeros_like(positions, dtype=float)
+        rows = self.particles[self.near_rows(positions)]
+        if not len(rows):
+            return 0.0, gradient
+        energies, local = self.local_energy_and_gradient(positions[rows])
+        flat = rows.ravel()
+        for axis in (0, 1):
+            gradient[:, axis] = np.bincount(flat, weights=local[..., axis].ravel(), minlength=len(positions))
+        return float(np.sum(energies)), gradient
+
+    def energy(self, positions):
+        rows = self.particles[self.near_rows(positions)]
+        return float(np.sum(self.local_energy_and_gradient(positions[rows])[0])) if len(rows) else 0.0
+
     def active_rows(self, p):
         """Only the compound terms inside the cut-off (the others are zero nearby)."""
         return self.local_energy_and_gradient(p)[0] > 0
 
+    def _in_reach_order(self, p, xi, speed, rows):
+        """The compound terms ``rows`` at ``p``, sorted by the ``|alpha|`` from which each may be
+        nonzero along ``xi`` (``(d_0 - cutoff) / bound``; below zero: from the start)."""
+        tuples = self.particles[rows]
+        distance = _distances(p[tuples])
+        bound = speed[tuples[:, 0]] + np.maximum(speed[tuples[:, 1]], speed[tuples[:, 2]])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            enter = np.where(bound > 0, (distance - self.cutoff) / bound,
+                             np.where(distance < self.cutoff, -np.inf, np.inf))
+        order = np.argsort(enter, kind="stable")
+        tuples = tuples[order]
+        return enter[order], p[tuples], xi[tuples]
+
     def line_energy(self, p, xi):
         """The own NumPy energy on the compound terms within reach of the line (module docstring)."""
-        distance = np.linalg.norm(_nearest(p[self.particles])[1], axis=1)
-        speed = np.linalg.norm(xi[self.particles], axis=2)
-        bound = speed[:, 0] + np.maximum(speed[:, 1], speed[:, 2])
-        cutoff = self.cutoff
+        speed = np.sqrt(np.einsum("ij,ij->i", xi, xi))
+        fastest = float(np.max(speed))
+        near = self.near_rows(p)
+        room = 0.5 * self._list_skin - self._moved(p)  # >= 0: near_rows has just checked it
+        within = np.inf if fastest == 0.0 else room / fastest
+        listed = self._in_reach_order(p, xi, speed, near)
+        everything: list = []
 
-        def reach(alpha: float) -> np.ndarray:
-            return distance - abs(alpha) * bound < cutoff
+        def f1dim(alpha: float) -> float:
+            if abs(alpha) <= within:
+                enter, pp, xx = listed
+            else:  # beyond the list's room: the line's own search among all the terms, once
+                if not everything:
+                    everything.append(self._in_reach_order(p, xi, speed, slice(None)))
+                enter, pp, xx = everything[0]
+            k = int(np.searchsorted(enter, abs(alpha), side="left"))
+            if k == 0:
+                return 0.0
+            return float(np.sum(self.local_energy_and_gradient(pp[:k] + alpha * xx[:k])[0]))
 
-        return self.energy_along(p, xi, reach)
+        return f1dim

@@ -22,7 +22,7 @@ import importlib
 from mdwrinkle.model.terms.parameters import ExcludedVolumeParameters, QuarticRungParameters
 
 __all__ = ["PARAMETERS", "TERMS", "parameters_of", "register", "term_class", "term_names",
-           "terms_of", "unregister"]
+           "shared_terms_of", "terms_of", "unregister"]
 
 #: Sub-table name -> ``"module:Class"`` of its term (imported on first use), or the class.
 TERMS: dict[str, "str | type"] = {
@@ -90,3 +90,24 @@ def unregister(name: str) -> None:
 def terms_of(model) -> list:
     """The terms ``model.extra`` switches on, built for ``model``, in registry order."""
     return [term_class(name)(model, values) for name, values in model.extra.items()]
+
+
+#: :func:`shared_terms_of`'s built terms, by model and term classes (a few models per process).
+_SHARED: dict = {}
+_SHARED_MAX = 8
+
+
+def shared_terms_of(model) -> tuple:
+    """:func:`terms_of`, built once per model and kept: the hot paths (the NumPy reference's
+    energy, paper_cg's line energies) would otherwise rebuild each term's particle tuples at
+    every call, and a term may keep a cache of its own there (the excluded volume's
+    neighbour list, which checks its own validity at each use)."""
+    if not model.extra.names:
+        return ()
+    key = (model, tuple(term_class(name) for name in model.extra.names))
+    terms = _SHARED.get(key)
+    if terms is None:
+        if len(_SHARED) >= _SHARED_MAX:
+            _SHARED.pop(next(iter(_SHARED)))
+        terms = _SHARED[key] = tuple(terms_of(model))
+    return terms
