@@ -6,6 +6,7 @@ from the contract alone."""
 
 import dataclasses
 import sys
+from pathlib import Path
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -254,6 +255,83 @@ def test_paper_cg_with_the_excluded_volume_is_the_same_with_either_line_energy()
         moved = np.max(np.abs(a.positions - start))
         assert np.max(np.abs(a.positions - b.positions)) <= 0.05 * moved
     assert moved > 1e-3
+
+
+#: SMALL + [model.extra.excluded_volume] (defaults) in its collapse, the chains in contact:
+#: paper_cg (closed form, reference engine, ftol 1e-10, itmax 200) from the settled noisy
+#: circle (noise 1e-6, seed 0) at delta 2e-4, its state at step 450 (s = 0.09, amplitude
+#: 0.17, every step there at itmax).
+CONTACT_STATE = Path(__file__).parent / "data" / "paper_cg_contact_n48.npy"
+
+
+def test_closed_form_is_the_engines_on_every_line_of_collapse_steps_in_contact():
+    """20 shrink steps with the chains in contact, each stopped at itmax (as the collapse's
+    steps are): along every line the engine's CG takes, the closed form (Eq. (sim) in
+    closed form plus the excluded volume on the terms in reach, its neighbour list carried
+    from line to line) gives the engine's energy at every point brent evaluates, while
+    compound terms come into and out of contact.  (The two CGs' positions are not compared:
+    in such a step a start moved by 1e-15 ends 1e-3 away under the engine's own f1dim,
+    measured at this size, so only the functions can be the same.)"""
+    from mdwrinkle.protocols.paper_cg.numerical_recipes import frprmn
+
+    model = small_model({"excluded_volume": {}})
+    term = registry.shared_terms_of(model)[0]
+    engine = ReferenceEngine(model)
+    x = np.load(CONTACT_STATE)
+    assert engine.energy_terms(x, model.a2_at(0.09))["excluded_volume"] > 0.0
+    worst, lines, touching = 0.0, 0, set()
+    for k in range(1, 21):
+        a2 = model.a2_at(0.09 + 2e-4 * k)
+        ring = RingLine(model, a2)
+
+        def func(y, a2=a2):
+            return engine.energy(y, a2)
+
+        def dfunc(y, a2=a2):
+            return -engine.forces(y, a2)
+
+        def line(p, xi, ring=ring, func=func):
+            nonlocal lines
+            closed, lines = ring.along(p, xi), lines + 1
+
+            def f1dim(alpha):
+                nonlocal worst
+                y = p + alpha * xi
+                energy = func(y)
+                scale = sum(abs(v) for v in engine.energy_terms(y, a2).values()) + model.N
+                worst = max(worst, abs(closed(alpha) - energy) / scale)
+                touching.add(int(np.sum(term.local_energy_and_gradient(y[term.particles])[0] > 0)))
+                return energy
+
+            return f1dim, lambda alpha: float(np.vdot(dfunc(p + alpha * xi), xi))
+
+        result = frprmn(x, func, dfunc, 1e-10, itmax=10, line=line)
+        assert not result.converged  # a step at itmax
+        x = result.p
+        assert engine.energy_terms(x, a2)["excluded_volume"] > 0.0  # still in contact
+    assert lines == 200
+    assert worst <= LINE_ENERGY_RTOL
+    assert len(touching) > 5 and max(touching) > 2  # contacts made and lost along the lines
+
+
+def test_the_excluded_volumes_neighbour_list_gives_every_terms_energy_and_gradient():
+    """The listed compound terms give the energy and gradient of all of them, through
+    small moves (the list kept) and large ones (rebuilt)."""
+    model = small_model({"excluded_volume": {"sigma": 0.2}})
+    term = registry.terms_of(model)[0]
+    rng = np.random.default_rng(3)
+    x = crowded(model, gap=0.5)
+    for scale in (1e-3, 1e-2, 0.05, 1e-3, 0.1):
+        x = x + rng.normal(scale=scale, size=x.shape)
+        energies, local = term.local_energy_and_gradient(x[term.particles])
+        full = np.zeros_like(x)
+        np.add.at(full, term.particles.ravel(), local.reshape(-1, 2))
+        energy, gradient = term.energy_and_gradient(x)
+        assert energy == pytest.approx(float(np.sum(energies)), rel=1e-13, abs=0.0) and energy > 0
+        assert np.max(np.abs(gradient - full)) <= 1e-12 * np.max(np.abs(full))
+        assert term.energy(x) == energy
+        assert len(term.near_rows(x)) < len(term.particles)
+    assert 1 < term.list_builds < 5
 
 
 def test_closed_form_is_refused_before_any_work_for_a_term_without_line_energy(tmp_path):
