@@ -185,9 +185,9 @@ class ExcludedVolume(Term):
                 if not everything:
                     everything.append(self._in_reach_order(p, xi, speed, slice(None)))
                 enter, pp, xx = everything[0]
-            k = int(np.searchsorted(enter, abs(alpha), side="left"))
-            if k == 0:
+            if not len(enter) or enter[0] >= abs(alpha):  # none within reach (most lines)
                 return 0.0
+            k = int(np.searchsorted(enter, abs(alpha), side="left"))
             return float(np.sum(self.local_energy_and_gradient(pp[:k] + alpha * xx[:k])[0]))
 
         return f1dim

@@ -1,0 +1,22 @@
+"""analysis/paper_cg_contact_verdict.py in its --tiny mode (the tests' saved collapse state,
+N = 48): the CG's state, the CG continued and Newton with the term, measured."""
+
+import re
+
+from analysis import paper_cg_contact_verdict
+
+
+def test_the_contact_verdict_relaxes_the_saved_collapse_to_a_minimum(capsys):
+    assert paper_cg_contact_verdict.main(["--tiny"]) == 0
+    text = capsys.readouterr().out
+    rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in text.splitlines()
+            if line.startswith("| ") and not line.startswith("| state")}
+    assert set(rows) == {"paper_cg's state", "CG continued", "Newton + term"}
+    newton = rows["Newton + term"]
+    assert float(newton[0]) <= 1e-8 and "converged True" in newton[-1]
+    # three rigid motions near zero, then positive: a minimum, not the CG's saddle
+    lowest = [float(v) for v in newton[3].split(",")]
+    assert all(abs(v) < 1e-8 for v in lowest[:3]) and lowest[3] > 0
+    assert float(rows["paper_cg's state"][3].split(",")[0]) < 0
+    assert newton[7].strip() == "none"  # no crossing
+    assert re.search(r"\d+ iterations, (ftol met|at itmax)", rows["CG continued"][-1])
