@@ -35,7 +35,7 @@ from mdwrinkle.protocols import make_stepper
 from mdwrinkle.runner.shrink_run import run_shrink
 from mdwrinkle.theory import stability
 from helpers.parity import finite_difference_deviation, finite_difference_hessian
-from helpers.tolerances import (CLOSED_FORM_ENERGY_FTOLS, ENERGY_RTOL, EVENT_STRAIN_ATOL, EXTRA_FD_RTOL,
+from helpers.tolerances import (CLOSED_FORM_ENERGY_FTOLS, ENERGY_RTOL, EV_LINE_RTOL, EVENT_STRAIN_ATOL, EXTRA_FD_RTOL,
                         EXTRA_HESSIAN_RTOL, FORCE_RTOL, LINE_ENERGY_RTOL)
 
 
@@ -214,15 +214,15 @@ def test_excluded_volume_line_energy_evaluates_only_what_is_within_reach():
     term = registry.terms_of(model)[0]
     xi = -reference.forces(x, model, model.a2_at(0.02))
     f1, calls = term.line_energy(x, xi), []
-    original = term.local_energy_and_gradient
-    term.local_energy_and_gradient = lambda p: calls.append(len(p)) or original(p)
+    original = term.energy_on_line
+    term.energy_on_line = lambda e, *rest: calls.append(len(e)) or original(e, *rest)
     alphas = (0.0, 1e-3, -1e-2, 1.0)
     energies = [f1(alpha) for alpha in alphas]
     assert 0 < calls[0] < len(term.particles) / 2
     assert calls == sorted(calls) and calls[-1] == len(term.particles)
-    term.local_energy_and_gradient = original
+    term.energy_on_line = original
     for alpha, energy in zip(alphas, energies):
-        assert energy == pytest.approx(term.energy(x + alpha * xi), rel=1e-14, abs=0.0)
+        assert energy == pytest.approx(term.energy(x + alpha * xi), rel=EV_LINE_RTOL, abs=0.0)
 
 
 #: The excluded volume with its reach 2^(1/6) 0.27 = 0.303 just beyond a3 = 0.3: the

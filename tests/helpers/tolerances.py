@@ -88,3 +88,11 @@ EVENT_STRAIN_ATOL = 1e-4
 #: modes' growth exp(sigma t), sigma < 0.1, t < 2, on positions ~5: ~1e-13; the
 #: test also checks the rings moved 1e3 times more than this.
 ENGINE_TRAJECTORY_ATOL = 1e-9
+
+#: The excluded volume's line energy in closed form (e = q - a, u = b - a set up once per
+#: line as e + alpha de, u + alpha du) against its energy evaluated at x + alpha xi, relative:
+#: the two round differently, each with an absolute error ~ eps |alpha xi| in e, which the
+#: energy ~ (sigma/r)^12 turns into ~ 12 eps |alpha xi| / r relative.  The test's lines move
+#: particles by up to 2e6 (|alpha xi|, from the forces of a crowded start) near r ~ 0.1:
+#: seen 2.9e-11.  (CG lines move them by < 1e-2: round-off.)
+EV_LINE_RTOL = 1e-10

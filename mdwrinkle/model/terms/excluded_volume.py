@@ -19,14 +19,21 @@ other: the chains cannot cross.
   only ones that can be nonzero while ``2 D <= skin``; the list is rebuilt
   (one distance per compound term) when that fails.  The energy and gradient
   of the NumPy reference evaluate only the listed terms;
-* line energy: the term's own NumPy energy on the compound terms within reach
-  of the line at each alpha: at ``x + alpha xi`` the distance is at least
-  ``d_0 - |alpha| (|xi_q| + max(|xi_a|, |xi_b|))``; a compound term with that
-  bound beyond the cut-off is zero there and is not evaluated.  The search is
+* line energy: in closed form, on the compound terms within reach of the line
+  at each alpha: ``e = q - a`` and ``u = b - a`` are linear in alpha, set up
+  once per line (``e + alpha de``, ``u + alpha du``), the squared distance
+  ``|e - t u|^2`` at ``t = clip(e.u / u.u, 0, 1)`` (not ``e.e - (e.u)^2 / u.u``,
+  which cancels near contact); only the terms within reach are evaluated:
+  at ``x + alpha xi`` the distance is at least ``d_0 - |alpha| (|xi_q| +
+  max(|xi_a|, |xi_b|))``; a compound term with that bound beyond the cut-off
+  is zero there and is not evaluated.  The search is
   made once per line, among the listed terms (valid for ``|alpha| max|xi|``
   up to the list's remaining skin), sorted by the ``|alpha|`` at which each
   comes within reach, so that an evaluation is a prefix of that order; beyond
-  the list's room (a far bracket point of mnbrak) among all the terms, once;
+  the list's room (a far bracket point of mnbrak), among the terms whose
+  distance at the list's reference, less twice the displacement since and
+  ``|alpha|`` times their bound, may be inside the cut-off up to ``2 |alpha|``
+  (searched again only past that);
 * the circle: with ``2^(1/6) sigma < a3`` the circular branch of Eq. (sim)
   (rung length ``R1 - R2 >= a3``) does not feel it: it adds nothing to the
   circle's equilibrium or stability (the default
@@ -53,6 +60,14 @@ def _distances(p: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->i", d, d))
 
 
+def _squared_distance(e: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Squared particle-segment distance ``|e - t u|^2`` from ``e = q - a`` and ``u = b - a``
+    ``(k, 2)``, at the nearest point ``t = clip(e.u / u.u, 0, 1)``."""
+    t = np.clip(np.einsum("ij,ij->i", e, u) / np.einsum("ij,ij->i", u, u), 0.0, 1.0)
+    d = e - t[:, None] * u
+    return np.einsum("ij,ij->i", d, d)
+
+
 def _nearest(p: np.ndarray):
     """``(t, d)``: the nearest point's parameter on each segment and the vector to it."""
     q, a, b = p[:, 0], p[:, 1], p[:, 2]
@@ -74,6 +89,7 @@ class ExcludedVolume(Term):
         super().__init__(model, parameters)
         self._reference: np.ndarray | None = None  # the neighbour list's reference state
         self._near = np.zeros(0, dtype=np.int64)   # its compound terms
+        self._reference_distance = np.zeros(0)     # every compound term's distance there
         self._list_skin = self.skin
         self.list_builds = 0
 
@@ -130,6 +146,7 @@ class ExcludedVolume(Term):
                 or 2.0 * (self._moved(positions) + margin) > self._list_skin):
             self._list_skin = self.skin + 2.0 * margin
             distance = _distances(positions[self.particles])
+            self._reference_distance = distance
             self._near = np.flatnonzero(distance < self.cutoff + self._list_skin)
             self._reference = np.array(positions, dtype=float)
             self.list_builds += 1
@@ -156,38 +173,73 @@ class ExcludedVolume(Term):
         return self.local_energy_and_gradient(p)[0] > 0
 
     def _in_reach_order(self, p, xi, speed, rows):
-        """The compound terms ``rows`` at ``p``, sorted by the ``|alpha|`` from which each may be
-        nonzero along ``xi`` (``(d_0 - cutoff) / bound``; below zero: from the start)."""
+        """The compound terms ``rows`` along ``p + alpha xi``, sorted by the ``|alpha|`` from
+        which each may be nonzero (``(d_0 - cutoff) / bound``; below zero: from the start).
+
+        Returns ``(enter, e, de, u, du)``: the sorted thresholds, and for each term (sorted
+        the same way) ``e = q - a``, ``u = b - a`` at ``p`` and their rates along ``xi``
+        (module docstring).
+        """
         tuples = self.particles[rows]
-        distance = _distances(p[tuples])
+        pp, xx = p[tuples], xi[tuples]
+        e, u = pp[:, 0] - pp[:, 1], pp[:, 2] - pp[:, 1]
+        de, du = xx[:, 0] - xx[:, 1], xx[:, 2] - xx[:, 1]
+        distance = np.sqrt(_squared_distance(e, u))
         bound = speed[tuples[:, 0]] + np.maximum(speed[tuples[:, 1]], speed[tuples[:, 2]])
         with np.errstate(divide="ignore", invalid="ignore"):
             enter = np.where(bound > 0, (distance - self.cutoff) / bound,
                              np.where(distance < self.cutoff, -np.inf, np.inf))
         order = np.argsort(enter, kind="stable")
-        tuples = tuples[order]
-        return enter[order], p[tuples], xi[tuples]
+        return enter[order], e[order], de[order], u[order], du[order]
+
+    def energy_on_line(self, e, de, u, du, alpha: float) -> float:
+        """The WCA energy of the compound terms with ``q - a = e + alpha de`` and
+        ``b - a = u + alpha du`` (``(k, 2)`` each), at ``alpha``."""
+        ea, ua = e + alpha * de, u + alpha * du
+        t = np.einsum("ij,ij->i", ea, ua) / np.einsum("ij,ij->i", ua, ua)
+        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
+        ea -= t[:, None] * ua
+        r2 = np.einsum("ij,ij->i", ea, ea)
+        x6 = self.sigma * self.sigma / r2
+        x6 *= x6 * x6
+        energies = x6 * x6 - x6
+        energies *= 4.0 * self.epsilon
+        energies += self.epsilon
+        return float(np.dot(energies, r2 < self.cutoff * self.cutoff))
 
     def line_energy(self, p, xi):
-        """The own NumPy energy on the compound terms within reach of the line (module docstring)."""
+        """The WCA energy in closed form on the compound terms within reach of the line
+        (module docstring)."""
         speed = np.sqrt(np.einsum("ij,ij->i", xi, xi))
         fastest = float(np.max(speed))
         near = self.near_rows(p)
-        room = 0.5 * self._list_skin - self._moved(p)  # >= 0: near_rows has just checked it
+        moved = self._moved(p)
+        room = 0.5 * self._list_skin - moved  # >= 0: near_rows has just checked it
         within = np.inf if fastest == 0.0 else room / fastest
         listed = self._in_reach_order(p, xi, speed, near)
-        everything: list = []
+        far: dict = {}  # beyond the list's room: "reach" (|alpha| covered) and "terms"
+        reference_distance = self._reference_distance
+
+        def beyond(alpha: float):
+            """The terms that may be nonzero up to ``2 |alpha|``: at ``p + alpha xi`` a distance
+            is at least ``d_ref - 2 moved - |alpha| bound`` (the list's reference distances)."""
+            if far.get("reach", -1.0) < abs(alpha):
+                if "enter" not in far:
+                    tuples = self.particles
+                    bound = speed[tuples[:, 0]] + np.maximum(speed[tuples[:, 1]], speed[tuples[:, 2]])
+                    slack = reference_distance - 2.0 * moved - self.cutoff
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        far["enter"] = np.where(bound > 0, slack / bound, np.where(slack < 0, -np.inf, np.inf))
+                far["reach"] = 2.0 * abs(alpha)
+                rows = np.flatnonzero(far["enter"] < far["reach"])
+                far["terms"] = self._in_reach_order(p, xi, speed, rows)
+            return far["terms"]
 
         def f1dim(alpha: float) -> float:
-            if abs(alpha) <= within:
-                enter, pp, xx = listed
-            else:  # beyond the list's room: the line's own search among all the terms, once
-                if not everything:
-                    everything.append(self._in_reach_order(p, xi, speed, slice(None)))
-                enter, pp, xx = everything[0]
+            enter, *line = listed if abs(alpha) <= within else beyond(alpha)
             if not len(enter) or enter[0] >= abs(alpha):  # none within reach (most lines)
                 return 0.0
             k = int(np.searchsorted(enter, abs(alpha), side="left"))
-            return float(np.sum(self.local_energy_and_gradient(pp[:k] + alpha * xx[:k])[0]))
+            return self.energy_on_line(*(v[:k] for v in line), alpha)
 
         return f1dim
