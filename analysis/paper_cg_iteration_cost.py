@@ -2,8 +2,10 @@
 both engines, against LAMMPS ``min_style cg`` at the same absolute stopping rule.
 
 The same shrink steps (``--steps``, delta of systems/paper_cg.toml) from the same settled
-start, each configuration ``--repeats`` times in alternation (this machine is shared: the
-fastest of the repeats is the one reported, the median beside it).  With ``--contact
+start, each configuration ``--repeats`` times in alternation, timed in CPU seconds of the
+process (``time.process_time``: this machine is shared, and a wall clock under a load of
+10 on 2 cores reads 3-5x the quiet cost; everything here is single-threaded, LAMMPS on one
+rank in the same process); the fastest of the repeats is reported, the median beside it.  With ``--contact
 STATE`` (an ``.npz`` with ``positions`` and ``strain``, e.g. a run's checkpoint, or
 ``.npy`` positions with ``--contact-strain``) the steps start there instead: the chains
 in contact, where the excluded volume's terms are evaluated.  LAMMPS (``pip install
@@ -61,10 +63,10 @@ def time_steps(system, start: np.ndarray, strain: float, steps: int) -> tuple[fl
     stepper = make_stepper(system, start)
     stepper.place(start, strain)
     delta, work = system.protocol.delta, 0
-    began = time.perf_counter()
+    began = time.process_time()
     for k in range(1, steps + 1):
         work += stepper.advance(strain + k * delta).work
-    return time.perf_counter() - began, work
+    return time.process_time() - began, work
 
 
 def time_lammps(system, start: np.ndarray, strain: float, steps: int) -> tuple[float, int] | None:
@@ -77,11 +79,11 @@ def time_lammps(system, start: np.ndarray, strain: float, steps: int) -> tuple[f
     etol = p.ftol * abs(f_paper) / abs(f_paper + m.N * m.J)
     lmp = LammpsEnergyCG(m, start, tolerance=0.0)
     try:
-        x, work, began = start, 0, time.perf_counter()
+        x, work, began = start, 0, time.process_time()
         for k in range(1, steps + 1):
             x, its = lmp.step(x, m.a2_at(strain + k * p.delta), etol)
             work += its
-        return time.perf_counter() - began, work
+        return time.process_time() - began, work
     finally:
         lmp.close()
 
@@ -129,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     where = f"from {args.contact} (s = {contact[1]:.5f})" if contact else "from the settled circle"
     print(f"paper_cg per CG iteration, N = 200, J = {args.J:g}, {steps} steps of delta "
           f"{configs[0][1].protocol.delta:g} {where}, {repeats} repeats\n")
-    print("| configuration | ms per iteration (fastest) | median | iterations per step |")
+    print("| configuration | CPU ms per iteration (fastest) | median | iterations per step |")
     print("|---|---|---|---|")
     for name, values in times.items():
         print(f"| {name} | {min(values):.3f} | {statistics.median(values):.3f} | "
