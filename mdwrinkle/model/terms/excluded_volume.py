@@ -24,9 +24,11 @@ other: the chains cannot cross.
   once per line (``e + alpha de``, ``u + alpha du``), the squared distance
   ``|e - t u|^2`` at ``t = clip(e.u / u.u, 0, 1)`` (not ``e.e - (e.u)^2 / u.u``,
   which cancels near contact); only the terms within reach are evaluated:
-  at ``x + alpha xi`` the distance is at least ``d_0 - |alpha| (|xi_q| +
-  max(|xi_a|, |xi_b|))``; a compound term with that bound beyond the cut-off
-  is zero there and is not evaluated.  The search is
+  at ``x + alpha xi`` the distance is at least ``d_0 - |alpha| bound``, with
+  the bound of the relative motion of the three particles
+  (:func:`relative_bound`: a lobe that moves as a whole brings none of its
+  terms within reach); a compound term with that bound beyond the cut-off is
+  zero there and is not evaluated.  The search is
   made once per line, among the listed terms (valid for ``|alpha| max|xi|``
   up to the list's remaining skin), sorted by the ``|alpha|`` at which each
   comes within reach, so that an evaluation is a prefix of that order; beyond
@@ -58,6 +60,18 @@ def _distances(p: np.ndarray) -> np.ndarray:
     """Particle-segment distance of each compound term at ``p`` ``(M, 3, 2)``."""
     d = _nearest(p)[1]
     return np.sqrt(np.einsum("ij,ij->i", d, d))
+
+
+def relative_bound(de: np.ndarray, du: np.ndarray) -> np.ndarray:
+    """How fast a particle-segment distance can change along a line, per unit alpha:
+    ``|du| + min(|de|, |de - du|)``, with ``de``, ``du`` ``(k, 2)`` the rates of ``q - a`` and
+    ``b - a``.  The distance of ``q`` to the segment is that of ``q - a`` to ``[0, b - a]``,
+    1-Lipschitz in each (seen from ``b``: ``q - b`` and ``a - b``, rates ``de - du`` and
+    ``-du``); a rigid motion of the three changes nothing, unlike the particles' own speeds."""
+    def norm(v):
+        return np.sqrt(np.einsum("ij,ij->i", v, v))
+
+    return norm(du) + np.minimum(norm(de), norm(de - du))
 
 
 def _squared_distance(e: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -172,7 +186,7 @@ class ExcludedVolume(Term):
         """Only the compound terms inside the cut-off (the others are zero nearby)."""
         return self.local_energy_and_gradient(p)[0] > 0
 
-    def _in_reach_order(self, p, xi, speed, rows):
+    def _in_reach_order(self, p, xi, rows):
         """The compound terms ``rows`` along ``p + alpha xi``, sorted by the ``|alpha|`` from
         which each may be nonzero (``(d_0 - cutoff) / bound``; below zero: from the start).
 
@@ -185,7 +199,7 @@ class ExcludedVolume(Term):
         e, u = pp[:, 0] - pp[:, 1], pp[:, 2] - pp[:, 1]
         de, du = xx[:, 0] - xx[:, 1], xx[:, 2] - xx[:, 1]
         distance = np.sqrt(_squared_distance(e, u))
-        bound = speed[tuples[:, 0]] + np.maximum(speed[tuples[:, 1]], speed[tuples[:, 2]])
+        bound = relative_bound(de, du)
         with np.errstate(divide="ignore", invalid="ignore"):
             enter = np.where(bound > 0, (distance - self.cutoff) / bound,
                              np.where(distance < self.cutoff, -np.inf, np.inf))
@@ -216,7 +230,7 @@ class ExcludedVolume(Term):
         moved = self._moved(p)
         room = 0.5 * self._list_skin - moved  # >= 0: near_rows has just checked it
         within = np.inf if fastest == 0.0 else room / fastest
-        listed = self._in_reach_order(p, xi, speed, near)
+        listed = self._in_reach_order(p, xi, near)
         far: dict = {}  # beyond the list's room: "reach" (|alpha| covered) and "terms"
         reference_distance = self._reference_distance
 
@@ -225,14 +239,14 @@ class ExcludedVolume(Term):
             is at least ``d_ref - 2 moved - |alpha| bound`` (the list's reference distances)."""
             if far.get("reach", -1.0) < abs(alpha):
                 if "enter" not in far:
-                    tuples = self.particles
-                    bound = speed[tuples[:, 0]] + np.maximum(speed[tuples[:, 1]], speed[tuples[:, 2]])
+                    moves = xi[self.particles]
+                    bound = relative_bound(moves[:, 0] - moves[:, 1], moves[:, 2] - moves[:, 1])
                     slack = reference_distance - 2.0 * moved - self.cutoff
                     with np.errstate(divide="ignore", invalid="ignore"):
                         far["enter"] = np.where(bound > 0, slack / bound, np.where(slack < 0, -np.inf, np.inf))
                 far["reach"] = 2.0 * abs(alpha)
                 rows = np.flatnonzero(far["enter"] < far["reach"])
-                far["terms"] = self._in_reach_order(p, xi, speed, rows)
+                far["terms"] = self._in_reach_order(p, xi, rows)
             return far["terms"]
 
         def f1dim(alpha: float) -> float:
