@@ -20,3 +20,14 @@ def test_the_contact_verdict_relaxes_the_saved_collapse_to_a_minimum(capsys):
     assert float(rows["paper_cg's state"][3].split(",")[0]) < 0
     assert newton[7].strip() == "none"  # no crossing
     assert re.search(r"\d+ iterations, (ftol met|at itmax)", rows["CG continued"][-1])
+
+
+def test_the_iteration_cost_table_has_each_configuration(capsys):
+    from analysis import paper_cg_iteration_cost
+
+    assert paper_cg_iteration_cost.main(["--steps", "2", "--repeats", "1", "--no-lammps"]) == 0
+    rows = [line.split("|")[1:-1] for line in capsys.readouterr().out.splitlines()
+            if line.startswith("| ") and "configuration" not in line]
+    assert [r[0].strip() for r in rows] == ["openmm, Eq. (sim) alone", "reference, Eq. (sim) alone",
+                                            "openmm, + excluded volume", "reference, + excluded volume"]
+    assert all(float(r[1]) > 0 and float(r[3]) >= 1 for r in rows)
