@@ -34,8 +34,8 @@ other: the chains cannot cross.
   comes within reach, so that an evaluation is a prefix of that order; beyond
   the list's room (a far bracket point of mnbrak), among the terms whose
   distance at the list's reference, less twice the displacement since and
-  ``|alpha|`` times their bound, may be inside the cut-off up to ``2 |alpha|``
-  (searched again only past that);
+  ``|alpha| (|xi_q| + max(|xi_a|, |xi_b|))``, may be inside the cut-off up to
+  ``2 |alpha|`` (searched again only past that);
 * the circle: with ``2^(1/6) sigma < a3`` the circular branch of Eq. (sim)
   (rung length ``R1 - R2 >= a3``) does not feel it: it adds nothing to the
   circle's equilibrium or stability (the default
@@ -238,9 +238,9 @@ class ExcludedVolume(Term):
             """The terms that may be nonzero up to ``2 |alpha|``: at ``p + alpha xi`` a distance
             is at least ``d_ref - 2 moved - |alpha| bound`` (the list's reference distances)."""
             if far.get("reach", -1.0) < abs(alpha):
-                if "enter" not in far:
-                    moves = xi[self.particles]
-                    bound = relative_bound(moves[:, 0] - moves[:, 1], moves[:, 2] - moves[:, 1])
+                if "enter" not in far:  # over every term, the cheaper bound of the speeds
+                    tuples = self.particles
+                    bound = speed[tuples[:, 0]] + np.maximum(speed[tuples[:, 1]], speed[tuples[:, 2]])
                     slack = reference_distance - 2.0 * moved - self.cutoff
                     with np.errstate(divide="ignore", invalid="ignore"):
                         far["enter"] = np.where(bound > 0, slack / bound, np.where(slack < 0, -np.inf, np.inf))
