@@ -217,13 +217,20 @@ def run_point(system_dict: dict, folder: str, options: dict | None = None) -> di
         return _interrupted_row(folder_path, str(exc))
 
 
-def _interrupted_row(folder_path: Path, message: str) -> dict[str, Any]:
+def _row_of_folder(folder_path: Path) -> dict[str, Any]:
+    """A row of every column, filled from the point's ``summary.json`` where it has a
+    readable one (a point stopped or failed midway)."""
     row = {c: None for c in COLUMNS}
     if (folder_path / SUMMARY_FILE).exists():
         try:
             row.update(summary_row(RunSummary.read(folder_path)))
         except MdwrinkleError:
             pass
+    return row
+
+
+def _interrupted_row(folder_path: Path, message: str) -> dict[str, Any]:
+    row = _row_of_folder(folder_path)
     row.update(status=INTERRUPTED, finished=False, message=message, reused=False,
                folder=str(folder_path))
     return row
@@ -257,12 +264,7 @@ def _run_locked(system: SystemParameters, folder_path: Path, options: dict | Non
         summary = run_shrink(system, folder_path, **(options or {}))
         row = summary_row(summary)
     except Exception as exc:  # a failed point must not kill the sweep
-        row = {c: None for c in COLUMNS}
-        if (folder_path / SUMMARY_FILE).exists():
-            try:
-                row.update(summary_row(RunSummary.read(folder_path)))
-            except MdwrinkleError:
-                pass
+        row = _row_of_folder(folder_path)
         row.update(status="failed", finished=False, message=f"{type(exc).__name__}: {exc}")
     seconds = time.perf_counter() - started
     previous = _read_point_file(folder_path).get("wall_seconds") or 0.0
