@@ -1,4 +1,4 @@
-"""Convergence by default (issue 25): the events at the package's default numerical settings
+"""Convergence by default: the events at the package's default numerical settings
 against more refined ones, on the default system and three systems of REPORT.
 
 * **finite_rate** (the default system, ``mdwrinkle run``): the automatic implicit step

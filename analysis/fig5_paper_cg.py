@@ -22,8 +22,8 @@ the steps that reached ITMAX, and the inset's ratio: the power of the peak just
 after an event over the peak just before it (summary.json ``power_ratio``),
 for the second generation if there is one, else for the breakdown, and
 (``ratio_1st``) the peak power of that event over the first generation's peak
-at its onset, the inset's comparison; and the first generation read as a band
-(issue 25): its power-weighted centroid c1 (analysis/lib/bands.py).  Power-law
+at its onset, the inset's comparison; and the first generation read as a band:
+its power-weighted centroid c1 (analysis/lib/bands.py).  Power-law
 fits s1 ~ J^beta1 and s2 ~ J^beta2 over the default reading at each (ftol, delta),
 and of the first generation's wavelength lambda1 = 2 pi R1 / c1 ~ J^x (REPORT's
 C2; R1 the outer radius the run measured at the event), beside the same fit of

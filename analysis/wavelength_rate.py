@@ -10,7 +10,7 @@ are one :func:`mdwrinkle.sweep.run_sweep` (analysis/lib/common.py, cached).
 For each run, at the observed first-generation strain ``s1`` (mode ``n1``),
 ``lambda = 2 pi R1 / n``, R1 the outer radius the run measured there, for
 
-* ``n1``, the simulated first generation read as a band (issue 25): its
+* ``n1``, the simulated first generation read as a band: its
   power-weighted centroid (``first_centroid``; the fits of ``lambda_centroid``,
   the exponent of REPORT's C2), and its peak mode, the argmax
   (``first_mode``, ``lambda_first``), which can jump between two near-equal

@@ -1,4 +1,4 @@
-"""Invariance, as tested properties (issue 25): on every protocol, the trajectory and the events
+"""Invariance, as tested properties: on every protocol, the trajectory and the events
 up to a strain s depend on none of the settings that are not physics.
 
 Not physics: where the run stops (``max_strain``, which also sets no automatic time step),

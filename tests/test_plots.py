@@ -464,7 +464,7 @@ def test_results_are_written_before_the_plots_and_no_gif_keeps_the_others(tmp_pa
     assert "rings.gif" not in made and {"spectrogram.png", "rings.png", "observables.png"} <= made
 
 
-# --- issue 28: every figure of a run, the new ones, log-log sweeps -------------------------
+# --- every figure of a run, the new ones, log-log sweeps -------------------------
 
 def test_plot_command_writes_every_figure_of_a_tiny_run(tmp_path, capsys):
     from mdwrinkle.plots.run import FIGURES

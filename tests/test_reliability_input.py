@@ -262,9 +262,10 @@ def test_a_signal_inside_a_step_checkpoints_the_step_before_and_the_resume_is_id
     assert RunSummary.read(folder).finished
     for file in ("observables.csv", "spectra.npz", "final_state.npz"):
         assert (folder / file).read_bytes() == (whole / file).read_bytes(), file
-    # the DCD's header holds a timestamp (issue 29 item 7, another branch): its frames
+    # the trajectory: its frames, and its bytes (the DCD header holds no date)
     np.testing.assert_array_equal(untrusted.read_dcd_frames(folder / "trajectory.dcd"),
                                   untrusted.read_dcd_frames(whole / "trajectory.dcd"))
+    assert (folder / "trajectory.dcd").read_bytes() == (whole / "trajectory.dcd").read_bytes()
 
 
 def test_a_sweep_forwards_sigterm_and_its_points_checkpoint(tmp_path):

@@ -1,4 +1,4 @@
-"""Every event carries its uncertainty (issue 25, items 3-4): the look bracket of its rule,
+"""Every event carries its uncertainty: the look bracket of its rule,
 the first generation as a band (peak, power-weighted centroid, width), and
 ``mdwrinkle run --verify`` on every protocol (mdwrinkle.runner.verification)."""
 

@@ -1,4 +1,4 @@
-"""The first generation as a band (issue 25): its peak, power-weighted centroid and width,
+"""The first generation as a band: its peak, power-weighted centroid and width,
 read from a run folder.
 
 A run of this version records them (``summary.json``: ``first_generation.centroid``,

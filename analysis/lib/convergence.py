@@ -25,7 +25,7 @@ from mdwrinkle.config.schema import SystemParameters
 EVENTS = (("first_strain", "first generation"), ("second_strain", "second generation"),
           ("breakdown_strain", "breakdown"))
 
-#: What "converged" means here (issue 25): every event within this of strain of the reference.
+#: What "converged" means here: every event within this of strain of the reference.
 TARGET = 1e-3
 
 

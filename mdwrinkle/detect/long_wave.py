@@ -25,7 +25,7 @@ at least :data:`PR_THRESHOLD`, and a **fold** below it.  Whether the peak is
 the event record's fields.
 
 The threshold, 0.4: measured, a paper_cg run with the excluded volume
-(issue 26: J = 0.005, the lobed state, PR 0.37 -> 0.46 as it forms; J = 0.01,
+(J = 0.005, the lobed state, PR 0.37 -> 0.46 as it forms; J = 0.01,
 0.51-0.53) lies above it once formed; a fold of the finite-rate protocol with
 the same term has PR ~ 0.06; a cosine under a Gaussian envelope of width
 ``N / 8`` (a patch of wrinkles over about a quarter of the ring) has PR 0.21, a Gaussian dent

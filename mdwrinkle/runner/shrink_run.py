@@ -145,7 +145,7 @@ def linear_prediction(system: SystemParameters) -> dict[str, Any]:
 def check_same_version(folder: RunFolder) -> None:
     """Refuse to resume a run begun under another version of mdwrinkle (its
     ``parameters.json`` ``versions.mdwrinkle``): the two halves of the run would come from
-    two codes, and its files would name only one.  The documented choice (issue 29 item 6):
+    two codes, and its files would name only one.  The documented choice:
     refuse, in one line naming both versions; the git commit of a source checkout is not
     compared (a development tree changes it at every commit).
 

@@ -1,4 +1,4 @@
-"""A run folder read back is untrusted input (issue 29, item 6).
+"""A run folder read back is untrusted input.
 
 ``load_run``, the figures and a resume read files that anyone may have
 edited, damaged or planted.  Every such read goes through this module:

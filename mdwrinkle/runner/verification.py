@@ -34,7 +34,7 @@ from mdwrinkle.runner.summary import VERIFY_WARNING_PREFIX, RunSummary
 
 __all__ = ["SHIFT_LIMIT", "WARNING_PREFIX", "compare_events", "refined_system", "verify_run"]
 
-#: A shift of an event's strain above this (in strain) is warned about (issue 25: the
+#: A shift of an event's strain above this (in strain) is warned about (the
 #: project's convergence target, 1e-3 of strain).
 SHIFT_LIMIT = 1e-3
 

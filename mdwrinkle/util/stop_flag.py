@@ -1,4 +1,4 @@
-"""A stop asked for by a signal, seen inside long engine calls (issue 29, item 5).
+"""A stop asked for by a signal, seen inside long engine calls.
 
 A run's signal handler (:class:`mdwrinkle.runner.shrink_run.GracefulStop`)
 only runs between two Python bytecodes: a single call into OpenMM or a long

@@ -41,7 +41,7 @@ class ExcludedVolumeParameters(CheckedOnBuild):
                 f"accepted: 1 <= window <= (N - 2) // 2 = {(model.N - 2) // 2}")
 
     def check_before_run(self, model) -> None:
-        """Against the model, before a run (issue 29 item 4; a term built by hand, e.g. to
+        """Against the model, before a run (a term built by hand, e.g. to
         test a contact, is not refused): the circle does not feel the repulsion (its range
         ``2^(1/6) sigma`` below the rest distance ``a3`` between the chains), and the window
         reaches every segment within that range (``window min(a1, a2) >= 2^(1/6) sigma``,

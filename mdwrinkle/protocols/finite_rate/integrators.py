@@ -159,8 +159,7 @@ def start_factorizes(model: ModelParameters, positions: np.ndarray, dt: float,
 
 
 def check_time_step_before_work(system, dt: float, halvings: int = 0) -> None:
-    """Refuse, before work, a finite-rate time step ``dt`` that the run cannot make work
-    (issue 29 item 4); :func:`automatic_time_step` itself is not changed.
+    """Refuse, before work, a finite-rate time step ``dt`` that the run cannot make work.
 
     * any scheme: more than :data:`MAX_STEPS_PER_LOOK` time steps per look (an explicit
       run of very stiff springs: ``model.V1 = 1e8`` gives dt = 1.25e-9, 2e9 steps a look);
