@@ -207,15 +207,16 @@ def test_each_terms_line_energy_is_the_engines_along_the_line(which, bending):
 
 
 def test_excluded_volume_line_energy_evaluates_only_what_is_within_reach():
-    """Near alpha = 0 only the compound terms near contact are evaluated, more as |alpha|
-    grows (the bound on the distance loosens), and the energy is the term's own."""
+    """Near alpha = 0 only the compound terms of the neighbour list are evaluated, more as
+    |alpha| grows past the list's room (the bound on the distance loosens), and the energy
+    is the term's own."""
     model = small_model({"excluded_volume": {"sigma": 0.25, "window": 2}})
     x = crowded(model, gap=0.15)
     term = registry.terms_of(model)[0]
     xi = -reference.forces(x, model, model.a2_at(0.02))
     f1, calls = term.line_energy(x, xi), []
     original = term.energy_on_line
-    term.energy_on_line = lambda e, *rest: calls.append(len(e)) or original(e, *rest)
+    term.energy_on_line = lambda line, alpha: calls.append(len(line.vectors)) or original(line, alpha)
     alphas = (0.0, 1e-3, -1e-2, 1.0)
     energies = [f1(alpha) for alpha in alphas]
     assert 0 < calls[0] < len(term.particles) / 2

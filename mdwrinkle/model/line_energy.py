@@ -105,8 +105,9 @@ class RingLine:
         """``f1dim(alpha) = F(p + alpha xi)`` for fixed ``p`` and ``xi`` ((2N, 2) arrays).
 
         One stacked quadratic holds the squared spring lengths (3N), the dot
-        products of consecutive chords (N) and, for the "neighbor" chords,
-        their squared lengths (N); the spring energy is ``|sqrt(V) L - sqrt(V) a|^2``.
+        products of consecutive chords (N), for the "neighbor" chords their
+        squared lengths (N), and the next chord's squared length (N); the spring
+        energy is ``|sqrt(V) L - sqrt(V) a|^2``.
         """
         d, c = self._vectors(p)
         w, v = self._vectors(xi)
@@ -115,8 +116,10 @@ class RingLine:
         if not self.chords_are_bonds:
             parts.append(_quadratic(c, v, c, v))
         c0, c1, c2 = (np.concatenate(coefficient) for coefficient in zip(*parts))
-        springs, chords = slice(0, 3 * n), (slice(0, n) if self.chords_are_bonds else slice(4 * n, 5 * n))
-        dots = slice(3 * n, 4 * n)
+        chords = slice(0, n) if self.chords_are_bonds else slice(4 * n, 5 * n)
+        # the next chord's squared length, as a block of its own (no shift at each alpha)
+        c0, c1, c2 = (np.concatenate((c, c[chords][nxt])) for c in (c0, c1, c2))
+        springs, dots, next_chords = slice(0, 3 * n), slice(3 * n, 4 * n), slice(len(c0) - n, len(c0))
         root_stiffness = np.sqrt(self.stiffness)
         scaled_rest = root_stiffness * self.rest
         J = self.J
@@ -128,9 +131,8 @@ class RingLine:
             values *= alpha
             values += c0
             stretch = root_stiffness * np.sqrt(values[springs]) - scaled_rest
-            chord_sq = values[chords]
-            inverse = 1.0 / np.sqrt(chord_sq * np.concatenate((chord_sq[1:], chord_sq[:1])))
-            energy = float(np.dot(stretch, stretch)) - J * float(np.dot(values[dots], inverse))
+            lengths = np.sqrt(values[chords] * values[next_chords])
+            energy = float(np.dot(stretch, stretch)) - J * float(np.dot(values[dots], 1.0 / lengths))
             for extra in extras:
                 energy += extra(alpha)
             return energy

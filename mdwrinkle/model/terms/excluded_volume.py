@@ -19,23 +19,24 @@ other: the chains cannot cross.
   only ones that can be nonzero while ``2 D <= skin``; the list is rebuilt
   (one distance per compound term) when that fails.  The energy and gradient
   of the NumPy reference evaluate only the listed terms;
-* line energy: in closed form, on the compound terms within reach of the line
-  at each alpha: ``e = q - a`` and ``u = b - a`` are linear in alpha, set up
-  once per line (``e + alpha de``, ``u + alpha du``), the squared distance
-  ``|e - t u|^2`` at ``t = clip(e.u / u.u, 0, 1)`` (not ``e.e - (e.u)^2 / u.u``,
-  which cancels near contact); only the terms within reach are evaluated:
-  at ``x + alpha xi`` the distance is at least ``d_0 - |alpha| bound``, with
-  the bound of the relative motion of the three particles
-  (:func:`relative_bound`: a lobe that moves as a whole brings none of its
-  terms within reach); a compound term with that bound beyond the cut-off is
-  zero there and is not evaluated.  The search is
-  made once per line, among the listed terms (valid for ``|alpha| max|xi|``
-  up to the list's remaining skin), sorted by the ``|alpha|`` at which each
-  comes within reach, so that an evaluation is a prefix of that order; beyond
-  the list's room (a far bracket point of mnbrak), among the terms whose
+* line energy: in closed form.  ``e = q - a`` and ``u = b - a`` are linear in
+  alpha, so ``e.e``, ``e.u`` and ``u.u`` are quadratics in alpha whose
+  coefficients are set up once per line (:meth:`ExcludedVolume.line_setup`);
+  at each alpha the squared distance is ``e.e - t (2 e.u - t u.u)`` at the
+  nearest point ``t = clip(e.u / u.u, 0, 1)``: a few array operations on the
+  terms within reach, whatever alpha.  That form cancels when the particles
+  have moved much farther than their distance (``e.e >> d^2``: a far bracket
+  point); where its round-off bound (:data:`SCREEN_ROUNDING`) could exceed
+  1e-12 of the smallest squared distance, the terms inside the cut-off are
+  computed from the vectors ``e + alpha de``, ``u + alpha du`` instead, as the
+  engine does.
+  Within reach: for ``|alpha| max|xi|`` up to the list's remaining skin the
+  listed terms; beyond it (a far bracket point of mnbrak), the terms whose
   distance at the list's reference, less twice the displacement since and
   ``|alpha| (|xi_q| + max(|xi_a|, |xi_b|))``, may be inside the cut-off up to
-  ``2 |alpha|`` (searched again only past that);
+  ``2 |alpha|`` (searched again only past that, and only among the terms that the
+  fastest particle could bring there: a prefix of the list's terms sorted by
+  their reference distance);
 * the circle: with ``2^(1/6) sigma < a3`` the circular branch of Eq. (sim)
   (rung length ``R1 - R2 >= a3``) does not feel it: it adds nothing to the
   circle's equilibrium or stability (the default
@@ -43,6 +44,8 @@ other: the chains cannot cross.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -54,6 +57,16 @@ WCA_CUTOFF = 2.0 ** (1.0 / 6.0)
 #: Neighbour list skin, in units of sigma (module docstring): a larger skin lists more
 #: terms, a smaller one is rebuilt more often; the energies do not depend on it.
 SKIN = 0.5
+#: The two coordinate offsets of a particle's row in a flattened (2N, 2) array.
+AXES = np.array([0, 1])
+#: The line energy's floor on a particle-segment distance, in units of sigma (a far
+#: bracket point of mnbrak may reach r = 0): the energy there is (1 / CLOSEST)^12 eps.
+CLOSEST = 1e-12
+#: The squared distances from the quadratics in alpha have an absolute round-off below
+#: ~30 ulps of (largest length)^2 (9 products and sums, 2 components); where that
+#: could exceed 1e-12 of the smallest squared distance inside the cut-off (a far point,
+#: moves much larger than the distance), the terms inside are computed from the vectors.
+SCREEN_ROUNDING = 30 * 2.2e-16 / 1e-12
 
 
 def _distances(p: np.ndarray) -> np.ndarray:
@@ -62,32 +75,36 @@ def _distances(p: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->i", d, d))
 
 
-def relative_bound(de: np.ndarray, du: np.ndarray) -> np.ndarray:
-    """How fast a particle-segment distance can change along a line, per unit alpha:
-    ``|du| + min(|de|, |de - du|)``, with ``de``, ``du`` ``(k, 2)`` the rates of ``q - a`` and
-    ``b - a``.  The distance of ``q`` to the segment is that of ``q - a`` to ``[0, b - a]``,
-    1-Lipschitz in each (seen from ``b``: ``q - b`` and ``a - b``, rates ``de - du`` and
-    ``-du``); a rigid motion of the three changes nothing, unlike the particles' own speeds."""
-    def norm(v):
-        return np.sqrt(np.einsum("ij,ij->i", v, v))
+@dataclass(frozen=True)
+class LineTerms:
+    """Compound terms of the excluded volume along a line ``p + alpha xi`` (``k`` of them).
 
-    return norm(du) + np.minimum(norm(de), norm(de - du))
+    Attributes
+    ----------
+    quadratics : array, shape (3, k, 2, 2)
+        The coefficients of ``alpha^0, alpha^1, alpha^2`` of the Gram matrix of
+        ``(e, u)`` of each term (``e = q - a``, ``u = b - a``): ``e.e``, ``e.u``, ``u.u``.
+    vectors : array, shape (k, 4, 2)
+        ``e``, ``u`` at ``p`` and their rates ``de``, ``du`` along ``xi``.
+    size, speed : float
+        The longest of the vectors ``e``, ``u`` and of their rates: the squared distance's
+        round-off at alpha is below ``SCREEN_ROUNDING (size + |alpha| speed)^2``.
+    """
 
-
-def _squared_distance(e: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Squared particle-segment distance ``|e - t u|^2`` from ``e = q - a`` and ``u = b - a``
-    ``(k, 2)``, at the nearest point ``t = clip(e.u / u.u, 0, 1)``."""
-    t = np.clip(np.einsum("ij,ij->i", e, u) / np.einsum("ij,ij->i", u, u), 0.0, 1.0)
-    d = e - t[:, None] * u
-    return np.einsum("ij,ij->i", d, d)
+    quadratics: np.ndarray
+    vectors: np.ndarray
+    size: float
+    speed: float
 
 
 def _nearest(p: np.ndarray):
     """``(t, d)``: the nearest point's parameter on each segment and the vector to it."""
     q, a, b = p[:, 0], p[:, 1], p[:, 2]
     u = b - a
-    t = np.clip(np.einsum("ij,ij->i", q - a, u) / np.einsum("ij,ij->i", u, u), 0.0, 1.0)
-    return t, q - a - t[:, None] * u
+    e = q - a
+    t = np.einsum("ij,ij->i", e, u) / np.einsum("ij,ij->i", u, u)
+    np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
+    return t, e - t[:, None] * u
 
 
 class ExcludedVolume(Term):
@@ -104,7 +121,11 @@ class ExcludedVolume(Term):
         self._reference: np.ndarray | None = None  # the neighbour list's reference state
         self._near = np.zeros(0, dtype=np.int64)   # its compound terms
         self._reference_distance = np.zeros(0)     # every compound term's distance there
+        self._by_distance = np.zeros(0, dtype=np.int64)  # the terms by that distance
+        self._sorted_distance = np.zeros(0)
         self._list_skin = self.skin
+        #: the largest displacement from the list's reference at the last :meth:`near_rows`
+        self.moved: float | None = None
         self.list_builds = 0
 
     @property
@@ -156,104 +177,146 @@ class ExcludedVolume(Term):
         """Indices of the compound terms that may be nonzero at any state whose particles lie
         within ``margin`` of ``positions`` ``(2N, 2)`` (module docstring: the neighbour list,
         rebuilt here when its skin no longer covers it)."""
-        if (self._reference is None or self._reference.shape != positions.shape
-                or 2.0 * (self._moved(positions) + margin) > self._list_skin):
+        self.moved = None if self._reference is None or self._reference.shape != positions.shape \
+            else self._moved(positions)
+        if self.moved is None or 2.0 * (self.moved + margin) > self._list_skin:
             self._list_skin = self.skin + 2.0 * margin
             distance = _distances(positions[self.particles])
             self._reference_distance = distance
+            self._by_distance = np.argsort(distance, kind="stable")
+            self._sorted_distance = distance[self._by_distance]
             self._near = np.flatnonzero(distance < self.cutoff + self._list_skin)
             self._reference = np.array(positions, dtype=float)
+            self.moved = 0.0
             self.list_builds += 1
         return self._near
 
-    def energy_and_gradient(self, positions):
-        """Only the listed compound terms (:meth:`near_rows`); the others are zero."""
-        gradient = np.zeros_like(positions, dtype=float)
+    def _inside(self, positions):
+        """The listed compound terms (:meth:`near_rows`) inside the cut-off at ``positions``:
+        ``(rows, t, d, r2)`` (their particles, nearest point, vector and squared distance to
+        it), or None if there are none."""
         rows = self.particles[self.near_rows(positions)]
         if not len(rows):
-            return 0.0, gradient
-        energies, local = self.local_energy_and_gradient(positions[rows])
-        flat = rows.ravel()
-        for axis in (0, 1):
-            gradient[:, axis] = np.bincount(flat, weights=local[..., axis].ravel(), minlength=len(positions))
-        return float(np.sum(energies)), gradient
+            return None
+        t, d = _nearest(positions[rows])
+        r2 = np.einsum("ij,ij->i", d, d)
+        inside = r2 < self.cutoff * self.cutoff
+        if not inside.any():
+            return None
+        return rows[inside], t[inside], d[inside], r2[inside]
+
+    def _energy(self, x6: np.ndarray) -> float:
+        """The WCA energy of terms at ``x6 = (sigma / r)^6`` (all inside the cut-off)."""
+        return 4.0 * self.epsilon * float(np.sum(x6 * (x6 - 1.0))) + self.epsilon * len(x6)
+
+    def energy_and_gradient(self, positions):
+        """Only the listed compound terms inside the cut-off; the others are zero."""
+        inside = self._inside(positions)
+        if inside is None:
+            return 0.0, np.zeros_like(positions, dtype=float)
+        rows, t, d, r2 = inside
+        x6 = self.sigma * self.sigma / r2
+        x6 *= x6 * x6
+        # as local_energy_and_gradient: dE/dr / r = -24 eps (2 x^12 - x^6) / r^2
+        g = (-24.0 * self.epsilon * x6 * (2.0 * x6 - 1.0) / r2)[:, None] * d
+        local = np.stack((g, (t - 1.0)[:, None] * g, -t[:, None] * g), axis=1)
+        # one bincount over the coordinates (particle 2 i + axis) gathers every term's share
+        coordinates = (2 * rows)[..., None] + AXES
+        gradient = np.bincount(coordinates.ravel(), weights=local.ravel(), minlength=positions.size)
+        return self._energy(x6), gradient.reshape(positions.shape)
 
     def energy(self, positions):
-        rows = self.particles[self.near_rows(positions)]
-        return float(np.sum(self.local_energy_and_gradient(positions[rows])[0])) if len(rows) else 0.0
+        inside = self._inside(positions)
+        if inside is None:
+            return 0.0
+        x6 = self.sigma * self.sigma / inside[3]
+        x6 *= x6 * x6
+        return self._energy(x6)
 
     def active_rows(self, p):
         """Only the compound terms inside the cut-off (the others are zero nearby)."""
         return self.local_energy_and_gradient(p)[0] > 0
 
-    def _in_reach_order(self, p, xi, rows):
-        """The compound terms ``rows`` along ``p + alpha xi``, sorted by the ``|alpha|`` from
-        which each may be nonzero (``(d_0 - cutoff) / bound``; below zero: from the start).
+    def line_setup(self, p, xi, rows) -> LineTerms:
+        """The compound terms ``rows`` along ``p + alpha xi``, set up once per line
+        (:class:`LineTerms`, module docstring)."""
+        k = len(rows)
+        both = np.concatenate((p, xi), axis=1)[self.particles[rows]]   # (k, 3 particles, x y xi_x xi_y)
+        # e = q - a and u = b - a with their rates: (k, [e u de du], 2)
+        vectors = (both[:, 0::2] - both[:, 1:2]).reshape(k, 2, 2, 2).transpose(0, 2, 1, 3).reshape(k, 4, 2)
+        gram = (vectors[:, :, None] * vectors[:, None]).sum(axis=3)   # every dot product of the four
+        quadratics = np.stack((gram[:, :2, :2], gram[:, :2, 2:] + gram[:, 2:, :2], gram[:, 2:, 2:]))
+        return LineTerms(quadratics, vectors, float(np.sqrt(quadratics[0].max())),
+                         float(np.sqrt(quadratics[2].max())))
 
-        Returns ``(enter, e, de, u, du)``: the sorted thresholds, and for each term (sorted
-        the same way) ``e = q - a``, ``u = b - a`` at ``p`` and their rates along ``xi``
-        (module docstring).
-        """
-        tuples = self.particles[rows]
-        pp, xx = p[tuples], xi[tuples]
-        e, u = pp[:, 0] - pp[:, 1], pp[:, 2] - pp[:, 1]
-        de, du = xx[:, 0] - xx[:, 1], xx[:, 2] - xx[:, 1]
-        distance = np.sqrt(_squared_distance(e, u))
-        bound = relative_bound(de, du)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            enter = np.where(bound > 0, (distance - self.cutoff) / bound,
-                             np.where(distance < self.cutoff, -np.inf, np.inf))
-        order = np.argsort(enter, kind="stable")
-        return enter[order], e[order], de[order], u[order], du[order]
-
-    def energy_on_line(self, e, de, u, du, alpha: float) -> float:
-        """The WCA energy of the compound terms with ``q - a = e + alpha de`` and
-        ``b - a = u + alpha du`` (``(k, 2)`` each), at ``alpha``."""
-        ea, ua = e + alpha * de, u + alpha * du
-        t = np.einsum("ij,ij->i", ea, ua) / np.einsum("ij,ij->i", ua, ua)
+    def energy_on_line(self, line: LineTerms, alpha: float) -> float:
+        """The WCA energy at ``alpha`` of the compound terms set up in ``line``
+        (:meth:`line_setup`; module docstring)."""
+        values = line.quadratics[2] * alpha
+        values += line.quadratics[1]
+        values *= alpha
+        values += line.quadratics[0]
+        ee, eu, uu = values[:, 0, 0], values[:, 0, 1], values[:, 1, 1]
+        t = eu / uu
         np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
-        ea -= t[:, None] * ua
-        r2 = np.einsum("ij,ij->i", ea, ea)
+        r2 = t * uu              # e.e - t (2 e.u - t u.u)
+        r2 -= eu
+        r2 -= eu
+        r2 *= t
+        r2 += ee
+        inside = r2 < self.cutoff * self.cutoff
+        r2 = r2[inside]
+        if not len(r2):
+            return 0.0
+        closest = float(r2.min())
+        reach = line.size + abs(alpha) * line.speed
+        if reach * reach * SCREEN_ROUNDING > closest:
+            # cancellation could matter (a far point, moves >> the distance): as the engine
+            # computes it, e - t u from e and u at alpha
+            near = line.vectors[inside]
+            moved = near[:, :2] + alpha * near[:, 2:]
+            d = moved[:, 0] - t[inside, None] * moved[:, 1]
+            r2 = np.einsum("ij,ij->i", d, d)
+            closest = float(r2.min())
+        if closest < (CLOSEST * self.sigma) ** 2:
+            # a far bracket point may put a particle on a segment (r = 0); there the
+            # energy is huge and finite, (1 / CLOSEST)^12 eps, never inf or inf - inf
+            r2 = np.maximum(r2, (CLOSEST * self.sigma) ** 2)
         x6 = self.sigma * self.sigma / r2
         x6 *= x6 * x6
-        energies = x6 * x6 - x6
-        energies *= 4.0 * self.epsilon
-        energies += self.epsilon
-        return float(np.dot(energies, r2 < self.cutoff * self.cutoff))
+        return 4.0 * self.epsilon * float((x6 * (x6 - 1.0)).sum()) + self.epsilon * len(r2)
 
     def line_energy(self, p, xi):
-        """The WCA energy in closed form on the compound terms within reach of the line
-        (module docstring)."""
+        """The WCA energy in closed form along the line, on the compound terms that can be
+        inside the cut-off there (module docstring)."""
         speed = np.sqrt(np.einsum("ij,ij->i", xi, xi))
         fastest = float(np.max(speed))
         near = self.near_rows(p)
-        moved = self._moved(p)
+        moved = self.moved
         room = 0.5 * self._list_skin - moved  # >= 0: near_rows has just checked it
         within = np.inf if fastest == 0.0 else room / fastest
-        listed = self._in_reach_order(p, xi, near)
+        listed = self.line_setup(p, xi, near) if len(near) else None
         far: dict = {}  # beyond the list's room: "reach" (|alpha| covered) and "terms"
-        reference_distance = self._reference_distance
 
         def beyond(alpha: float):
             """The terms that may be nonzero up to ``2 |alpha|``: at ``p + alpha xi`` a distance
-            is at least ``d_ref - 2 moved - |alpha| bound`` (the list's reference distances)."""
+            is at least ``d_ref - 2 moved - |alpha| bound`` (the list's reference distances),
+            searched among those with ``d_ref`` within ``2 |alpha|`` twice the fastest speed."""
             if far.get("reach", -1.0) < abs(alpha):
-                if "enter" not in far:  # over every term, the cheaper bound of the speeds
-                    tuples = self.particles
-                    bound = speed[tuples[:, 0]] + np.maximum(speed[tuples[:, 1]], speed[tuples[:, 2]])
-                    slack = reference_distance - 2.0 * moved - self.cutoff
-                    with np.errstate(divide="ignore", invalid="ignore"):
-                        far["enter"] = np.where(bound > 0, slack / bound, np.where(slack < 0, -np.inf, np.inf))
-                far["reach"] = 2.0 * abs(alpha)
-                rows = np.flatnonzero(far["enter"] < far["reach"])
-                far["terms"] = self._in_reach_order(p, xi, rows)
+                reach = far["reach"] = 2.0 * abs(alpha)
+                slack_limit = 2.0 * moved + self.cutoff
+                candidates = self._by_distance[:np.searchsorted(
+                    self._sorted_distance, slack_limit + 2.0 * fastest * reach, side="right")]
+                tuples = self.particles[candidates]
+                bound = speed[tuples[:, 0]] + np.maximum(speed[tuples[:, 1]], speed[tuples[:, 2]])
+                rows = candidates[self._reference_distance[candidates] - slack_limit < reach * bound]
+                far["terms"] = self.line_setup(p, xi, rows) if len(rows) else None
             return far["terms"]
 
         def f1dim(alpha: float) -> float:
-            enter, *line = listed if abs(alpha) <= within else beyond(alpha)
-            if not len(enter) or enter[0] >= abs(alpha):  # none within reach (most lines)
+            terms = listed if abs(alpha) <= within else beyond(alpha)
+            if terms is None:  # no term within reach (the circle: most lines)
                 return 0.0
-            k = int(np.searchsorted(enter, abs(alpha), side="left"))
-            return self.energy_on_line(*(v[:k] for v in line), alpha)
+            return self.energy_on_line(terms, alpha)
 
         return f1dim

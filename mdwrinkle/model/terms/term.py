@@ -226,7 +226,9 @@ class Term(ABC):
         gradient = np.zeros(4)
         blocks: dict[int, np.ndarray] = {}
         k = rows.shape[1]
-        for r in range(len(rows)):
+        # only the compound terms that act here (a repulsion out of range adds nothing)
+        acting = np.flatnonzero(np.any(gradients != 0.0, axis=(1, 2)) | np.any(hessians != 0.0, axis=(1, 2)))
+        for r in acting:
             for vp in range(k):
                 if rows[r, vp] % n != 0:
                     continue

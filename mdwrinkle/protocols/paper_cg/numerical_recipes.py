@@ -21,6 +21,11 @@ Deliberate differences from the book, all outside the arithmetic:
 * Double precision (the book's C routines are ``float``).
 * The second edition's ``fp = *fret`` after a line minimization (the first
   edition re-evaluated ``fp = func(p)``; the same number up to round-off).
+* ``linmin``'s first evaluation, ``f1dim(0)``, is answered with the energy at ``p``
+  that ``frprmn`` holds (``fp``: the start's, then brent's value at the last line
+  minimum), not evaluated again: for the book's ``f1dim`` the same number (brent
+  evaluated ``func`` at the very positions ``p + xmin xi``), for a closed form the
+  same to round-off; one line evaluation fewer in each iteration.
 * ``frprmn`` past ``itmax`` iterations (the book's ``ITMAX = 200``) does not
   call ``nrerror``: it returns where it stopped, with
   :attr:`FrprmnResult.converged` False; the caller decides (the paper's
@@ -280,8 +285,12 @@ def _remembering(f: Callable[[float], float], x_known: float, f_known: float):
     return remembered
 
 
-def linmin(p: np.ndarray, xi: np.ndarray, line_of: Line, derivative: bool = False):
+def linmin(p: np.ndarray, xi: np.ndarray, line_of: Line, derivative: bool = False,
+           f_at_p: float | None = None):
     """Minimize along ``xi`` from ``p`` (the book's ``linmin``, or ``dlinmin`` if ``derivative``).
+
+    ``f_at_p``, if given, answers mnbrak's first evaluation ``f1dim(0)``: the energy at
+    ``p``, which frprmn holds already (module docstring).
 
     Returns
     -------
@@ -290,6 +299,8 @@ def linmin(p: np.ndarray, xi: np.ndarray, line_of: Line, derivative: bool = Fals
         energy there as brent/dbrent found it.
     """
     f1dim, df1dim = line_of(p, xi)
+    if f_at_p is not None:
+        f1dim = _remembering(f1dim, 0.0, f_at_p)
     ax, xx, bx, _fa, fx, _fb = mnbrak(f1dim, 0.0, 1.0)
     # brent/dbrent start by evaluating f1dim(xx), which mnbrak just did: the same number
     f1dim = _remembering(f1dim, xx, fx)
@@ -366,7 +377,7 @@ def frprmn(p: np.ndarray, func: Callable[[np.ndarray], float],
     fret = fp
     for its in range(1, itmax + 1):
         stop_flag.check()  # a signal leaves between two iterations (mdwrinkle.util.stop_flag)
-        p, xi, fret = linmin(p, xi, line_of, derivative)
+        p, xi, fret = linmin(p, xi, line_of, derivative, f_at_p=fp)
         if within_ftol(fret, fp, ftol):
             return FrprmnResult(p, fret, its, True)
         fp = fret
