@@ -83,7 +83,7 @@ class LineTerms:
     ----------
     quadratics : array, shape (3, k, 2, 2)
         The coefficients of ``alpha^0, alpha^1, alpha^2`` of the Gram matrix of
-        ``(e, u)`` of each term (``e = q - a``, ``u = b - a``): ``e.e``, ``e.u``, ``u.u``.
+        ``(e, u)`` of each term (``e = q - a``, ``u = b - a``): ``[[e.e, e.u], [2 e.u, u.u]]``.
     vectors : array, shape (k, 4, 2)
         ``e``, ``u`` at ``p`` and their rates ``de``, ``du`` along ``xi``.
     size, speed : float
@@ -246,6 +246,7 @@ class ExcludedVolume(Term):
         vectors = (both[:, 0::2] - both[:, 1:2]).reshape(k, 2, 2, 2).transpose(0, 2, 1, 3).reshape(k, 4, 2)
         gram = (vectors[:, :, None] * vectors[:, None]).sum(axis=3)   # every dot product of the four
         quadratics = np.stack((gram[:, :2, :2], gram[:, :2, 2:] + gram[:, 2:, :2], gram[:, 2:, 2:]))
+        quadratics[:, :, 1, 0] *= 2.0   # the Gram matrix's second e.u holds 2 e.u
         return LineTerms(quadratics, vectors, float(np.sqrt(quadratics[0].max())),
                          float(np.sqrt(quadratics[2].max())))
 
@@ -256,12 +257,11 @@ class ExcludedVolume(Term):
         values += line.quadratics[1]
         values *= alpha
         values += line.quadratics[0]
-        ee, eu, uu = values[:, 0, 0], values[:, 0, 1], values[:, 1, 1]
+        ee, eu, twice_eu, uu = values[:, 0, 0], values[:, 0, 1], values[:, 1, 0], values[:, 1, 1]
         t = eu / uu
         np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
         r2 = t * uu              # e.e - t (2 e.u - t u.u)
-        r2 -= eu
-        r2 -= eu
+        r2 -= twice_eu
         r2 *= t
         r2 += ee
         inside = r2 < self.cutoff * self.cutoff

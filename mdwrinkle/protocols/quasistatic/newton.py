@@ -93,7 +93,9 @@ TIGHTEN_STEPS = 4
 INVERSE_ITERATIONS = 30
 
 #: Iterations of one minimization (each: one Hessian, one or more factorizations, one force evaluation).
-MAX_ITERATIONS = 1000
+#: A collapse from the circle into contact (the default system with the excluded volume, at
+#: s = 0.0900) takes about 1 350; L-BFGS, the fallback past this limit, took minutes there.
+MAX_ITERATIONS = 5000
 
 
 
