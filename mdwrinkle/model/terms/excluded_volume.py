@@ -234,8 +234,10 @@ class ExcludedVolume(Term):
         return self._energy(x6)
 
     def active_rows(self, p):
-        """Only the compound terms inside the cut-off (the others are zero nearby)."""
-        return self.local_energy_and_gradient(p)[0] > 0
+        """Only the compound terms inside the cut-off (the others are zero nearby): their
+        distance alone, not their energy."""
+        d = _nearest(p)[1]
+        return np.einsum("ij,ij->i", d, d) < self.cutoff * self.cutoff
 
     def line_setup(self, p, xi, rows) -> LineTerms:
         """The compound terms ``rows`` along ``p + alpha xi``, set up once per line
