@@ -216,7 +216,7 @@ def test_excluded_volume_line_energy_evaluates_only_what_is_within_reach():
     xi = -reference.forces(x, model, model.a2_at(0.02))
     f1, calls = term.line_energy(x, xi), []
     original = term.energy_on_line
-    term.energy_on_line = lambda line, alpha: calls.append(len(line.vectors)) or original(line, alpha)
+    term.energy_on_line = lambda line, alpha: calls.append(line.vectors.shape[2]) or original(line, alpha)
     alphas = (0.0, 1e-3, -1e-2, 1.0)
     energies = [f1(alpha) for alpha in alphas]
     assert 0 < calls[0] < len(term.particles) / 2

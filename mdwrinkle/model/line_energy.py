@@ -85,6 +85,8 @@ class RingLine:
         self.n = n
         self.rest = np.concatenate([np.full(n, model.a1), np.full(n, float(a2)), np.full(n, model.a3)])
         self.stiffness = np.concatenate([np.full(n, model.V1), np.full(n, model.V2), np.full(n, model.V3)])
+        self.root_stiffness = np.sqrt(self.stiffness)
+        self.scaled_rest = self.root_stiffness * self.rest
         self.J = model.J
         index = np.arange(n)
         self.next = np.roll(index, -1)
@@ -120,8 +122,7 @@ class RingLine:
         # the next chord's squared length, as a block of its own (no shift at each alpha)
         c0, c1, c2 = (np.concatenate((c, c[chords][nxt])) for c in (c0, c1, c2))
         springs, dots, next_chords = slice(0, 3 * n), slice(3 * n, 4 * n), slice(len(c0) - n, len(c0))
-        root_stiffness = np.sqrt(self.stiffness)
-        scaled_rest = root_stiffness * self.rest
+        root_stiffness, scaled_rest = self.root_stiffness, self.scaled_rest
         J = self.J
         extras = [term.line_energy(p, xi) for term in self.terms]
 

@@ -81,11 +81,11 @@ class LineTerms:
 
     Attributes
     ----------
-    quadratics : array, shape (3, k, 2, 2)
+    quadratics : array, shape (3, 2, 2, k)
         The coefficients of ``alpha^0, alpha^1, alpha^2`` of the Gram matrix of
         ``(e, u)`` of each term (``e = q - a``, ``u = b - a``): ``[[e.e, e.u], [2 e.u, u.u]]``.
-    vectors : array, shape (k, 4, 2)
-        ``e``, ``u`` at ``p`` and their rates ``de``, ``du`` along ``xi``.
+    vectors : array, shape (2, 4, k)
+        The components of ``e``, ``u`` at ``p`` and of their rates ``de``, ``du`` along ``xi``.
     size, speed : float
         The longest of the vectors ``e``, ``u`` and of their rates: the squared distance's
         round-off at alpha is below ``SCREEN_ROUNDING (size + |alpha| speed)^2``.
@@ -244,11 +244,12 @@ class ExcludedVolume(Term):
         (:class:`LineTerms`, module docstring)."""
         k = len(rows)
         both = np.concatenate((p, xi), axis=1)[self.particles[rows]]   # (k, 3 particles, x y xi_x xi_y)
-        # e = q - a and u = b - a with their rates: (k, [e u de du], 2)
-        vectors = (both[:, 0::2] - both[:, 1:2]).reshape(k, 2, 2, 2).transpose(0, 2, 1, 3).reshape(k, 4, 2)
-        gram = (vectors[:, :, None] * vectors[:, None]).sum(axis=3)   # every dot product of the four
-        quadratics = np.stack((gram[:, :2, :2], gram[:, :2, 2:] + gram[:, 2:, :2], gram[:, 2:, 2:]))
-        quadratics[:, :, 1, 0] *= 2.0   # the Gram matrix's second e.u holds 2 e.u
+        # e = q - a and u = b - a and their rates, component first: (2, [e u de du], k)
+        vectors = (both[:, 0::2] - both[:, 1:2]).reshape(k, 2, 2, 2).transpose(3, 2, 1, 0).reshape(2, 4, k)
+        x, y = vectors
+        gram = x[:, None] * x[None] + y[:, None] * y[None]   # (4, 4, k): every dot product of the four
+        quadratics = np.stack((gram[:2, :2], gram[:2, 2:] + gram[2:, :2], gram[2:, 2:]))
+        quadratics[:, 1, 0] *= 2.0   # the Gram matrix's second e.u holds 2 e.u
         return LineTerms(quadratics, vectors, float(np.sqrt(quadratics[0].max())),
                          float(np.sqrt(quadratics[2].max())))
 
@@ -259,7 +260,7 @@ class ExcludedVolume(Term):
         values += line.quadratics[1]
         values *= alpha
         values += line.quadratics[0]
-        ee, eu, twice_eu, uu = values[:, 0, 0], values[:, 0, 1], values[:, 1, 0], values[:, 1, 1]
+        (ee, eu), (twice_eu, uu) = values
         t = eu / uu
         np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
         r2 = t * uu              # e.e - t (2 e.u - t u.u)
@@ -275,10 +276,10 @@ class ExcludedVolume(Term):
         if reach * reach * SCREEN_ROUNDING > closest:
             # cancellation could matter (a far point, moves >> the distance): as the engine
             # computes it, e - t u from e and u at alpha
-            near = line.vectors[inside]
+            near = line.vectors[:, :, inside]
             moved = near[:, :2] + alpha * near[:, 2:]
-            d = moved[:, 0] - t[inside, None] * moved[:, 1]
-            r2 = np.einsum("ij,ij->i", d, d)
+            d = moved[:, 0] - t[inside] * moved[:, 1]
+            r2 = d[0] * d[0] + d[1] * d[1]
             closest = float(r2.min())
         if closest < (CLOSEST * self.sigma) ** 2:
             # a far bracket point may put a particle on a segment (r = 0); there the
