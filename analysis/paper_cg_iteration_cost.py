@@ -18,6 +18,14 @@ Usage, from the repository root::
     .venv/bin/python -m analysis.paper_cg_iteration_cost --contact runs/x/checkpoint.npz
 
 Prints a Markdown table.
+
+The CPU time of a shared machine moves with its load; a count of instructions does not.
+``--one-step --contact STATE`` runs just one shrink step of the NumPy engine with the
+excluded volume; under valgrind, the difference of two counts (``--one-step`` and the bare
+imports) is that step's instructions, the same on every run::
+
+    valgrind --tool=callgrind --callgrind-out-file=/dev/null .venv/bin/python -m analysis.paper_cg_iteration_cost --one-step --contact STATE
+    valgrind --tool=callgrind --callgrind-out-file=/dev/null .venv/bin/python -c "import analysis.paper_cg_iteration_cost"
 """
 
 from __future__ import annotations
@@ -97,6 +105,17 @@ def load_contact(path: Path | None, strain: float | None):
         return np.array(data["positions"]), float(data["strain"]) if strain is None else float(strain)
 
 
+def one_step(J: float, contact: tuple[np.ndarray, float] | None) -> int:
+    """One shrink step of ``reference, + excluded volume`` from ``contact``; prints its iterations."""
+    if contact is None:
+        raise SystemExit("--one-step needs --contact STATE")
+    system = dict(configurations(J))["reference, + excluded volume"]
+    stepper = make_stepper(system, contact[0])
+    stepper.place(*contact)
+    print(f"CG iterations: {stepper.advance(contact[1] + system.protocol.delta).work}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="100 steps, 2 repeats")
@@ -106,7 +125,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--contact", type=Path, help="start state (.npz positions + strain, or .npy)")
     parser.add_argument("--contact-strain", type=float)
     parser.add_argument("--no-lammps", action="store_true")
+    parser.add_argument("--one-step", action="store_true",
+                        help="only one shrink step of the NumPy engine + excluded volume from --contact "
+                             "(to be counted by valgrind --tool=callgrind; module docstring)")
     args = parser.parse_args(argv)
+    if args.one_step:
+        return one_step(args.J, load_contact(args.contact, args.contact_strain))
     steps, repeats = (100, 2) if args.quick else (args.steps, args.repeats)
     contact = load_contact(args.contact, args.contact_strain)
     configs = list(configurations(args.J))

@@ -31,3 +31,22 @@ def test_the_iteration_cost_table_has_each_configuration(capsys):
     assert [r[0].strip() for r in rows] == ["openmm, Eq. (sim) alone", "reference, Eq. (sim) alone",
                                             "openmm, + excluded volume", "reference, + excluded volume"]
     assert all(float(r[1]) > 0 and float(r[3]) >= 1 for r in rows)
+
+
+def test_one_step_for_an_instruction_count_runs_one_shrink_step(tmp_path, capsys):
+    """--one-step (what valgrind counts): one step of the NumPy engine + excluded volume from
+    the given state, its iterations printed; refused without a state."""
+    import numpy as np
+    import pytest
+
+    from analysis import paper_cg_iteration_cost
+    from mdwrinkle.config.schema import load_system
+    from mdwrinkle.model.geometry import initial_positions
+
+    model = load_system(paper_cg_iteration_cost.SYSTEM).model
+    state = tmp_path / "state.npz"
+    np.savez(state, positions=initial_positions(model), strain=0.01)
+    assert paper_cg_iteration_cost.main(["--one-step", "--contact", str(state)]) == 0
+    assert int(capsys.readouterr().out.split(":")[1]) >= 1
+    with pytest.raises(SystemExit, match="--contact"):
+        paper_cg_iteration_cost.main(["--one-step"])
