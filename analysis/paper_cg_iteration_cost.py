@@ -20,12 +20,11 @@ Usage, from the repository root::
 Prints a Markdown table.
 
 The CPU time of a shared machine moves with its load; a count of instructions does not.
-``--one-step --contact STATE`` runs just one shrink step of the NumPy engine with the
-excluded volume; under valgrind, the difference of two counts (``--one-step`` and the bare
-imports) is that step's instructions, the same on every run::
+``--count-steps K --contact STATE`` runs just K shrink steps of the NumPy engine with the
+excluded volume; under valgrind, the difference of the counts at K = 1 and K = 0 (the
+set-up alone) is one step's instructions, the same on every run::
 
-    valgrind --tool=callgrind --callgrind-out-file=/dev/null .venv/bin/python -m analysis.paper_cg_iteration_cost --one-step --contact STATE
-    valgrind --tool=callgrind --callgrind-out-file=/dev/null .venv/bin/python -c "import analysis.paper_cg_iteration_cost"
+    valgrind --tool=callgrind --callgrind-out-file=/dev/null .venv/bin/python -m analysis.paper_cg_iteration_cost --count-steps 1 --contact STATE
 """
 
 from __future__ import annotations
@@ -105,14 +104,16 @@ def load_contact(path: Path | None, strain: float | None):
         return np.array(data["positions"]), float(data["strain"]) if strain is None else float(strain)
 
 
-def one_step(J: float, contact: tuple[np.ndarray, float] | None) -> int:
-    """One shrink step of ``reference, + excluded volume`` from ``contact``; prints its iterations."""
+def count_steps(J: float, contact: tuple[np.ndarray, float] | None, steps: int) -> int:
+    """``steps`` shrink steps of ``reference, + excluded volume`` from ``contact`` (0: only the
+    set-up); prints their CG iterations."""
     if contact is None:
-        raise SystemExit("--one-step needs --contact STATE")
+        raise SystemExit("--count-steps needs --contact STATE")
     system = dict(configurations(J))["reference, + excluded volume"]
     stepper = make_stepper(system, contact[0])
     stepper.place(*contact)
-    print(f"CG iterations: {stepper.advance(contact[1] + system.protocol.delta).work}")
+    work = sum(stepper.advance(contact[1] + k * system.protocol.delta).work for k in range(1, steps + 1))
+    print(f"CG iterations: {work}")
     return 0
 
 
@@ -125,12 +126,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--contact", type=Path, help="start state (.npz positions + strain, or .npy)")
     parser.add_argument("--contact-strain", type=float)
     parser.add_argument("--no-lammps", action="store_true")
-    parser.add_argument("--one-step", action="store_true",
-                        help="only one shrink step of the NumPy engine + excluded volume from --contact "
+    parser.add_argument("--count-steps", type=int, metavar="K",
+                        help="only K shrink steps of the NumPy engine + excluded volume from --contact "
                              "(to be counted by valgrind --tool=callgrind; module docstring)")
     args = parser.parse_args(argv)
-    if args.one_step:
-        return one_step(args.J, load_contact(args.contact, args.contact_strain))
+    if args.count_steps is not None:
+        return count_steps(args.J, load_contact(args.contact, args.contact_strain), args.count_steps)
     steps, repeats = (100, 2) if args.quick else (args.steps, args.repeats)
     contact = load_contact(args.contact, args.contact_strain)
     configs = list(configurations(args.J))

@@ -33,9 +33,9 @@ def test_the_iteration_cost_table_has_each_configuration(capsys):
     assert all(float(r[1]) > 0 and float(r[3]) >= 1 for r in rows)
 
 
-def test_one_step_for_an_instruction_count_runs_one_shrink_step(tmp_path, capsys):
-    """--one-step (what valgrind counts): one step of the NumPy engine + excluded volume from
-    the given state, its iterations printed; refused without a state."""
+def test_count_steps_for_an_instruction_count_runs_those_shrink_steps(tmp_path, capsys):
+    """--count-steps K (what valgrind counts): K steps of the NumPy engine + excluded volume
+    from the given state, their iterations printed (none at K = 0); refused without a state."""
     import numpy as np
     import pytest
 
@@ -46,7 +46,9 @@ def test_one_step_for_an_instruction_count_runs_one_shrink_step(tmp_path, capsys
     model = load_system(paper_cg_iteration_cost.SYSTEM).model
     state = tmp_path / "state.npz"
     np.savez(state, positions=initial_positions(model), strain=0.01)
-    assert paper_cg_iteration_cost.main(["--one-step", "--contact", str(state)]) == 0
+    assert paper_cg_iteration_cost.main(["--count-steps", "1", "--contact", str(state)]) == 0
     assert int(capsys.readouterr().out.split(":")[1]) >= 1
+    assert paper_cg_iteration_cost.main(["--count-steps", "0", "--contact", str(state)]) == 0
+    assert int(capsys.readouterr().out.split(":")[1]) == 0
     with pytest.raises(SystemExit, match="--contact"):
-        paper_cg_iteration_cost.main(["--one-step"])
+        paper_cg_iteration_cost.main(["--count-steps", "1"])
