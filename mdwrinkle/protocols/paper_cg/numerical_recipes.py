@@ -21,11 +21,13 @@ Deliberate differences from the book, all outside the arithmetic:
 * Double precision (the book's C routines are ``float``).
 * The second edition's ``fp = *fret`` after a line minimization (the first
   edition re-evaluated ``fp = func(p)``; the same number up to round-off).
-* ``linmin``'s first evaluation, ``f1dim(0)``, is answered with the energy at ``p``
-  that ``frprmn`` holds (``fp``: the start's, then brent's value at the last line
-  minimum), not evaluated again: for the book's ``f1dim`` the same number (brent
+* From the second iteration on, ``linmin``'s first evaluation, ``f1dim(0)``, is
+  answered with brent's value at the last line minimum (``fret``, the book's next
+  ``fp``), not evaluated again: for the book's ``f1dim`` the same number (brent
   evaluated ``func`` at the very positions ``p + xmin xi``), for a closed form the
-  same to round-off; one line evaluation fewer in each iteration.
+  same to round-off; one line evaluation fewer in each iteration.  The first line
+  evaluates ``f1dim(0)`` itself (the start's energy comes from ``func``, which a
+  closed-form line reproduces only to round-off).
 * ``frprmn`` past ``itmax`` iterations (the book's ``ITMAX = 200``) does not
   call ``nrerror``: it returns where it stopped, with
   :attr:`FrprmnResult.converged` False; the caller decides (the paper's
@@ -375,9 +377,11 @@ def frprmn(p: np.ndarray, func: Callable[[np.ndarray], float],
     h = g.copy()
     xi = g.copy()
     fret = fp
+    line_value = None  # the energy at p as the line functions gave it (none yet: p is the start)
     for its in range(1, itmax + 1):
         stop_flag.check()  # a signal leaves between two iterations (mdwrinkle.util.stop_flag)
-        p, xi, fret = linmin(p, xi, line_of, derivative, f_at_p=fp)
+        p, xi, fret = linmin(p, xi, line_of, derivative, f_at_p=line_value)
+        line_value = fret
         if within_ftol(fret, fp, ftol):
             return FrprmnResult(p, fret, its, True)
         fp = fret
