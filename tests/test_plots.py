@@ -568,3 +568,40 @@ def test_log_ticks_are_few_and_labelled_plainly():
     assert 3 <= len(many) <= 6 and all(1e-3 <= t <= 10 for t in many)
     assert power_of_ten(1e-5) == "1e-5" and power_of_ten(0) == "0" and power_of_ten(-100) == "-1e2"
     assert "$" not in power_of_ten(0.03)
+
+
+# --- the figures drawn in two processes ------------------------------------------
+
+def test_two_processes_draw_the_same_figures_as_one(eventful_run, tmp_path):
+    from mdwrinkle.plots.run import FIGURES, share
+
+    groups = share(list(FIGURES), 2)
+    assert len(groups) == 2 and sorted(sum(groups, [])) == sorted(FIGURES)
+    assert share(["rings.png"], 2) == [["rings.png"]]  # one figure: no second process
+    copies = {}
+    for processes in (1, 2):
+        folder = tmp_path / str(processes)
+        shutil.copytree(eventful_run, folder, ignore=shutil.ignore_patterns("plots", "*.lock"))
+        made = plot_run(folder, processes=processes)
+        assert [path.name for path in made] == list(FIGURES)
+        copies[processes] = {path.name: path.read_bytes() for path in made}
+    assert copies[1] == copies[2]
+
+
+def test_an_error_in_the_second_process_is_raised_and_leaves_no_figure(tmp_path, monkeypatch):
+    from mdwrinkle.plots import run as plots_run
+
+    folder = tmp_path / "run"
+    run_shrink(system_from_dict(TINY), folder)
+
+    def drawn(run_folder, out):
+        Path(out).write_bytes(b"drawn")
+
+    def broken(run_folder, out):
+        raise ValueError("a figure that fails")
+
+    monkeypatch.setattr(plots_run, "FIGURES", {"rings.gif": broken, "rings.png": drawn})
+    assert {"rings.gif"} in [set(group) for group in plots_run.share(list(plots_run.FIGURES), 2)]
+    with pytest.raises(ValueError, match="a figure that fails"):
+        plots_run.plot_run(folder, processes=2)
+    assert sorted(os.listdir(folder / "plots")) == []

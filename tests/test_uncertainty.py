@@ -158,7 +158,7 @@ def test_verify_reruns_refined_and_reports_each_shift(tmp_path, kind, capsys):
     data = json.loads((out / SUMMARY_FILE).read_text())
     assert list(jsonschema.Draft202012Validator(schema()).iter_errors(data)) == []
     first = summary.first_generation
-    assert f"± {first.look_resolution:.2g} (look) ± {first.numerical_uncertainty:.2g} (verify)" \
+    assert f"± {first.look_resolution:.2g} (between looks) ± {first.numerical_uncertainty:.2g} (verify)" \
         in printed.out
     assert "verification:" in printed.out
     for line in summary.warnings:

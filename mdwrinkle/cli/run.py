@@ -14,13 +14,13 @@ from mdwrinkle.runner.summary import VERIFY_WARNING_PREFIX, EventBrief, RunSumma
 
 
 def format_strain(event: EventBrief) -> str:
-    """``strain 0.16850 ± 0.00025 (look) ± 0.0012 (verify)``: the event's strain, half the
+    """``strain 0.16850 ± 0.00025 (between looks) ± 0.0012 (verify)``: the event's strain, half the
     strain between its rule's looks and, once verified, the shift of the refined rerun."""
     res, num = event.look_resolution, event.numerical_uncertainty
     decimals = 5 if not res else max(5, math.ceil(-math.log10(res)) + 1)
     text = f"strain {event.strain:.{decimals}f}"
     if res is not None:
-        text += f" ± {res:.2g} (look)"
+        text += f" ± {res:.2g} (between looks)"
     if num is not None:
         text += f" ± {num:.2g} (verify)"
     return text
@@ -67,8 +67,8 @@ def format_summary(summary: RunSummary) -> str:
             text += f" (mode that grew first: n = {event.growing_mode})"
         lines.append(f"{name.replace('_', ' ') + ':':<19} {text}")
     if summary.first_generation_life is not None:
-        lines.append(f"{'first gen. lasted:':<19} {summary.first_generation_life:.5f} of strain (to the second "
-                     "generation or the breakdown)")
+        lines.append(f"first generation life: {summary.first_generation_life:.5f} of strain (to the "
+                     "second generation or the breakdown)")
     breakdown = summary.breakdown
     text = "not seen" if breakdown is None else format_strain(breakdown)
     lines.append(f"{'breakdown:':<19} {text}")

@@ -41,7 +41,7 @@ from mdwrinkle.runner.summary import RunSummary  # noqa: E402
 from mdwrinkle.runner.untrusted import (  # noqa: E402
     checked_npz, read_array, read_dcd_frames, read_observables_checked as read_observables)
 from mdwrinkle.model.geometry import split_chains  # noqa: E402
-from mdwrinkle.runner.files import atomic_path  # noqa: E402
+from mdwrinkle.util.atomic_files import atomic_path  # noqa: E402
 from mdwrinkle.runner.folder import (  # noqa: E402
     FINAL_STATE_FILE, OBSERVABLES_FILE, PLOTS, SPECTRA_FILE, SUMMARY_FILE, TRAJECTORY_FILE, RunFolder,
     TRAJECTORY_STRAIN_FILE)
@@ -544,14 +544,59 @@ FIGURES = {
 }
 
 
-def plot_run(folder: str | Path, gif: bool = True) -> list[Path]:
+#: About what each figure of a default run costs (seconds on one idle core, 2026-12), by
+#: which :func:`plot_run` shares the figures between its processes.
+FIGURE_COST = {"rings.gif": 0.55, "spectrogram.png": 0.25, "observables.png": 0.25,
+               "inner_spectrogram.png": 0.18, "spectra.png": 0.17, "rings.png": 0.15,
+               "dispersion.png": 0.14}
+
+
+def figure_processes() -> int:
+    """How many processes draw a run's figures: 2 where there are two processors for
+    this process and processes are forked (Linux: a forked child has the imports
+    already), else 1."""
+    import multiprocessing
+    import os
+    import sys
+
+    if not sys.platform.startswith("linux") or "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    return min(2, len(os.sched_getaffinity(0)))
+
+
+def share(names: list[str], processes: int) -> list[list[str]]:
+    """``names`` in ``processes`` groups of about equal cost (:data:`FIGURE_COST`; the
+    costliest first, each to the group cheapest so far), each group in ``names``' order."""
+    groups: list[list[str]] = [[] for _ in range(max(1, processes))]
+    costs = [0.0] * len(groups)
+    for name in sorted(names, key=lambda n: -FIGURE_COST.get(n, 0.2)):
+        cheapest = costs.index(min(costs))
+        groups[cheapest].append(name)
+        costs[cheapest] += FIGURE_COST.get(name, 0.2)
+    return [sorted(group, key=names.index) for group in groups if group]
+
+
+def draw_figures(folder: Path, figures: dict[str, Path]) -> None:
+    """Draw each figure ``{name: file}`` of :data:`FIGURES` of the run ``folder``."""
+    for name, out in figures.items():
+        FIGURES[name](folder, out)
+
+
+def plot_run(folder: str | Path, gif: bool = True, processes: int | None = None) -> list[Path]:
     """Draw every figure of a run folder into ``plots/`` (:data:`FIGURES`); returns their paths.
 
     ``gif = False`` leaves out the animation ``rings.gif`` (``mdwrinkle run --no-gif``).
+    ``processes`` (default :func:`figure_processes`) share the figures
+    (:func:`share`): this one draws one group while a forked child draws the
+    other; an error in either is raised here.  Each figure is written to a
+    temporary file and renamed into place once every figure is drawn: a
+    killed or failed plot leaves the old figures (or none).
 
     A folder without ``summary.json`` (no run finished or checkpointed there
     yet) gives no figures.
     """
+    import contextlib
+
     folder = Path(folder)
     if not (folder / SUMMARY_FILE).exists():
         return []
@@ -564,10 +609,17 @@ def plot_run(folder: str | Path, gif: bool = True) -> list[Path]:
     names = [name for name in FIGURES if gif or not name.endswith(".gif")]
     # each figure is named in the manifest before it is drawn; a user's file there is refused
     paths = run_folder.claim(f"{PLOTS}/{name}" for name in names)
-    made = []
-    for name, path in zip(names, paths):
-        with atomic_path(path) as tmp:  # a killed plot leaves the old figure or none
-            FIGURES[name](folder, tmp)
-        if path.exists():
-            made.append(path)
-    return made
+    groups = share(names, figure_processes() if processes is None else processes)
+    with contextlib.ExitStack() as written:  # a killed plot leaves the old figure or none
+        temporary = {name: written.enter_context(atomic_path(path)) for name, path in zip(names, paths)}
+        if len(groups) == 1:
+            draw_figures(folder, temporary)
+        else:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as child:
+                other = child.submit(draw_figures, folder, {name: temporary[name] for name in groups[1]})
+                draw_figures(folder, {name: temporary[name] for name in groups[0]})
+                other.result()
+    return [path for path in paths if path.exists()]

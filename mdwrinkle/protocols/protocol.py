@@ -90,8 +90,9 @@ class Protocol:
         return self.kind
 
     def describe_step(self, system: "mdwrinkle.config.schema.SystemParameters", stepper: Mapping[str, Any]) -> str:
-        """The run header's step, from the system and the stepper's :meth:`describe`."""
-        return f"delta = {system.protocol.delta:g}"
+        """The run header's step, from the system and the stepper's :meth:`describe`: the
+        strain between looks (``protocol.delta``; words of docs/glossary.md)."""
+        return f"strain between looks = {system.protocol.delta:g}"
 
     def refined_options(self, system: "mdwrinkle.config.schema.SystemParameters",
                         stepper: Mapping[str, Any]) -> dict[str, Any]:

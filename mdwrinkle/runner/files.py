@@ -31,17 +31,19 @@ import struct
 import sys
 import zipfile
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Iterator, Sequence
 
-import mdtraj
 import numpy as np
-from mdtraj.formats import DCDTrajectoryFile
 
 from mdwrinkle.util.atomic_files import atomic_path, naming, write_json  # noqa: F401 - write_json re-exported
 from mdwrinkle.errors import ParameterError
 from mdwrinkle.util.no_follow import open_member
 from mdwrinkle.model.geometry import to_xyz
 from mdwrinkle.runner.folder import SUMMARY_FILE
+
+if TYPE_CHECKING:  # mdtraj (and the OpenMM it imports) only where a trajectory is written or read
+    import mdtraj
+    from mdtraj.formats import DCDTrajectoryFile
 
 #: Columns of observables.csv and what they mean (the CSV's second header line).
 OBSERVABLE_COLUMNS = {
@@ -158,6 +160,8 @@ def dcd_file(path: Path, mode: str) -> Iterator[DCDTrajectoryFile]:
     prints its plugin's message) becomes an OSError naming ``path`` with the
     system's reason (disk full, file-size limit).
     """
+    from mdtraj.formats import DCDTrajectoryFile
+
     path = Path(path)
     with ascii_name(path, mode) as name:
         try:
@@ -274,6 +278,8 @@ def read_observables(path: str | Path) -> dict[str, np.ndarray]:
 
 def ring_topology(n: int) -> mdtraj.Topology:
     """Two chains of n particles, A (outer, residues OUT) and B (inner, residues INN), bonded in rings."""
+    import mdtraj
+
     top = mdtraj.Topology()
     for chain_name, res_name in (("A", "OUT"), ("B", "INN")):
         chain = top.add_chain()
@@ -305,6 +311,8 @@ class Trajectory:
         self.dcd_path, self.pdb_path = Path(dcd_path), Path(pdb_path)
         self.frames: list[np.ndarray] = []
         if keep_frames is None:
+            import mdtraj
+
             n = len(positions) // 2
             with atomic_path(self.pdb_path) as tmp:
                 mdtraj.Trajectory(to_xyz(positions)[None], ring_topology(n)).save_pdb(str(tmp))

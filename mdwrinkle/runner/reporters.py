@@ -356,7 +356,7 @@ class ProgressReporter(Reporter):
             if name not in self.seen:
                 self.seen.add(name)
                 mode = f", mode n = {event['mode']}" if "mode" in event else ""
-                self.bar.write(f"  {name} at strain {event['strain']:.5f}{mode}")
+                self.bar.write(f"  {name.replace('_', ' ')} at strain {event['strain']:.5f}{mode}")
 
     def close(self) -> None:
         self.bar.close()

@@ -176,7 +176,7 @@ class RunSummary:
 def record_plots(folder: str | Path, paths) -> None:
     """Note in ``folder/summary.json`` the figures just drawn (``plots``, names relative to
     the folder); the rest of the file is unchanged."""
-    from mdwrinkle.runner.files import write_json
+    from mdwrinkle.util.atomic_files import write_json
 
     folder = Path(folder)
     data = RunSummary.read(folder).to_json()

@@ -30,7 +30,8 @@ def thermal_drift(system) -> float:
 
 
 class FiniteRate(Protocol):
-    """Overdamped dynamics ``x' = F(x)`` (plus noise) while ``s = rate t``; a look every ``delta``."""
+    """Overdamped dynamics ``x' = F(x)`` (plus noise) while ``s = rate t``; ``delta`` of strain
+    between looks."""
 
     kind = "finite_rate"
     options = FiniteRateOptions
@@ -71,14 +72,15 @@ class FiniteRate(Protocol):
                 f"{table.get('scheme')}, " + (f"dt = {dt:g}" if dt else "dt automatic"))
 
     def describe_step(self, system, stepper: Mapping[str, Any]) -> str:
-        """The rate and the dt that runs ("automatic" when ``protocol.dt = 0``; a dt asked
-        for runs as asked: it is apart from ``delta``), and how often the run looks."""
+        """The rate and the time step that runs ("automatic" when ``protocol.dt = 0``; a dt
+        asked for runs as asked: it is apart from ``delta``), and the strain between looks
+        (``delta``; words of docs/glossary.md)."""
         p = system.protocol
         used = stepper["dt"]
         asked = "automatic" if p.options.dt == 0 else f"asked {p.options.dt:.4g}"
-        text = f"rate = {p.options.rate:g}, dt = {used:.4g}"
+        text = f"rate = {p.options.rate:g}, time step dt = {used:.4g}"
         return (text if p.options.dt == used else f"{text} ({asked})") + \
-            f", a look every delta = {p.delta:g}"
+            f", strain between looks = {p.delta:g}"
 
 
     def refined_options(self, system, stepper: Mapping[str, Any]) -> dict[str, Any]:
