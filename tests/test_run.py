@@ -126,8 +126,10 @@ ONSET_SYSTEMS = {
     # bond-normal bending, equal chain springs: a finite mode (n_c = 44, s_c = 0.119)
     "finite_mode": {"model": {"N": 200, "J": 0.1, "V1": 50.0, "V2": 50.0, "V3": 30.0, "bending": "bond"},
                     "protocol": {"max_strain": 0.135}},
-    # the literal Fig. 5 model: the lattice-scale zigzag (n_c = N/2 = 100, s_c = 0.078)
-    "lattice_scale": {"model": {"N": 200, "J": 0.5}, "protocol": {"max_strain": 0.09}},
+    # the literal Fig. 5 model at N = 100: the lattice-scale zigzag (n_c = N/2 = 50, s_c = 0.0782;
+    # detected at 0.081, n = 50, with L-BFGS). N = 200 (n_c = 100, s_c = 0.078) to 0.09 cost
+    # 85 s with L-BFGS; N = 100 to 0.085 costs 13 s (the steps past the onset are the dear ones)
+    "lattice_scale": {"model": {"N": 100, "J": 0.5}, "protocol": {"max_strain": 0.085}},
 }
 
 
