@@ -143,6 +143,10 @@ class Settings:
 
 QUICK = Settings(sizes=(200, 600), steps={200: 10, 600: 6}, repeats=2, memory_steps=2000,
                  profile_sizes=(200,), floor=False, kick_repeat_limit=0.1)
+#: The test's structure check (tests/test_benchmark_quick.py): every method and table at
+#: sizes small enough for seconds.
+TINY = Settings(sizes=(48, 96), steps={48: 4, 96: 3}, repeats=1, memory_steps=200,
+                profile_sizes=(48,), floor=False, kick_repeat_limit=0.1)
 FULL = Settings(sizes=(200, 600, 2000, 10_000), steps={200: 200, 600: 100, 2000: 30, 10_000: 10},
                 repeats=3, memory_steps=100_000, profile_sizes=(200, 10_000), floor=True,
                 kick_repeat_limit=1.0)
@@ -541,9 +545,9 @@ def measure(settings: Settings, platforms: list[str]) -> dict:
     return results
 
 
-def settings_for(quick: bool, repeats: int | None = None) -> Settings:
-    """QUICK or FULL, with ``repeats`` repetitions of each case where given."""
-    settings = QUICK if quick else FULL
+def settings_for(quick: bool, repeats: int | None = None, tiny: bool = False) -> Settings:
+    """TINY, QUICK or FULL, with ``repeats`` repetitions of each case where given."""
+    settings = TINY if tiny else QUICK if quick else FULL
     return dataclasses.replace(settings, repeats=repeats) if repeats else settings
 
 

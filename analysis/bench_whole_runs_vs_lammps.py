@@ -79,6 +79,11 @@ class Settings:
 QUICK = Settings(sizes=(200,), stride={200: 20}, post_stride=1, past_onset=(200,),
                                engines={200: ("newton", "lbfgs", "lammps-cg", "lammps-cg-guess")},
                                max_samples={200: 40})
+#: The test's structure check (tests/test_benchmark_quick.py): QUICK's schedule at N = 100
+#: (s_c = 0.126: 19 post-onset steps to MAX_STRAIN), three replayed steps of each
+#: category (at N = 200 an L-BFGS replay of an early post-onset step costs seconds).
+TINY = Settings(sizes=(100,), stride={100: 20}, post_stride=1, past_onset=(100,),
+                engines={100: QUICK.engines[200]}, max_samples={100: 3})
 FULL = Settings(
     sizes=(200, 2000, 20_000), stride={200: 5, 2000: 20, 20_000: 50}, post_stride=1,
     past_onset=(200,),

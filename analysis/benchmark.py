@@ -14,7 +14,8 @@ whole processes against LAMMPS).
 
 Usage, from the repository root::
 
-    .venv/bin/python -m analysis.benchmark --quick        # CI: every part, small sizes
+    .venv/bin/python -m analysis.benchmark --quick        # every part, small sizes
+    .venv/bin/python -m analysis.benchmark --tiny         # the test's: every table, in seconds
     .venv/bin/python -m analysis.benchmark                # every part, full sizes
     .venv/bin/python -m analysis.benchmark --parts finite-rate,whole-runs
 
@@ -51,16 +52,22 @@ def parts(text: str) -> tuple[str, ...]:
     return chosen
 
 
-def run(chosen: tuple[str, ...], quick: bool, out: Path, command: str, repeats: int | None = None) -> dict:
-    """Measure the ``chosen`` parts, write ``out/benchmark.md`` and ``out/benchmark.json``."""
+def run(chosen: tuple[str, ...], quick: bool, out: Path, command: str, repeats: int | None = None,
+        tiny: bool = False) -> dict:
+    """Measure the ``chosen`` parts, write ``out/benchmark.md`` and ``out/benchmark.json``.
+
+    ``tiny``: each part's ``TINY`` settings (the smallest that fill every table; the
+    finite-rate part's are its ``QUICK`` ones, a few seconds already)."""
+    quick = quick or tiny
     results = benchmark_report.start(command)
     lines = benchmark_report.header(results, TITLE)
     if "steps" in chosen:
-        results.update(bench_steps_vs_scipy.measure(bench_steps_vs_scipy.settings_for(quick, repeats),
+        results.update(bench_steps_vs_scipy.measure(bench_steps_vs_scipy.settings_for(quick, repeats, tiny),
                                                     results["platforms"]))
         lines += bench_steps_vs_scipy.markdown_lines(results)
     if "whole-runs" in chosen:
         results["whole_run"] = bench_whole_runs_vs_lammps.measure(
+            bench_whole_runs_vs_lammps.TINY if tiny else
             bench_whole_runs_vs_lammps.QUICK if quick else bench_whole_runs_vs_lammps.FULL)
         lines += bench_whole_runs_vs_lammps.markdown_lines(results["whole_run"])
     if "finite-rate" in chosen:
@@ -75,6 +82,8 @@ def run(chosen: tuple[str, ...], quick: bool, out: Path, command: str, repeats: 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="every part at its small sizes")
+    parser.add_argument("--tiny", action="store_true",
+                        help="every part at its smallest sizes: every table filled in seconds (the test's)")
     parser.add_argument("--out", type=Path, default=default_output(),
                         help="output folder (default: $MDWRINKLE_ANALYSIS_OUT or analysis/output)")
     parser.add_argument("--repeats", type=int, default=None, help="repetitions of each step case")
@@ -82,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="comma-separated parts to run (default: all): " + ", ".join(PARTS))
     args = parser.parse_args(argv)
     command = "python -m analysis.benchmark " + " ".join(sys.argv[1:] if argv is None else argv)
-    run(args.parts, args.quick, args.out, command.strip(), args.repeats)
+    run(args.parts, args.quick, args.out, command.strip(), args.repeats, args.tiny)
     return 0
 
 
