@@ -32,27 +32,43 @@ def test_integrator_shrinks_a2_exactly_and_stays_in_the_plane(tmp_path):
 
 #: The rate series: a decade of rates, and the middle one at half the time step.
 #: Measured (explicit, automatic dt = 0.0025, delta 1e-3, seed 0): first
-#: generation at s = 0.124 (n = 63; 1e-4), 0.143 (n = 91; 3e-4), 0.184 (n = 85;
-#: 1e-3; 0.183, n = 98 at dt/2); its life (to the breakdown) 0.023 at 1e-4 and
-#: 0.042 at 3e-4; nothing after it up to 0.2 at 1e-3.
-RATES = (1e-3, 3e-4, 1e-4)
+#: generation at s = 0.263 (n = 96; 3e-3), 0.184 (n = 85; 1e-3; 0.183, n = 98
+#: at dt/2), 0.143 (n = 91; 3e-4); its life (to the breakdown) 0.096 at 1e-3
+#: and 0.042 at 3e-4.  (The decade below, 1e-3 to 1e-4: the same trend, first
+#: generation at 0.124, n = 63, life 0.023 at 1e-4; that one run cost more
+#: than all of these together.)
+RATES = (3e-3, 1e-3, 3e-4)
+#: Where each run of the series stops (or at its breakdown): past the fastest
+#: rate's first generation, past the others' breakdowns.
+SERIES_MAX_STRAIN = {3e-3: 0.28, 1e-3: 0.3, 3e-4: 0.25}
+#: The run at half the time step goes past its first generation only.
+HALF_DT_MAX_STRAIN = 0.2
 
 
 @pytest.fixture(scope="module")
 def rate_series(tmp_path_factory):
+    """``rate_series(rate, dt)``: the summary of the run at ``rate`` with the automatic
+    time step (``dt = "auto"``) or half of it (``"half"``), each run made once per
+    module and only when a test asks for it (under pytest-xdist each worker runs only
+    those of its own tests)."""
     out = tmp_path_factory.mktemp("rates")
     runs = {}
-    for rate, dt in [(rate, "auto") for rate in RATES] + [(1e-3, "half")]:
-        step = automatic_time_step(finite_rate().model) / 2 if dt == "half" else 0.0
-        system = finite_rate(rate=rate, dt=step, max_strain=0.2 if rate == 1e-3 else 0.25,
-                             report_every=1000, trajectory_every=1000, checkpoint_every=1000)
-        runs[(rate, dt)] = run_shrink(system, out / f"{rate}_{dt}")
-    return runs
+
+    def run(rate, dt="auto"):
+        if (rate, dt) not in runs:
+            step = automatic_time_step(finite_rate().model) / 2 if dt == "half" else 0.0
+            system = finite_rate(rate=rate, dt=step,
+                                 max_strain=HALF_DT_MAX_STRAIN if dt == "half" else SERIES_MAX_STRAIN[rate],
+                                 report_every=1000, trajectory_every=1000, checkpoint_every=1000)
+            runs[(rate, dt)] = run_shrink(system, out / f"{rate}_{dt}")
+        return runs[(rate, dt)]
+
+    return run
 
 
 @pytest.mark.slow
 def test_halving_dt_moves_the_first_generation_by_little(rate_series):
-    coarse, fine = rate_series[(1e-3, "auto")], rate_series[(1e-3, "half")]
+    coarse, fine = rate_series(1e-3, "auto"), rate_series(1e-3, "half")
     assert coarse["first_generation"] is not None and fine["first_generation"] is not None
     shift = abs(coarse["first_generation"]["strain"] - fine["first_generation"]["strain"])
     assert shift < DT_STRAIN_SHIFT
@@ -63,10 +79,10 @@ def test_slower_shrink_starts_earlier_closer_to_the_linear_onset(rate_series):
     """Onsets fall toward s_c as the rate falls, and the first generation lives shorter
     (toward the quasi-static collapse at onset)."""
     s_c = linear_onset(finite_rate().model, max_strain=0.2).onset_strain
-    onsets = [rate_series[(rate, "auto")]["first_generation"]["strain"] for rate in RATES]
+    onsets = [rate_series(rate)["first_generation"]["strain"] for rate in RATES]
     assert all(s > s_c for s in onsets)
     assert onsets[0] > onsets[1] > onsets[2]
-    lives = [rate_series[(rate, "auto")]["first_generation_life"] for rate in RATES[1:]]
+    lives = [rate_series(rate)["first_generation_life"] for rate in RATES[1:]]
     assert None not in lives and lives[0] > lives[1]
 
 
