@@ -572,36 +572,76 @@ def test_log_ticks_are_few_and_labelled_plainly():
 
 # --- the figures drawn in two processes ------------------------------------------
 
+#: Draws a run's figures in a fresh interpreter (one thread: plot_run forks only there),
+#: noting the process that drew each figure in LOG/<figure>.
+DRAW_NOTING_PROCESSES = """
+import os, sys
+from pathlib import Path
+import mdwrinkle.plots.run as plots
+folder, log, processes = Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3])
+draw = plots.draw_figures
+def noted(run_folder, figures):
+    draw(run_folder, figures)
+    for name in figures:
+        (log / name).write_text(str(os.getpid()))
+plots.draw_figures = noted
+if len(sys.argv) > 4:  # a figure that fails: rings.png, drawn by the child (rings.gif's
+    def broken(run_folder, out):  # group, the costlier, is drawn by this process)
+        raise ValueError("a figure that fails")
+    plots.FIGURES = {"rings.gif": plots.FIGURES["rings.gif"], "rings.png": broken}
+plots.plot_run(folder, processes=processes)
+"""
+
+
+def draw_in_a_fresh_interpreter(folder, log, processes, *extra):
+    import subprocess
+    import sys
+
+    log.mkdir()
+    return subprocess.run([sys.executable, "-c", DRAW_NOTING_PROCESSES, str(folder), str(log),
+                           str(processes), *extra], capture_output=True, text=True, timeout=300)
+
+
 def test_two_processes_draw_the_same_figures_as_one(eventful_run, tmp_path):
     from mdwrinkle.plots.run import FIGURES, share
 
     groups = share(list(FIGURES), 2)
     assert len(groups) == 2 and sorted(sum(groups, [])) == sorted(FIGURES)
     assert share(["rings.png"], 2) == [["rings.png"]]  # one figure: no second process
-    copies = {}
+    copies, drawers = {}, {}
     for processes in (1, 2):
         folder = tmp_path / str(processes)
         shutil.copytree(eventful_run, folder, ignore=shutil.ignore_patterns("plots", "*.lock"))
-        made = plot_run(folder, processes=processes)
-        assert [path.name for path in made] == list(FIGURES)
-        copies[processes] = {path.name: path.read_bytes() for path in made}
+        done = draw_in_a_fresh_interpreter(folder, tmp_path / f"log{processes}", processes)
+        assert done.returncode == 0, done.stderr
+        copies[processes] = {name: (folder / "plots" / name).read_bytes() for name in FIGURES}
+        drawers[processes] = {(tmp_path / f"log{processes}" / name).read_text() for name in FIGURES}
     assert copies[1] == copies[2]
+    assert len(drawers[1]) == 1 and len(drawers[2]) == (2 if os.cpu_count() > 1 else 1)
 
 
-def test_an_error_in_the_second_process_is_raised_and_leaves_no_figure(tmp_path, monkeypatch):
-    from mdwrinkle.plots import run as plots_run
+def test_an_error_in_the_second_process_is_raised_and_leaves_no_figure(tmp_path):
+    from mdwrinkle.plots.run import share
 
     folder = tmp_path / "run"
     run_shrink(system_from_dict(TINY), folder)
+    assert share(["rings.gif", "rings.png"], 2) == [["rings.gif"], ["rings.png"]]  # [this, child]
+    done = draw_in_a_fresh_interpreter(folder, tmp_path / "log", 2, "broken")
+    assert done.returncode != 0 and "ValueError: a figure that fails" in done.stderr
+    assert os.listdir(tmp_path / "log") == ["rings.gif"]  # drawn here; the child's failed
+    assert os.listdir(folder / "plots") == []  # rings.gif, drawn, is not kept either
 
-    def drawn(run_folder, out):
-        Path(out).write_bytes(b"drawn")
 
-    def broken(run_folder, out):
-        raise ValueError("a figure that fails")
+def test_a_process_with_other_threads_draws_alone():
+    import threading
 
-    monkeypatch.setattr(plots_run, "FIGURES", {"rings.gif": broken, "rings.png": drawn})
-    assert {"rings.gif"} in [set(group) for group in plots_run.share(list(plots_run.FIGURES), 2)]
-    with pytest.raises(ValueError, match="a figure that fails"):
-        plots_run.plot_run(folder, processes=2)
-    assert sorted(os.listdir(folder / "plots")) == []
+    from mdwrinkle.plots.run import figure_processes
+
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert figure_processes(2) == 1
+    finally:
+        stop.set()
+        other.join()

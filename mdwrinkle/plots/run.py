@@ -551,17 +551,21 @@ FIGURE_COST = {"rings.gif": 0.55, "spectrogram.png": 0.25, "observables.png": 0.
                "dispersion.png": 0.14}
 
 
-def figure_processes() -> int:
-    """How many processes draw a run's figures: 2 where there are two processors for
-    this process and processes are forked (Linux: a forked child has the imports
-    already), else 1."""
+def figure_processes(asked: int | None = None) -> int:
+    """How many processes draw a run's figures: ``asked`` (default 2), but at most the
+    processors this process may use, and 1 unless this is Linux and this process runs no
+    other thread (a forked child gets the imports already drawn in; it would also get
+    the locks another thread holds, and wait on them for ever: a notebook's kernel, a
+    pytest-xdist worker and a run's progress bar run threads)."""
     import multiprocessing
     import os
     import sys
+    import threading
 
-    if not sys.platform.startswith("linux") or "fork" not in multiprocessing.get_all_start_methods():
+    if (not sys.platform.startswith("linux") or "fork" not in multiprocessing.get_all_start_methods()
+            or threading.active_count() > 1):
         return 1
-    return min(2, len(os.sched_getaffinity(0)))
+    return max(1, min(2 if asked is None else asked, len(os.sched_getaffinity(0))))
 
 
 def share(names: list[str], processes: int) -> list[list[str]]:
@@ -586,9 +590,9 @@ def plot_run(folder: str | Path, gif: bool = True, processes: int | None = None)
     """Draw every figure of a run folder into ``plots/`` (:data:`FIGURES`); returns their paths.
 
     ``gif = False`` leaves out the animation ``rings.gif`` (``mdwrinkle run --no-gif``).
-    ``processes`` (default :func:`figure_processes`) share the figures
-    (:func:`share`): this one draws one group while a forked child draws the
-    other; an error in either is raised here.  Each figure is written to a
+    ``processes`` (at most; :func:`figure_processes` says how many may run)
+    share the figures (:func:`share`): this one draws one group while a forked
+    child draws the other; an error in either is raised here.  Each figure is written to a
     temporary file and renamed into place once every figure is drawn: a
     killed or failed plot leaves the old figures (or none).
 
@@ -609,7 +613,7 @@ def plot_run(folder: str | Path, gif: bool = True, processes: int | None = None)
     names = [name for name in FIGURES if gif or not name.endswith(".gif")]
     # each figure is named in the manifest before it is drawn; a user's file there is refused
     paths = run_folder.claim(f"{PLOTS}/{name}" for name in names)
-    groups = share(names, figure_processes() if processes is None else processes)
+    groups = share(names, figure_processes(processes))
     with contextlib.ExitStack() as written:  # a killed plot leaves the old figure or none
         temporary = {name: written.enter_context(atomic_path(path)) for name, path in zip(names, paths)}
         if len(groups) == 1:
