@@ -544,63 +544,14 @@ FIGURES = {
 }
 
 
-#: About what each figure of a default run costs (seconds on one idle core, 2026-12), by
-#: which :func:`plot_run` shares the figures between its processes.
-FIGURE_COST = {"rings.gif": 0.55, "spectrogram.png": 0.25, "observables.png": 0.25,
-               "inner_spectrogram.png": 0.18, "spectra.png": 0.17, "rings.png": 0.15,
-               "dispersion.png": 0.14}
-
-
-def figure_processes(asked: int | None = None) -> int:
-    """How many processes draw a run's figures: ``asked`` (default 2), but at most the
-    processors this process may use, and 1 unless this is Linux and this process runs no
-    other thread (a forked child gets the imports already drawn in; it would also get
-    the locks another thread holds, and wait on them for ever: a notebook's kernel, a
-    pytest-xdist worker and a run's progress bar run threads)."""
-    import multiprocessing
-    import os
-    import sys
-    import threading
-
-    if (not sys.platform.startswith("linux") or "fork" not in multiprocessing.get_all_start_methods()
-            or threading.active_count() > 1):
-        return 1
-    return max(1, min(2 if asked is None else asked, len(os.sched_getaffinity(0))))
-
-
-def share(names: list[str], processes: int) -> list[list[str]]:
-    """``names`` in ``processes`` groups of about equal cost (:data:`FIGURE_COST`; the
-    costliest first, each to the group cheapest so far), each group in ``names``' order."""
-    groups: list[list[str]] = [[] for _ in range(max(1, processes))]
-    costs = [0.0] * len(groups)
-    for name in sorted(names, key=lambda n: -FIGURE_COST.get(n, 0.2)):
-        cheapest = costs.index(min(costs))
-        groups[cheapest].append(name)
-        costs[cheapest] += FIGURE_COST.get(name, 0.2)
-    return [sorted(group, key=names.index) for group in groups if group]
-
-
-def draw_figures(folder: Path, figures: dict[str, Path]) -> None:
-    """Draw each figure ``{name: file}`` of :data:`FIGURES` of the run ``folder``."""
-    for name, out in figures.items():
-        FIGURES[name](folder, out)
-
-
-def plot_run(folder: str | Path, gif: bool = True, processes: int | None = None) -> list[Path]:
+def plot_run(folder: str | Path, gif: bool = True) -> list[Path]:
     """Draw every figure of a run folder into ``plots/`` (:data:`FIGURES`); returns their paths.
 
     ``gif = False`` leaves out the animation ``rings.gif`` (``mdwrinkle run --no-gif``).
-    ``processes`` (at most; :func:`figure_processes` says how many may run)
-    share the figures (:func:`share`): this one draws one group while a forked
-    child draws the other; an error in either is raised here.  Each figure is written to a
-    temporary file and renamed into place once every figure is drawn: a
-    killed or failed plot leaves the old figures (or none).
 
     A folder without ``summary.json`` (no run finished or checkpointed there
     yet) gives no figures.
     """
-    import contextlib
-
     folder = Path(folder)
     if not (folder / SUMMARY_FILE).exists():
         return []
@@ -613,17 +564,10 @@ def plot_run(folder: str | Path, gif: bool = True, processes: int | None = None)
     names = [name for name in FIGURES if gif or not name.endswith(".gif")]
     # each figure is named in the manifest before it is drawn; a user's file there is refused
     paths = run_folder.claim(f"{PLOTS}/{name}" for name in names)
-    groups = share(names, figure_processes(processes))
-    with contextlib.ExitStack() as written:  # a killed plot leaves the old figure or none
-        temporary = {name: written.enter_context(atomic_path(path)) for name, path in zip(names, paths)}
-        if len(groups) == 1:
-            draw_figures(folder, temporary)
-        else:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor
-
-            with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as child:
-                other = child.submit(draw_figures, folder, {name: temporary[name] for name in groups[1]})
-                draw_figures(folder, {name: temporary[name] for name in groups[0]})
-                other.result()
-    return [path for path in paths if path.exists()]
+    made = []
+    for name, path in zip(names, paths):
+        with atomic_path(path) as tmp:  # a killed plot leaves the old figure or none
+            FIGURES[name](folder, tmp)
+        if path.exists():
+            made.append(path)
+    return made
