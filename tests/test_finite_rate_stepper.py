@@ -150,7 +150,7 @@ def test_the_dt_asked_is_the_dt_used_and_stated(tmp_path, capsys):
     status, out, _ = run_cli(["run", path, "--out", tmp_path / "run", "--quiet", "--no-plots"], capsys)
     stepper = RunSummary.read(tmp_path / "run").stepper
     assert status == 0 and stepper["dt_requested"] == asked == stepper["dt"]
-    assert f"dt = {asked:.4g}, a look every delta" in out and "(asked" not in out
+    assert f"time step dt = {asked:.4g}, strain between looks = " in out and "(asked" not in out
 
 
 def test_a_rate_that_needs_too_many_steps_is_refused(tmp_path, capsys):
