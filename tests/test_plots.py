@@ -568,3 +568,4 @@ def test_log_ticks_are_few_and_labelled_plainly():
     assert 3 <= len(many) <= 6 and all(1e-3 <= t <= 10 for t in many)
     assert power_of_ten(1e-5) == "1e-5" and power_of_ten(0) == "0" and power_of_ten(-100) == "-1e2"
     assert "$" not in power_of_ten(0.03)
+

@@ -41,7 +41,7 @@ from mdwrinkle.runner.summary import RunSummary  # noqa: E402
 from mdwrinkle.runner.untrusted import (  # noqa: E402
     checked_npz, read_array, read_dcd_frames, read_observables_checked as read_observables)
 from mdwrinkle.model.geometry import split_chains  # noqa: E402
-from mdwrinkle.runner.files import atomic_path  # noqa: E402
+from mdwrinkle.util.atomic_files import atomic_path  # noqa: E402
 from mdwrinkle.runner.folder import (  # noqa: E402
     FINAL_STATE_FILE, OBSERVABLES_FILE, PLOTS, SPECTRA_FILE, SUMMARY_FILE, TRAJECTORY_FILE, RunFolder,
     TRAJECTORY_STRAIN_FILE)
