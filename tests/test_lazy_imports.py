@@ -44,12 +44,3 @@ def test_run_command_parser_loads_only_its_own_module():
             "build_parser(requested_subcommands(['run', '--help']))")
     assert imported_after(code) & {"matplotlib", "scipy", "numpy"} == set()
 
-
-def test_plotting_a_run_imports_neither_openmm_nor_mdtraj_nor_scipy(tiny_run):
-    """``mdwrinkle plot`` reads the trajectory without mdtraj (so without OpenMM) and
-    draws without SciPy: those imports were a third of its time."""
-    code = ("from mdwrinkle.cli import main\n"
-            f"assert main(['plot', {str(tiny_run)!r}]) == 0")
-    loaded = imported_after(code)
-    assert "matplotlib" in loaded  # the probe saw the figures drawn
-    assert loaded & {"openmm", "mdtraj", "scipy"} == set()

@@ -403,88 +403,14 @@ def read_observables_checked(path: str | Path) -> dict[str, np.ndarray]:
     return columns
 
 
-#: The header record of a DCD file: its length (84 bytes) and its start (CHARMM's "CORD").
-DCD_HEADER = (84, b"CORD")
-
-
-def _dcd_record(data: bytes, offset: int, order: str) -> tuple[int, int]:
-    """``(start, end)`` of the payload of the Fortran record at ``offset`` of a DCD
-    (a 4-byte length before and after it); a ValueError where the two lengths differ."""
-    if offset + 4 > len(data):
-        raise ValueError(f"ends at byte {len(data)}, inside the header")
-    length = int(np.frombuffer(data, order + "i4", 1, offset)[0])
-    end = offset + 4 + length
-    if length < 0 or end + 4 > len(data) or int(np.frombuffer(data, order + "i4", 1, end)[0]) != length:
-        raise ValueError(f"the record at byte {offset} is not framed by its length ({length})")
-    return offset + 4, end
-
-
-def parse_dcd(data: bytes) -> np.ndarray:
-    """The frames ``(frames, atoms, 3)`` (float32) of the bytes of a CHARMM-format DCD file,
-    as VMD's dcdplugin (mdtraj's DCD writer) writes it, read with NumPy alone.
-
-    The layout: a header record (``CORD`` and 20 integers: the CHARMM version
-    last, whether each frame holds a unit cell at 11 and a fourth dimension at
-    12, fixed atoms at 9), a title record, a record of the number of atoms,
-    then per frame the unit cell record (if any) and the x, y and z records of
-    float32 coordinates (and the fourth one, if any).  Either byte order.
-
-    Raises
-    ------
-    ValueError
-        Where the bytes are not such a file: a record not framed by its
-        length, fixed atoms, or a last frame cut short.
-    """
-    for order in "<>":
-        if len(data) >= 8 and int(np.frombuffer(data, order + "i4", 1, 0)[0]) == DCD_HEADER[0]:
-            break
-    else:
-        raise ValueError("no DCD header (a first record of 84 bytes)")
-    start, end = _dcd_record(data, 0, order)
-    if data[start:start + 4] != DCD_HEADER[1]:
-        raise ValueError(f"its header starts with {data[start:start + 4]!r}, not {DCD_HEADER[1]!r}")
-    control = np.frombuffer(data, order + "i4", 20, start + 4)
-    charmm = int(control[19]) != 0
-    cell, fourth = charmm and int(control[10]) != 0, charmm and int(control[11]) != 0
-    if int(control[8]) != 0:
-        raise ValueError(f"{int(control[8])} fixed atoms (not written by mdwrinkle)")
-    _, end = _dcd_record(data, end + 4, order)  # the title lines
-    start, end = _dcd_record(data, end + 4, order)
-    if end - start != 4:
-        raise ValueError(f"its record of the number of atoms holds {end - start} bytes, not 4")
-    atoms = int(np.frombuffer(data, order + "i4", 1, start)[0])
-    if atoms <= 0:
-        raise ValueError(f"{atoms} atoms")
-    fields = ([("cell_head", order + "i4"), ("cell", order + "f8", 6), ("cell_tail", order + "i4")]
-              if cell else [])
-    for axis in "xyz" + ("w" if fourth else ""):
-        fields += [(f"{axis}_head", order + "i4"), (axis, order + "f4", atoms), (f"{axis}_tail", order + "i4")]
-    frame = np.dtype(fields)
-    body = len(data) - (end + 4)
-    if body % frame.itemsize:
-        raise ValueError(f"its frames of {frame.itemsize} bytes do not fill its last {body} bytes "
-                         "(a frame cut short)")
-    frames = np.frombuffer(data, frame, body // frame.itemsize, end + 4)
-    for name in frame.names:
-        if name.endswith(("_head", "_tail")):
-            expected = 48 if name.startswith("cell") else 4 * atoms
-            if np.any(frames[name] != expected):
-                raise ValueError(f"a frame's {name.split('_')[0]} record is not framed by its length "
-                                 f"({expected})")
-    return np.stack([frames["x"], frames["y"], frames["z"]], axis=-1).astype(np.float32)
-
-
 def read_dcd_frames(path: str | Path) -> np.ndarray:
-    """The frames of a DCD file ``(frames, atoms, 3)`` (float32 Angstrom, :func:`parse_dcd`:
-    no mdtraj, so that the figures import neither it nor OpenMM), any reading error one line."""
+    """The frames of a DCD file ``(frames, atoms, 3)`` (Angstrom), any reading error one line."""
+    from mdwrinkle.runner.files import dcd_file
+
     path = Path(path)
     _size_checked(path, MAX_ARRAY_BYTES, "DCD file")
     try:
-        with _opened(path) as handle:
-            data = handle.read(MAX_ARRAY_BYTES + 1)
-    except OSError as exc:
-        raise ParameterError(f"{path}: cannot be read ({exc.strerror or exc})") from None
-    try:
-        return parse_dcd(data)
-    except ValueError as exc:
-        raise ParameterError(f"{path}: unreadable DCD ({exc})") from None
+        with dcd_file(path, "r") as handle:
+            return handle.read()[0]
+    except Exception as exc:  # noqa: BLE001 - mdtraj raises IOError, ValueError, ... on damaged files
+        raise ParameterError(f"{path}: unreadable DCD ({type(exc).__name__}: {exc})") from None
