@@ -12,11 +12,16 @@ final a2:
    RMS force ``--tolerance`` from the CG's state: converged or not, the same measures,
    its distance to the CG's state;
 4. the lowest eigenvalues of the Hessian of Eq. (sim) + the terms at each state
-   (rigid motions give three near-zero ones).
+   (rigid motions give three near-zero ones);
+5. with ``--continue-steps K``: Newton's state carried on in strain, K quasi-static
+   steps of ``--continue-delta`` (a2 shrunk by that fraction of a2_0 each, Newton + the
+   term from the previous state, as the quasi-static protocol does): whether the lobed
+   state is a branch that persists as a2 shrinks, or a transient of the CG.
 
 Usage, from the repository root::
 
-    .venv/bin/python -m analysis.paper_cg_contact_verdict RUN_FOLDER [--itmax 100000]
+    .venv/bin/python -m analysis.paper_cg_contact_verdict RUN_FOLDER [--itmax 100000] \
+        [--continue-steps 5 --continue-delta 1e-3]
     .venv/bin/python -m analysis.paper_cg_contact_verdict --tiny   # seconds: N = 48, a saved contact state
 
 Prints a Markdown table.
@@ -56,7 +61,7 @@ def measures(name: str, model, engine, x: np.ndarray, a2: float, hessian: RingHe
     return {"state": name, "rms": float(np.sqrt(np.mean(norms ** 2))), "max": float(norms.max()),
             "energy": engine.energy(x, a2), "lowest": values[:6], "pr": long_wave.participation_ratio(outer),
             "mode": int(peak.mode), "amplitude": float(peak.amplitude),
-            "crossing": broken(x) or "none", "note": extra}
+            "crossing": broken(x) or "none", "note": extra, "positions": x}
 
 
 def verdict(model, x: np.ndarray, a2: float, ftol: float, itmax: int, tolerance: float) -> list[dict]:
@@ -77,6 +82,23 @@ def verdict(model, x: np.ndarray, a2: float, ftol: float, itmax: int, tolerance:
     return rows
 
 
+def continuation(model, x: np.ndarray, a2: float, steps: int, delta: float, tolerance: float) -> list[dict]:
+    """Newton's state carried ``steps`` quasi-static steps of ``delta`` a2_0 further in strain."""
+    engine, hessian = ReferenceEngine(model), RingHessian(model)
+    minimizer = NewtonMinimizer(model, engine=engine)
+    rows = []
+    for k in range(1, steps + 1):
+        a2 -= delta * model.a2_0
+        began = time.perf_counter()
+        newton = minimizer.minimize(x, a2, tolerance)
+        moved = np.max(np.abs(newton.positions - x))
+        x = newton.positions
+        rows.append(measures(f"continued, s = {1.0 - a2 / model.a2_0:.5f}", model, engine, x, a2, hessian,
+                             f"{newton.iterations} iterations, converged {newton.converged}, "
+                             f"{time.perf_counter() - began:.0f} s, moved {moved:.2e}"))
+    return rows
+
+
 def table(rows: list[dict]) -> str:
     lines = ["| state | RMS force | max force | energy | lowest Hessian eigenvalues | PR | mode | amplitude "
              "| crossing | note |", "|---|---|---|---|---|---|---|---|---|---|"]
@@ -93,7 +115,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tiny", action="store_true", help="N = 48, the tests' saved contact state")
     parser.add_argument("--itmax", type=int, default=100000)
     parser.add_argument("--tolerance", type=float, default=1e-8, help="Newton's RMS force")
+    parser.add_argument("--continue-steps", type=int, default=0,
+                        help="carry Newton's state this many quasi-static steps further in strain")
+    parser.add_argument("--continue-delta", type=float, default=1e-3,
+                        help="the strain of each continued step (a fraction of a2_0)")
     args = parser.parse_args(argv)
+    if args.continue_steps < 0:
+        parser.error(f"--continue-steps: got {args.continue_steps}; accepted: an integer >= 0")
+    if not 0.0 < args.continue_delta < 0.1:
+        parser.error(f"--continue-delta: got {args.continue_delta}; accepted: 0 < delta < 0.1")
     if args.tiny:
         model = system_from_dict({"model": TINY_MODEL}).model
         x, a2, ftol, itmax, where = np.load(TINY_STATE), model.a2_at(0.09), 1e-10, min(args.itmax, 300), TINY_STATE
@@ -106,7 +136,14 @@ def main(argv: list[str] | None = None) -> int:
         ftol, itmax, where = system.protocol.ftol, args.itmax, args.folder
     strain = 1.0 - a2 / model.a2_0
     print(f"{where}: N = {model.N}, J = {model.J:g}, extra = {list(model.extra.names)}, s = {strain:.5f}\n")
-    print(table(verdict(model, x, a2, ftol, itmax, args.tolerance)))
+    rows = verdict(model, x, a2, ftol, itmax, args.tolerance)
+    newton = rows[-1].pop("positions")
+    for r in rows:
+        r.pop("positions", None)
+    more = continuation(model, newton, a2, args.continue_steps, args.continue_delta, args.tolerance)
+    for r in more:
+        r.pop("positions")
+    print(table(rows + more))
     return 0
 
 

@@ -31,3 +31,25 @@ def test_the_iteration_cost_table_has_each_configuration(capsys):
     assert [r[0].strip() for r in rows] == ["openmm, Eq. (sim) alone", "reference, Eq. (sim) alone",
                                             "openmm, + excluded volume", "reference, + excluded volume"]
     assert all(float(r[1]) > 0 and float(r[3]) >= 1 for r in rows)
+
+
+def test_the_verdict_carries_newtons_state_on_in_strain(capsys):
+    """--continue-steps: Newton's minimum at s = 0.09 followed two quasi-static steps of 1e-3,
+    each converged, no crossing, the strain of each step in its row."""
+    assert paper_cg_contact_verdict.main(["--tiny", "--continue-steps", "2", "--continue-delta", "1e-3"]) == 0
+    text = capsys.readouterr().out
+    rows = [line.split("|")[1:-1] for line in text.splitlines() if line.startswith("| continued")]
+    assert [r[0].strip() for r in rows] == ["continued, s = 0.09100", "continued, s = 0.09200"]
+    for r in rows:
+        assert float(r[1]) <= 1e-8 and "converged True" in r[-1]
+        assert r[8].strip() == "none"
+        assert float(r[4].split(",")[3]) > 0  # past the three rigid motions: a minimum
+
+
+def test_the_continuation_refuses_a_bad_delta(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as stop:
+        paper_cg_contact_verdict.main(["--tiny", "--continue-delta", "0.5"])
+    assert stop.value.code == 2
+    assert "--continue-delta: got 0.5; accepted: 0 < delta < 0.1" in capsys.readouterr().err
