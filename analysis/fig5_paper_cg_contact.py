@@ -15,11 +15,16 @@ detector's events), plus what the term changes:
   participation ratio PR of the outer chain's shape, the verdict (``2nd`` at
   PR >= 0.4, ``fold`` below) and ``ratio``: the long wave's peak power over the
   first generation's peak power at its onset (the inset's comparison, ~1e7 in the
-  paper);
+  paper); and ``s_ext``, ``n_ext``: the first such frame whose long wave is extended
+  (PR >= 0.4);
 * the **state at the end** (``final_state.npz``): its dominant mode, amplitude,
   PR and verdict, whether the chains cross (:func:`mdwrinkle.detect.events.broken`;
   ``crossed``: also whether the run saw a breakdown), and the residual RMS force of
-  Eq. (sim) + the term there (for the finite rate: the force the dynamics still feels).
+  Eq. (sim) + the term there (for the finite rate: the force the dynamics still feels);
+  its verdict is ``-`` where the first generation (or a shorter mode) still dominates;
+* the **minimum under it**: Newton + the term from the end state to RMS 1e-8 (mode, PR,
+  verdict, converged, crossed, and the Hessian's lowest and fourth eigenvalues: three
+  rigid motions ~ 0, so a minimum has ``lam1 ~ 0 < lam4``).
 
 Three protocols, so that the protocol's role is measured: the paper's CG
 (``paper_cg``, systems/paper_cg.toml), quasi-static Newton (``quasistatic``,
@@ -33,10 +38,12 @@ finite rate's at 1.25-2.9 s_c).  Power laws s1 ~ J^a and s2 ~ J^b per protocol
 
     .venv/bin/python -m analysis.fig5_paper_cg_contact --tiny              # seconds (the tests)
     nice -n 10 .venv/bin/python -m analysis.fig5_paper_cg_contact --quick --workers 1
+    nice -n 10 .venv/bin/python -m analysis.fig5_paper_cg_contact --quick --only paper_cg,finite_rate
     nice -n 10 .venv/bin/python -m analysis.fig5_paper_cg_contact --workers 2   # delta 1e-5 (hours)
 
 --quick: paper_cg at delta 1e-4 (7 J, N = 200, and the inset), quasi-static Newton at
-delta 1e-3 and the finite rate at 2e-4 (3 J each).  Full: paper_cg at the issue's
+delta 2e-4 (J = 0.005, 0.01; at 1e-3 Newton does not converge at the jump, J = 0.005,
+s = 0.064) and the finite rate at 2e-4 (3 J).  Full: paper_cg at the issue's
 delta 1e-5, ftol 1e-10 (7 J and the inset), Newton at 1e-4, the same finite rate.
 Writes OUTPUT/fig5_paper_cg_contact.txt (``--out``, default analysis/output/).
 """
@@ -74,6 +81,8 @@ STOP_FACTOR = {"paper_cg": 1.3, "quasistatic": 1.25, "finite_rate": 2.2}
 #: The J of the map (paper_cg) and of the other protocols' maps.
 MAP_J = [0.002, 0.005, 0.01, 0.02, 0.035, 0.05, 0.1]
 PROTOCOL_J = [0.005, 0.02, 0.05]
+#: Quasi-static Newton with the term costs most: --quick maps the two J of the contact verdicts.
+QS_QUICK_J = [0.005, 0.01]
 
 
 @dataclass(frozen=True)
@@ -115,15 +124,23 @@ def setups(args) -> list[Setup]:
         return [Setup("paper_cg", small, [{"model.J": 0.005, "protocol.max_strain": 0.094}])]
     quick = args.quick
     d_cg, frames = (1e-4, 2) if quick else (1e-5, 20)
-    d_qs = 1e-3 if quick else 1e-4
+    d_qs, qs_j = (2e-4, QS_QUICK_J) if quick else (1e-4, PROTOCOL_J)  # 1e-3: Newton fails at the jump
     cg = paper.replace(protocol={"delta": d_cg, "trajectory_every": frames})
     return [Setup("paper_cg", cg, points(cg, MAP_J, "paper_cg", {})),
             Setup("quasistatic", qs.replace(protocol={"delta": d_qs, "trajectory_every": 1,
                                                       "report_every": 1}),
-                  points(qs, PROTOCOL_J, "quasistatic", {})),
+                  points(qs, qs_j, "quasistatic", {})),
             Setup("finite_rate", rate, points(rate, PROTOCOL_J, "finite_rate", {})),
             Setup("inset", inset.replace(protocol={"delta": d_cg, "trajectory_every": frames}),
                   points(inset, [inset.model.J], "paper_cg", {}))]
+
+
+def dominant_long_wave(outer: np.ndarray, first_mode: int | None,
+                       mode_gap: float = 0.2) -> long_wave.LongWave | None:
+    """:func:`mdwrinkle.detect.long_wave.classify`'s long wave of ``outer`` if its peak is the
+    dominant shape mode (else the first generation, or something shorter, still dominates: None)."""
+    wave = None if first_mode is None else long_wave.classify(outer, first_mode, mode_gap)
+    return wave if wave is not None and wave.mode == ChainSpectrum(outer).dominant.mode else None
 
 
 def first_generation_power(folder: Path, n: int) -> float | None:
@@ -151,8 +168,8 @@ def long_wave_onset(folder: Path, summary: RunSummary) -> dict:
     for outer, strain in zip(xyz[:, :n, :2].astype(float), strains):
         if strain <= first["strain"]:
             continue
-        wave = long_wave.classify(outer, low, p["events"]["mode_gap"])
-        if wave is None or wave.amplitude <= threshold or wave.mode != ChainSpectrum(outer).dominant.mode:
+        wave = dominant_long_wave(outer, low, p["events"]["mode_gap"])
+        if wave is None or wave.amplitude <= threshold:
             continue
         if onset is None:
             base = first_generation_power(folder, n)
@@ -171,7 +188,7 @@ NEWTON_TOLERANCE = 1e-8
 NEWTON_ITERATIONS = 20000
 
 
-def relaxed(model, x: np.ndarray, a2: float, first_mode: int | None) -> dict:
+def relaxed(model, x: np.ndarray, a2: float, first_mode: int | None, mode_gap: float) -> dict:
     """Newton + the term from ``x`` at ``a2``: the minimum the run's final state lies above
     (its mode, PR, verdict, convergence, and the Hessian's lowest and fourth eigenvalues:
     three rigid motions ~ 0, so a minimum has ``lam1 ~ 0 < lam4``)."""
@@ -179,7 +196,7 @@ def relaxed(model, x: np.ndarray, a2: float, first_mode: int | None) -> dict:
     newton = NewtonMinimizer(model, NEWTON_ITERATIONS, engine=engine).minimize(x, a2, NEWTON_TOLERANCE)
     y = newton.positions
     outer = y[:model.N]
-    wave = None if first_mode is None else long_wave.classify(outer, first_mode)
+    wave = dominant_long_wave(outer, first_mode, mode_gap)
     values = np.linalg.eigvalsh(RingHessian(model).matrix(y, a2).toarray())
     return {"newton_mode": int(ChainSpectrum(outer).dominant.mode), "newton_pr": long_wave.participation_ratio(outer),
             "newton_kind": None if wave is None else wave.kind, "newton_converged": bool(newton.converged),
@@ -194,7 +211,8 @@ def end_state(folder: Path, summary: RunSummary, first_mode: int | None) -> dict
     x, a2 = np.asarray(run.final_state["positions"], float), float(run.final_state["a2"])
     outer = x[:model.N]
     peak = ChainSpectrum(outer).dominant
-    wave = None if first_mode is None else long_wave.classify(outer, first_mode)
+    gap = summary.parameters["events"]["mode_gap"]
+    wave = dominant_long_wave(outer, first_mode, gap)
     forces = ReferenceEngine(model).forces(x, a2)
     crossing = broken(x)
     seen = summary.events.get("breakdown")
@@ -203,7 +221,7 @@ def end_state(folder: Path, summary: RunSummary, first_mode: int | None) -> dict
             "kind_end": None if wave is None else wave.kind,
             "crossed": "yes" if crossing or seen else "no",
             "rms_end": float(np.sqrt(np.mean(np.sum(forces ** 2, axis=1)))),
-            **relaxed(model, x, a2, first_mode)}
+            **relaxed(model, x, a2, first_mode, gap)}
 
 
 def contact_reading(setup: str, row: dict) -> dict:
@@ -219,7 +237,7 @@ def contact_reading(setup: str, row: dict) -> dict:
 
 VERDICT = {"second_generation": "2nd", "fold": "fold", None: "-"}
 
-TABLE_HEADER = ("setup       J      N    delta   s_c    n_c s1     n1  c1     n1lo s2     n2  PR2   long  "
+TABLE_HEADER = ("setup       J      N    delta   s_c    n_c s1     n1  c1     n1lo s1_amp s2     n2  PR2   long  "
                 "ratio    s_ext  n_ext s_end  n_end amp_end PR_end end  cross rms_end  itmax wall_s "
                 "Nt_n Nt_PR Nt   Nt_ok Nt_x lam1      lam4")
 
@@ -227,7 +245,7 @@ TABLE_HEADER = ("setup       J      N    delta   s_c    n_c s1     n1  c1     n1
 def table_line(r: dict) -> str:
     return (f"{r['setup']:<11s} {r['J']:<6g} {r['N']:<4d} {r['delta']:<7.0e} {fmt(r['s_c'], '<6.4f')} "
             f"{fmt(r['n_c'], '<3d')} {fmt(r['s1'], '<6.4f')} {fmt(r['n1'], '<3d')} {fmt(r['c1'], '<6.2f')} "
-            f"{fmt(r['n1_low'], '<4d')} {fmt(r['s2'], '<6.4f')} {fmt(r['n2'], '<3d')} {fmt(r['pr2'], '<5.3f')} "
+            f"{fmt(r['n1_low'], '<4d')} {fmt(r['s1_amp'], '<6.4f')} {fmt(r['s2'], '<6.4f')} {fmt(r['n2'], '<3d')} {fmt(r['pr2'], '<5.3f')} "
             f"{VERDICT[r['kind2']]:<5s} {fmt(r['ratio2'], '<8.1e')} {fmt(r['s_ext'], '<6.4f')} "
             f"{fmt(r['n_ext'], '<5d')} {r['s_end']:<6.4f} {r['n_end']:<5d} "
             f"{r['amp_end']:<7.3f} {r['pr_end']:<6.3f} {VERDICT[r['kind_end']]:<4s} {r['crossed']:<5s} "
@@ -238,11 +256,11 @@ def table_line(r: dict) -> str:
 
 
 def exponents(rows: list[dict]) -> list[str]:
-    """s1 ~ J^a and s2 ~ J^b per setup (the inset's one J has none)."""
+    """s1 ~ J^a, s2 ~ J^b (and the extended onset s_ext) per setup (the inset's one J has none)."""
     lines = []
     for setup in dict.fromkeys(r["setup"] for r in rows):
         parts = []
-        for name in ("s1", "s2"):
+        for name in ("s1", "s2", "s_ext"):
             pts = [(r["J"], r[name]) for r in rows if r["setup"] == setup and r[name]]
             beta, err, _ = fits.fit_power(*zip(*pts)) if pts else (math.nan, math.nan, math.nan)
             parts.append(f"{name} ~ J^{beta:.3f} +- {err:.3f} ({len(pts)} J)" if len(pts) >= 2
@@ -252,7 +270,7 @@ def exponents(rows: list[dict]) -> list[str]:
 
 
 LEGEND = ("paper_cg / quasistatic / finite_rate with [model.extra.excluded_volume]; s1 n1 c1: first "
-          "generation (prominence detector for paper_cg, amplitude for the others; c1 its band centroid, n1lo its lowest mode); s2 n2 PR2 long: the long wave's onset "
+          "generation (prominence detector for paper_cg, amplitude for the others; c1 its band centroid, n1lo its lowest mode); s1_amp: the amplitude reading (dominant mode above 0.01 a3); s2 n2 PR2 long: the long wave's onset "
           "(first frame after s1 whose largest peak at n <= 0.8 n1_low dominates, amplitude > 0.01 a3), "
           "its PR and verdict (2nd: PR >= 0.4, fold below); ratio: its peak power over the first "
           "generation's at onset; end: the final state's mode, amplitude, PR, verdict; cross: chains "

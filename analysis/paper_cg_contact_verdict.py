@@ -64,6 +64,10 @@ def measures(name: str, model, engine, x: np.ndarray, a2: float, hessian: RingHe
             "crossing": broken(x) or "none", "note": extra, "positions": x}
 
 
+#: Newton's iteration limit: a CG state far from its minimum needs a few thousand (1000 is the protocol's).
+NEWTON_ITERATIONS = 20000
+
+
 def verdict(model, x: np.ndarray, a2: float, ftol: float, itmax: int, tolerance: float) -> list[dict]:
     engine, hessian = ReferenceEngine(model), RingHessian(model)
     rows = [measures("paper_cg's state", model, engine, x, a2, hessian)]
@@ -73,7 +77,7 @@ def verdict(model, x: np.ndarray, a2: float, ftol: float, itmax: int, tolerance:
                          f"{result.iterations} iterations, {'ftol met' if result.converged else 'at itmax'}, "
                          f"{time.perf_counter() - began:.0f} s, moved {np.max(np.abs(result.p - x)):.2e}"))
     began = time.perf_counter()
-    newton = NewtonMinimizer(model, engine=engine).minimize(x, a2, tolerance)
+    newton = NewtonMinimizer(model, NEWTON_ITERATIONS, engine=engine).minimize(x, a2, tolerance)
     rows.append(measures("Newton + term", model, engine, newton.positions, a2, hessian,
                          f"{newton.iterations} iterations, converged {newton.converged}, "
                          f"{time.perf_counter() - began:.0f} s, from the CG's state "
@@ -85,7 +89,7 @@ def verdict(model, x: np.ndarray, a2: float, ftol: float, itmax: int, tolerance:
 def continuation(model, x: np.ndarray, a2: float, steps: int, delta: float, tolerance: float) -> list[dict]:
     """Newton's state carried ``steps`` quasi-static steps of ``delta`` a2_0 further in strain."""
     engine, hessian = ReferenceEngine(model), RingHessian(model)
-    minimizer = NewtonMinimizer(model, engine=engine)
+    minimizer = NewtonMinimizer(model, NEWTON_ITERATIONS, engine=engine)
     rows = []
     for k in range(1, steps + 1):
         a2 -= delta * model.a2_0

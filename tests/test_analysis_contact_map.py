@@ -3,6 +3,7 @@
 the run's files, and each verdict consistent with the PR and modes the row reports."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,6 +45,10 @@ def test_the_contact_map_reads_the_long_wave_and_the_end_state_of_its_runs(tmp_p
     summary = json.loads((folder / "summary.json").read_text())
     first = summary["events"]["first_generation"]  # the tiny run must show its first generation
     assert value(row["s1"]) == pytest.approx(first["strain"], abs=5e-5)
+    # the amplitude reading, from observables.csv: the first record above 0.01 a3
+    obs = np.genfromtxt(folder / "observables.csv", delimiter=",", names=True, comments="#")
+    over = np.flatnonzero(obs["outer_amplitude"] > 0.003)
+    assert value(row["s1_amp"]) == (None if not len(over) else pytest.approx(obs["strain"][over[0]], abs=5e-5))
     low = first["band_lowest_mode"]
     assert int(row["n1lo"]) == low
     run = load_run(folder)
@@ -74,16 +79,21 @@ def test_the_contact_map_reads_the_long_wave_and_the_end_state_of_its_runs(tmp_p
     pr = long_wave.participation_ratio(x[:48])
     assert value(row["PR_end"]) == pytest.approx(pr, abs=5e-4)
     assert int(row["n_end"]) == ChainSpectrum(x[:48]).dominant.mode
-    assert VERDICT[row["end"]] == ("second_generation" if pr >= long_wave.PR_THRESHOLD else "fold")
+    dominant = ChainSpectrum(x[:48]).dominant.mode
+    if long_wave.classify(x[:48], low).mode == dominant:  # a long wave dominates the end state
+        assert VERDICT[row["end"]] == ("second_generation" if pr >= long_wave.PR_THRESHOLD else "fold")
+    else:
+        assert row["end"] == "-"
     assert row["cross"] == ("yes" if broken(x) or "breakdown" in summary["events"] else "no")
     assert value(row["s_end"]) == pytest.approx(0.094, abs=1e-9)
     assert value(row["rms_end"]) > 0
     # Newton + the term from the end state: a converged minimum (three rigid motions, then > 0)
     assert row["Nt_ok"] == "yes" and abs(value(row["lam1"])) < 1e-8 < value(row["lam4"])
-    assert VERDICT[row["Nt"]] == ("second_generation" if value(row["Nt_PR"]) >= long_wave.PR_THRESHOLD
-                                  else "fold")
+    if row["Nt"] != "-":
+        assert VERDICT[row["Nt"]] == ("second_generation" if value(row["Nt_PR"]) >= long_wave.PR_THRESHOLD
+                                      else "fold")
     assert row["Nt_x"] == "no"
-    assert "paper_cg: s1: 1 J, no fit" in text
+    assert "paper_cg: s1: 1 J, no fit; s2: 1 J, no fit" in text
     assert (tmp_path / "fig5_paper_cg_contact.txt").read_text().strip() in text
 
 
@@ -96,3 +106,26 @@ def test_the_stop_is_past_the_linear_onset_and_a_j_without_one_is_refused():
         1.3 * 0.0631, abs=2e-4)
     with pytest.raises(ValueError, match=r"^model.J = 50.0: no linear onset"):
         contact.stop_at(system.replace(model={"J": 50.0}).model, "paper_cg")
+
+
+#: Outer chains (N = 200) of real runs of the map (fig5_paper_cg_contact.py --quick, paper_cg +
+#: the excluded volume, delta 1e-4), with the lowest mode n1 of each run's first-generation band:
+#: J = 0.002 at the long wave's onset (s = 0.0476, the collapse), J = 0.01 at the end (s = 0.116,
+#: the CG's coarsening folds), and Newton + the term from J = 0.005's end (s = 0.082, a minimum).
+REAL_STATES = Path(__file__).parent / "data" / "contact_map_states.npz"
+
+
+@pytest.mark.parametrize("name, kind, mode, pr", [
+    ("cg_onset_J0.002_s0.0476", "fold", 59, (0.05, 0.09)),
+    ("cg_end_J0.01_s0.116", "fold", 6, (0.3, 0.4)),
+    ("newton_J0.005_s0.082", "second_generation", 2, (0.6, 2.0 / 3.0)),
+])
+def test_the_detector_on_the_states_of_real_runs(name, kind, mode, pr):
+    """The CG's collapse is a localized fold, its later coarsening still below the threshold;
+    the minimum Newton finds under it is an extended long wave (n = 2, PR 0.62)."""
+    with np.load(REAL_STATES) as data:
+        outer, n1 = data[name], int(data[f"n1_{name}"])
+    wave = long_wave.classify(outer, n1)
+    assert wave.kind == kind and wave.mode == mode and mode <= 0.8 * n1
+    assert pr[0] < wave.participation_ratio < pr[1]
+    assert long_wave.describe(outer)["pattern"] == ("extended" if kind == "second_generation" else "fold")
