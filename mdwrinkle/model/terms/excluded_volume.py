@@ -45,6 +45,7 @@ other: the chains cannot cross.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -250,8 +251,7 @@ class ExcludedVolume(Term):
         gram = x[:, None] * x[None] + y[:, None] * y[None]   # (4, 4, k): every dot product of the four
         quadratics = np.stack((gram[:2, :2], gram[:2, 2:] + gram[2:, :2], gram[2:, 2:]))
         quadratics[:, 1, 0] *= 2.0   # the Gram matrix's second e.u holds 2 e.u
-        return LineTerms(quadratics, vectors, float(np.sqrt(quadratics[0].max())),
-                         float(np.sqrt(quadratics[2].max())))
+        return LineTerms(quadratics, vectors, math.sqrt(quadratics[0].max()), math.sqrt(quadratics[2].max()))
 
     def energy_on_line(self, line: LineTerms, alpha: float) -> float:
         """The WCA energy at ``alpha`` of the compound terms set up in ``line``
@@ -287,7 +287,7 @@ class ExcludedVolume(Term):
             r2 = np.maximum(r2, (CLOSEST * self.sigma) ** 2)
         x6 = self.sigma * self.sigma / r2
         x6 *= x6 * x6
-        return 4.0 * self.epsilon * float((x6 * (x6 - 1.0)).sum()) + self.epsilon * len(r2)
+        return 4.0 * self.epsilon * float(np.dot(x6, x6 - 1.0)) + self.epsilon * len(r2)
 
     def line_energy(self, p, xi):
         """The WCA energy in closed form along the line, on the compound terms that can be
