@@ -21,7 +21,7 @@ Prints a Markdown table.
 
 The CPU time of a shared machine moves with its load; a count of instructions does not.
 ``--count-steps K --contact STATE`` runs just K shrink steps of the NumPy engine with the
-excluded volume; under valgrind, the difference of the counts at K = 1 and K = 0 (the
+excluded volume (``--alone``: Eq. (sim) alone); under valgrind, the difference of the counts at K = 1 and K = 0 (the
 set-up alone) is one step's instructions, the same on every run::
 
     valgrind --tool=callgrind --callgrind-out-file=/dev/null .venv/bin/python -m analysis.paper_cg_iteration_cost --count-steps 1 --contact STATE
@@ -104,12 +104,13 @@ def load_contact(path: Path | None, strain: float | None):
         return np.array(data["positions"]), float(data["strain"]) if strain is None else float(strain)
 
 
-def count_steps(J: float, contact: tuple[np.ndarray, float] | None, steps: int) -> int:
-    """``steps`` shrink steps of ``reference, + excluded volume`` from ``contact`` (0: only the
-    set-up); prints their CG iterations."""
+def count_steps(J: float, contact: tuple[np.ndarray, float] | None, steps: int,
+                configuration: str = "reference, + excluded volume") -> int:
+    """``steps`` shrink steps of the NumPy engine's ``configuration`` from ``contact`` (0: only
+    the set-up); prints their CG iterations."""
     if contact is None:
         raise SystemExit("--count-steps needs --contact STATE")
-    system = dict(configurations(J))["reference, + excluded volume"]
+    system = dict(configurations(J))[configuration]
     stepper = make_stepper(system, contact[0])
     stepper.place(*contact)
     work = sum(stepper.advance(contact[1] + k * system.protocol.delta).work for k in range(1, steps + 1))
@@ -129,9 +130,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--count-steps", type=int, metavar="K",
                         help="only K shrink steps of the NumPy engine + excluded volume from --contact "
                              "(to be counted by valgrind --tool=callgrind; module docstring)")
+    parser.add_argument("--alone", action="store_true", help="with --count-steps: Eq. (sim) alone")
     args = parser.parse_args(argv)
     if args.count_steps is not None:
-        return count_steps(args.J, load_contact(args.contact, args.contact_strain), args.count_steps)
+        return count_steps(args.J, load_contact(args.contact, args.contact_strain), args.count_steps,
+                           "reference, Eq. (sim) alone" if args.alone else "reference, + excluded volume")
     steps, repeats = (100, 2) if args.quick else (args.steps, args.repeats)
     contact = load_contact(args.contact, args.contact_strain)
     configs = list(configurations(args.J))

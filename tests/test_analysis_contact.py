@@ -48,6 +48,8 @@ def test_count_steps_for_an_instruction_count_runs_those_shrink_steps(tmp_path, 
     np.savez(state, positions=initial_positions(model), strain=0.01)
     assert paper_cg_iteration_cost.main(["--count-steps", "1", "--contact", str(state)]) == 0
     assert int(capsys.readouterr().out.split(":")[1]) >= 1
+    assert paper_cg_iteration_cost.main(["--count-steps", "1", "--contact", str(state), "--alone"]) == 0
+    assert int(capsys.readouterr().out.split(":")[1]) >= 1
     assert paper_cg_iteration_cost.main(["--count-steps", "0", "--contact", str(state)]) == 0
     assert int(capsys.readouterr().out.split(":")[1]) == 0
     with pytest.raises(SystemExit, match="--contact"):
