@@ -156,17 +156,26 @@ class ExcludedVolume(Term):
             force.addBond([int(i) for i in row], [])
         return force
 
+    def _wca(self, t: np.ndarray, d: np.ndarray, r2: np.ndarray):
+        """Energies ``(k,)`` and gradients ``(k, 3, 2)`` (particle, segment start, segment end)
+        of compound terms inside the cut-off, from their nearest point ``t``, the vector ``d``
+        to it and its squared length ``r2``."""
+        x6 = self.sigma * self.sigma / r2
+        x6 *= x6 * x6
+        energies = 4.0 * self.epsilon * x6 * (x6 - 1.0) + self.epsilon
+        # dE/dr / r = -24 eps (2 x^12 - x^6) / r^2; the nearest point is a minimum over t, so
+        # (envelope) dr/dq = d/r, dr/da = -(1 - t) d/r, dr/db = -t d/r
+        g = (-24.0 * self.epsilon * x6 * (2.0 * x6 - 1.0) / r2)[:, None] * d
+        return energies, np.stack((g, (t - 1.0)[:, None] * g, -t[:, None] * g), axis=1)
+
     def local_energy_and_gradient(self, p):
         t, d = _nearest(p)
-        r = np.linalg.norm(d, axis=1)
-        inside = r < self.cutoff
-        x6 = np.where(inside, (self.sigma / np.where(inside, r, 1.0)) ** 6, 0.0)
-        energy = np.where(inside, 4.0 * self.epsilon * (x6 * x6 - x6) + self.epsilon, 0.0)
-        # dE/dr = -24 eps (2 x^12 - x^6) / r; the nearest point is a minimum over t, so
-        # (envelope) dr/dq = d/r, dr/da = -(1 - t) d/r, dr/db = -t d/r
-        de_dr = np.where(inside, -24.0 * self.epsilon * (2.0 * x6 * x6 - x6) / np.where(inside, r, 1.0), 0.0)
-        g = (de_dr / np.where(inside, r, 1.0))[:, None] * d
-        return energy, np.stack((g, -(1.0 - t)[:, None] * g, -t[:, None] * g), axis=1)
+        r2 = np.einsum("ij,ij->i", d, d)
+        inside = r2 < self.cutoff * self.cutoff
+        energies, local = np.zeros(len(p)), np.zeros(p.shape, dtype=float)
+        if inside.any():
+            energies[inside], local[inside] = self._wca(t[inside], d[inside], r2[inside])
+        return energies, local
 
     # ------------------------------------------------------------ the neighbour list
     def _moved(self, positions: np.ndarray) -> float:
@@ -206,33 +215,21 @@ class ExcludedVolume(Term):
             return None
         return rows[inside], t[inside], d[inside], r2[inside]
 
-    def _energy(self, x6: np.ndarray) -> float:
-        """The WCA energy of terms at ``x6 = (sigma / r)^6`` (all inside the cut-off)."""
-        return 4.0 * self.epsilon * float(np.sum(x6 * (x6 - 1.0))) + self.epsilon * len(x6)
-
     def energy_and_gradient(self, positions):
         """Only the listed compound terms inside the cut-off; the others are zero."""
         inside = self._inside(positions)
         if inside is None:
             return 0.0, np.zeros_like(positions, dtype=float)
         rows, t, d, r2 = inside
-        x6 = self.sigma * self.sigma / r2
-        x6 *= x6 * x6
-        # as local_energy_and_gradient: dE/dr / r = -24 eps (2 x^12 - x^6) / r^2
-        g = (-24.0 * self.epsilon * x6 * (2.0 * x6 - 1.0) / r2)[:, None] * d
-        local = np.stack((g, (t - 1.0)[:, None] * g, -t[:, None] * g), axis=1)
+        energies, local = self._wca(t, d, r2)
         # one bincount over the coordinates (particle 2 i + axis) gathers every term's share
         coordinates = (2 * rows)[..., None] + AXES
         gradient = np.bincount(coordinates.ravel(), weights=local.ravel(), minlength=positions.size)
-        return self._energy(x6), gradient.reshape(positions.shape)
+        return float(np.sum(energies)), gradient.reshape(positions.shape)
 
     def energy(self, positions):
         inside = self._inside(positions)
-        if inside is None:
-            return 0.0
-        x6 = self.sigma * self.sigma / inside[3]
-        x6 *= x6 * x6
-        return self._energy(x6)
+        return 0.0 if inside is None else float(np.sum(self._wca(*inside[1:])[0]))
 
     def active_rows(self, p):
         """Only the compound terms inside the cut-off (the others are zero nearby): their
