@@ -60,7 +60,7 @@ def test_sign_error_in_a_force_is_caught(rings_setup):
 
     def forces_with_rung_sign_error(x, model, a):
         f = reference.forces(x, model, a)
-        rung_force = -reference._rungs(x[: model.N], x[model.N:], model.V3, model.a3, True)[1][0]
+        rung_force = -reference._rungs(x[: model.N].T, x[model.N:].T, model.V3, model.a3, True)[1][0].T
         f[: model.N] -= 2 * rung_force  # the rung force on the outer chain flipped
         return f
 

@@ -53,14 +53,9 @@ def check_line_energies(model: ModelParameters) -> None:
                 "provides no energy along a line; accepted: 'engine' with this term")
 
 
-def _chords(chain: np.ndarray, lo: int, hi: int) -> np.ndarray:
-    return np.roll(chain, -hi, axis=0) - np.roll(chain, -lo, axis=0)
-
-
-def _quadratic(d: np.ndarray, w: np.ndarray, e: np.ndarray, v: np.ndarray):
-    """Coefficients of ``(d + alpha w) . (e + alpha v)``: ``(d.e, d.v + w.e, w.v)``, row by row."""
-    return (np.einsum("ij,ij->i", d, e), np.einsum("ij,ij->i", d, v) + np.einsum("ij,ij->i", w, e),
-            np.einsum("ij,ij->i", w, v))
+def _shifted(b: np.ndarray, k: int) -> np.ndarray:
+    """Columns ``(i + k) % n`` of ``b`` ``(rows, n)``."""
+    return np.concatenate((b[:, k:], b[:, :k]), axis=1) if k else b
 
 
 class RingLine:
@@ -76,6 +71,15 @@ class RingLine:
     ------
     ParameterError
         If a term of ``model.extra`` provides no line energy (:func:`check_line_energies`).
+
+    Notes
+    -----
+    Every quadratic is a dot product ``(l + alpha l') . (r + alpha r')``; its rows are
+    the springs (outer bonds, inner bonds, rungs: ``3N``, each with itself), the
+    consecutive chords (``N``: chord ``i`` with chord ``i + 1``), for the "neighbor"
+    chords their squared lengths (``N``), and the next chord's squared length (``N``).
+    :meth:`along` holds ``p`` and ``xi`` component first, ``(x, y, xi_x, xi_y)`` by
+    particle, so that each operation runs along a row of ``2N`` to ``6N`` numbers.
     """
 
     def __init__(self, model: ModelParameters, a2: float):
@@ -88,52 +92,65 @@ class RingLine:
         self.root_stiffness = np.sqrt(self.stiffness)
         self.scaled_rest = self.root_stiffness * self.rest
         self.J = model.J
-        index = np.arange(n)
-        self.next = np.roll(index, -1)
-        lo, hi = CHORD_OFFSETS[model.bending]
+        self.chord_offsets = CHORD_OFFSETS[model.bending]
         #: bond bending: the chords are the outer springs, whose squared lengths are shared
-        self.chords_are_bonds = (lo, hi) == (0, 1)
-        self.chord_ends = ((index + hi) % n, (index + lo) % n)
+        self.chords_are_bonds = self.chord_offsets == (0, 1)
+        self.springs, self.dots = slice(0, 3 * n), slice(3 * n, 4 * n)
+        self.chords = slice(0, n) if self.chords_are_bonds else slice(4 * n, 5 * n)
+        rows = 5 * n if self.chords_are_bonds else 6 * n
+        self.next_chords = slice(rows - n, rows)
 
-    def _vectors(self, x: np.ndarray):
-        """Spring vectors (outer bonds, inner bonds, rungs) and bending chords of ``x``."""
-        n, nxt = self.n, self.next
-        outer, inner = x[:n], x[n:]
-        springs = np.concatenate([outer[nxt] - outer, inner[nxt] - inner, outer - inner])
-        end, start = self.chord_ends
-        return springs, springs[:n] if self.chords_are_bonds else outer[end] - outer[start]
+    def _coefficients(self, p: np.ndarray, xi: np.ndarray):
+        """``(c0, c1, c2)``: every quadratic's coefficients of ``alpha^0, alpha^1, alpha^2`` (class Notes)."""
+        n = self.n
+        b = np.concatenate((p.T, xi.T))   # (4, 2N): x, y, xi_x, xi_y
+        # the next particle of the same chain, outer then inner
+        following = np.concatenate((b[:, 1:n], b[:, :1], b[:, n + 1:], b[:, n:n + 1]), axis=1)
+        bonds = following - b
+        rungs = b[:, :n] - b[:, n:]
+        if self.chords_are_bonds:
+            chords, squared = bonds[:, :n], []
+        else:
+            lo, hi = self.chord_offsets
+            outer = b[:, :n]
+            chords = _shifted(outer, hi % n) - _shifted(outer, lo % n)
+            squared = [chords]
+        next_chords = _shifted(chords, 1)
+        left = np.concatenate([bonds, rungs, chords] + squared + [next_chords], axis=1)
+        right = np.concatenate([bonds, rungs, next_chords] + squared + [next_chords], axis=1)
+        products = left * right
+        cross = left[:2] * right[2:]
+        cross += left[2:] * right[:2]
+        return products[0] + products[1], cross[0] + cross[1], products[2] + products[3]
 
     def along(self, p: np.ndarray, xi: np.ndarray):
         """``f1dim(alpha) = F(p + alpha xi)`` for fixed ``p`` and ``xi`` ((2N, 2) arrays).
 
-        One stacked quadratic holds the squared spring lengths (3N), the dot
-        products of consecutive chords (N), for the "neighbor" chords their
-        squared lengths (N), and the next chord's squared length (N); the spring
-        energy is ``|sqrt(V) L - sqrt(V) a|^2``.
+        One stacked quadratic (class Notes) holds the squared spring lengths, the
+        dot products of consecutive chords and the squared chord lengths; the
+        spring energy is ``|sqrt(V) L - sqrt(V) a|^2``.
         """
-        d, c = self._vectors(p)
-        w, v = self._vectors(xi)
-        nxt, n = self.next, self.n
-        parts = [_quadratic(d, w, d, w), _quadratic(c, v, c[nxt], v[nxt])]
-        if not self.chords_are_bonds:
-            parts.append(_quadratic(c, v, c, v))
-        c0, c1, c2 = (np.concatenate(coefficient) for coefficient in zip(*parts))
-        chords = slice(0, n) if self.chords_are_bonds else slice(4 * n, 5 * n)
-        # the next chord's squared length, as a block of its own (no shift at each alpha)
-        c0, c1, c2 = (np.concatenate((c, c[chords][nxt])) for c in (c0, c1, c2))
-        springs, dots, next_chords = slice(0, 3 * n), slice(3 * n, 4 * n), slice(len(c0) - n, len(c0))
+        c0, c1, c2 = self._coefficients(p, xi)
         root_stiffness, scaled_rest = self.root_stiffness, self.scaled_rest
         J = self.J
         extras = [term.line_energy(p, xi) for term in self.terms]
+        # work space, and its views: each alpha allocates nothing
+        values = np.empty_like(c0)
+        springs, dots = values[self.springs], values[self.dots]
+        chords, next_chords = values[self.chords], values[self.next_chords]
+        stretch, lengths = np.empty(3 * self.n), np.empty(self.n)
 
         def f1dim(alpha: float) -> float:
-            values = c2 * alpha
-            values += c1
-            values *= alpha
-            values += c0
-            stretch = root_stiffness * np.sqrt(values[springs]) - scaled_rest
-            lengths = np.sqrt(values[chords] * values[next_chords])
-            energy = float(np.dot(stretch, stretch)) - J * float(np.dot(values[dots], 1.0 / lengths))
+            np.multiply(c2, alpha, out=values)
+            np.add(values, c1, out=values)
+            np.multiply(values, alpha, out=values)
+            np.add(values, c0, out=values)
+            np.sqrt(springs, out=stretch)
+            np.multiply(stretch, root_stiffness, out=stretch)
+            np.subtract(stretch, scaled_rest, out=stretch)
+            np.multiply(chords, next_chords, out=lengths)
+            np.sqrt(lengths, out=lengths)
+            energy = float(np.dot(stretch, stretch)) - J * float(np.dot(dots, np.reciprocal(lengths, out=lengths)))
             for extra in extras:
                 energy += extra(alpha)
             return energy

@@ -46,17 +46,26 @@ TERMS = ("bending", "outer_springs", "inner_springs", "rungs")
 CHORD_OFFSETS = {"neighbor": (-1, 1), "bond": (0, 1)}
 
 
+# The terms below hold positions component first, ``(2, n)``: row 0 the x, row 1 the y
+# coordinates, so that every NumPy operation runs along a row of n numbers.
+
 def _shift(a: np.ndarray, k: int) -> np.ndarray:
-    """``a[(i + k) % n]`` row by row (``np.roll(a, -k, axis=0)``, without its overhead)."""
-    return np.concatenate((a[k:], a[:k])) if k else a
+    """``a[:, (i + k) % n]`` column by column (``np.roll(a, -k, axis=1)``, without its overhead)."""
+    return np.concatenate((a[:, k:], a[:, :k]), axis=1) if k else a
 
 
 def _norms(u: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.einsum("ij,ij->i", u, u))
+    """Lengths of the columns of ``u`` ``(2, n)``."""
+    return np.sqrt(u[0] * u[0] + u[1] * u[1])
+
+
+def _dots(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Column-by-column dot products of ``u`` and ``v`` ``(2, n)``."""
+    return u[0] * v[0] + u[1] * v[1]
 
 
 def _chords(chain: np.ndarray, lo: int, hi: int) -> np.ndarray:
-    """Chord ``i`` = ``chain[i + hi] - chain[i + lo]`` on the closed chain."""
+    """Chord ``i`` = ``chain[:, i + hi] - chain[:, i + lo]`` on the closed chain."""
     return _shift(chain, hi) - _shift(chain, lo)
 
 
@@ -64,14 +73,14 @@ def _bending(outer: np.ndarray, J: float, bending: str, with_gradient: bool):
     lo, hi = CHORD_OFFSETS[bending]
     u = _chords(outer, lo, hi)
     length = _norms(u)
-    t = u / length[:, None]
+    t = u / length
     t_next = _shift(t, 1)
-    energy = -J * float(np.sum(np.einsum("ij,ij->i", t_next, t)))
+    energy = -J * float(np.sum(_dots(t_next, t)))
     if not with_gradient:
         return energy, None
     # dE/du_i = -J [s_i - (s_i . t_i) t_i] / |u_i|, with s_i = t_{i+1} + t_{i-1}
     s = t_next + _shift(t, -1)
-    g = -J * (s - np.einsum("ij,ij->i", s, t)[:, None] * t) / length[:, None]
+    g = -J * (s - _dots(s, t) * t) / length
     # u_i = r_{i+hi} - r_{i+lo}  =>  dE/dr_k = g_{k-hi} - g_{k-lo}
     return energy, _shift(g, -hi) - _shift(g, -lo)
 
@@ -83,7 +92,7 @@ def _spring_chain(chain: np.ndarray, V: float, rest: float, with_gradient: bool)
     energy = V * float(np.dot(stretch, stretch))
     if not with_gradient:
         return energy, None
-    h = (2.0 * V * stretch / length)[:, None] * d  # dE/d(d_i)
+    h = (2.0 * V * stretch / length) * d  # dE/d(d_i)
     return energy, _shift(h, -1) - h  # d_i = r_{i+1} - r_i
 
 
@@ -94,13 +103,15 @@ def _rungs(outer: np.ndarray, inner: np.ndarray, V: float, rest: float, with_gra
     energy = V * float(np.dot(stretch, stretch))
     if not with_gradient:
         return energy, None
-    h = (2.0 * V * stretch / length)[:, None] * d
+    h = (2.0 * V * stretch / length) * d
     return energy, (h, -h)
 
 
 def _evaluate(positions: np.ndarray, model: ModelParameters, a2: float, with_gradient: bool):
     positions = np.asarray(positions, dtype=float)
-    outer, inner = split_chains(positions)
+    n = model.N
+    both = np.ascontiguousarray(positions.T)   # component first (2, 2N)
+    outer, inner = both[:, :n], both[:, n:]
     e_bend, g_bend = _bending(outer, model.J, model.bending, with_gradient)
     e_outer, g_outer = _spring_chain(outer, model.V1, model.a1, with_gradient)
     e_inner, g_inner = _spring_chain(inner, model.V2, a2, with_gradient)
@@ -111,10 +122,11 @@ def _evaluate(positions: np.ndarray, model: ModelParameters, a2: float, with_gra
         for term in extras:
             energies[term.name] = term.energy(positions)
         return energies, None
-    gradient = np.empty_like(positions)
-    n = model.N
-    gradient[:n] = g_bend + g_outer + g_rung[0]
-    gradient[n:] = g_inner + g_rung[1]
+    gradient = np.empty_like(both)
+    np.add(g_bend, g_outer, out=gradient[:, :n])
+    gradient[:, :n] += g_rung[0]
+    np.add(g_inner, g_rung[1], out=gradient[:, n:])
+    gradient = np.ascontiguousarray(gradient.T)
     for term in extras:
         energies[term.name], g_extra = term.energy_and_gradient(positions)
         gradient += g_extra

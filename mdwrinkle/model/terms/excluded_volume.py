@@ -46,7 +46,6 @@ other: the chains cannot cross.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -70,42 +69,74 @@ CLOSEST = 1e-12
 SCREEN_ROUNDING = 30 * 2.2e-16 / 1e-12
 
 
-def _distances(p: np.ndarray) -> np.ndarray:
-    """Particle-segment distance of each compound term at ``p`` ``(M, 3, 2)``."""
-    d = _nearest(p)[1]
-    return np.sqrt(np.einsum("ij,ij->i", d, d))
+#: The entries of the Gram matrix of (e, u, de, du) (row-major, 4 x 4) that make the line's
+#: quadratics of e.e, e.u, 2 e.u, u.u: alpha^0, the two halves of alpha^1, alpha^2; and
+#: their factors (2 for 2 e.u).
+GRAM_ENTRIES = np.array([[0, 1, 1, 5], [2, 3, 3, 7], [8, 9, 9, 13], [10, 11, 11, 15]])
+GRAM_FACTORS = np.array([1.0, 1.0, 2.0, 1.0])[:, None]
+
+#: The weights of a compound term's gradient on (particle, segment start, segment end), as
+#: ``t WEIGHT_SLOPE + WEIGHT_START``: ``1, t - 1, -t`` (module docstring: the envelope).
+WEIGHT_SLOPE = np.array([[0.0], [1.0], [-1.0]])
+WEIGHT_START = np.array([[1.0], [-1.0], [0.0]])
 
 
-@dataclass(frozen=True)
+def _nearest(g: np.ndarray):
+    """``(t, d, r2)`` of compound terms from their coordinates ``g`` ``(2, 3, k)``
+    (component, [particle, segment start, segment end], term): the nearest point's
+    parameter on each segment, the vector ``d`` ``(2, k)`` to it and its squared length."""
+    vectors = g[:, 0::2] - g[:, 1:2]                  # (2, [e = q - a, u = b - a], k)
+    e, u = vectors[:, 0], vectors[:, 1]
+    products = vectors * u[:, None]                   # (2, [e_c u_c, u_c u_c], k)
+    dots = products[0] + products[1]                  # e.u, u.u
+    t = np.divide(dots[0], dots[1])
+    np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
+    d = e - t * u
+    squares = d * d
+    return t, d, squares[0] + squares[1]
+
+
 class LineTerms:
-    """Compound terms of the excluded volume along a line ``p + alpha xi`` (``k`` of them).
+    """Compound terms of the excluded volume along a line ``p + alpha xi`` (``k`` of them),
+    from their vectors (:meth:`ExcludedVolume.line_setup`).
+
+    Parameters
+    ----------
+    vectors : array, shape (2, 4, k)
+        The components of ``e = q - a``, ``u = b - a`` at ``p`` and of their rates ``de``,
+        ``du`` along ``xi``.
 
     Attributes
     ----------
-    quadratics : array, shape (3, 2, 2, k)
-        The coefficients of ``alpha^0, alpha^1, alpha^2`` of the Gram matrix of
-        ``(e, u)`` of each term (``e = q - a``, ``u = b - a``): ``[[e.e, e.u], [2 e.u, u.u]]``.
     vectors : array, shape (2, 4, k)
-        The components of ``e``, ``u`` at ``p`` and of their rates ``de``, ``du`` along ``xi``.
+    coefficients : tuple of three arrays, shape (4 k,)
+        The coefficients of ``alpha^0, alpha^1, alpha^2`` of ``e.e, e.u, 2 e.u, u.u``
+        of each term, one block after the other.
     size, speed : float
         The longest of the vectors ``e``, ``u`` and of their rates: the squared distance's
         round-off at alpha is below ``SCREEN_ROUNDING (size + |alpha| speed)^2``.
+    values, parts, nearest, squared : arrays
+        Work space of :meth:`ExcludedVolume.energy_on_line`: the four products at alpha
+        ``(4 k,)`` and their views ``(e.e, e.u, 2 e.u, u.u)``, ``t`` and ``r^2`` ``(k,)``.
     """
 
-    quadratics: np.ndarray
-    vectors: np.ndarray
-    size: float
-    speed: float
+    __slots__ = ("vectors", "coefficients", "size", "speed", "values", "parts", "nearest", "squared")
 
-
-def _nearest(p: np.ndarray):
-    """``(t, d)``: the nearest point's parameter on each segment and the vector to it."""
-    q, a, b = p[:, 0], p[:, 1], p[:, 2]
-    u = b - a
-    e = q - a
-    t = np.einsum("ij,ij->i", e, u) / np.einsum("ij,ij->i", u, u)
-    np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
-    return t, e - t[:, None] * u
+    def __init__(self, vectors: np.ndarray):
+        k = vectors.shape[2]
+        x, y = vectors
+        gram = x[:, None] * x[None] + y[:, None] * y[None]   # (4, 4, k): every dot product of the four
+        # alpha^0, the two halves of alpha^1 and alpha^2 of e.e, e.u, 2 e.u, u.u
+        products = np.take(gram.reshape(16, k), GRAM_ENTRIES, axis=0)
+        products *= GRAM_FACTORS
+        products[1] += products[2]
+        self.vectors = vectors
+        self.coefficients = (products[0].ravel(), products[1].ravel(), products[3].ravel())
+        self.size = math.sqrt(float(products[0].max()))
+        self.speed = math.sqrt(float(products[3].max()))
+        self.values = np.empty(4 * k)
+        self.parts = tuple(self.values.reshape(4, k))
+        self.nearest, self.squared = np.empty(k), np.empty(k)
 
 
 class ExcludedVolume(Term):
@@ -119,8 +150,14 @@ class ExcludedVolume(Term):
         self.cutoff = WCA_CUTOFF * self.sigma
         self.skin = SKIN * self.sigma
         super().__init__(model, parameters)
+        #: the particle tuples by column, (3, M): particle, segment start, segment end
+        self._columns = np.ascontiguousarray(self.particles.T)
         self._reference: np.ndarray | None = None  # the neighbour list's reference state
         self._near = np.zeros(0, dtype=np.int64)   # its compound terms
+        self._near_columns = self._columns[:, :0]
+        self._near_coordinates = np.zeros(0, dtype=np.int64)
+        self._near_line_coordinates = self._line_coordinates(self._near)
+        self._near_flat = self._near_line_coordinates[:, 0]   # (2, 3, k) into a flat (2N, 2)
         self._reference_distance = np.zeros(0)     # every compound term's distance there
         self._by_distance = np.zeros(0, dtype=np.int64)  # the terms by that distance
         self._sorted_distance = np.zeros(0)
@@ -157,31 +194,30 @@ class ExcludedVolume(Term):
         return force
 
     def _wca(self, t: np.ndarray, d: np.ndarray, r2: np.ndarray):
-        """Energies ``(k,)`` and gradients ``(k, 3, 2)`` (particle, segment start, segment end)
-        of compound terms inside the cut-off, from their nearest point ``t``, the vector ``d``
-        to it and its squared length ``r2``."""
+        """Energies ``(k,)`` and gradients ``(3, 2, k)`` ([particle, segment start, segment
+        end], component, term) of compound terms, from their nearest point ``t``, the vector
+        ``d`` ``(2, k)`` to it and its squared length ``r2``; exactly zero beyond the cut-off."""
         x6 = self.sigma * self.sigma / r2
         x6 *= x6 * x6
+        # beyond the cut-off x6 < 1/2, where both the energy and its slope are exactly 0
+        np.maximum(x6, 0.5, out=x6)
         energies = 4.0 * self.epsilon * x6 * (x6 - 1.0) + self.epsilon
         # dE/dr / r = -24 eps (2 x^12 - x^6) / r^2; the nearest point is a minimum over t, so
         # (envelope) dr/dq = d/r, dr/da = -(1 - t) d/r, dr/db = -t d/r
-        g = (-24.0 * self.epsilon * x6 * (2.0 * x6 - 1.0) / r2)[:, None] * d
-        return energies, np.stack((g, (t - 1.0)[:, None] * g, -t[:, None] * g), axis=1)
+        g = (-24.0 * self.epsilon * x6 * (2.0 * x6 - 1.0) / r2) * d
+        weights = t * WEIGHT_SLOPE + WEIGHT_START
+        return energies, weights[:, None, :] * g[None]
 
     def local_energy_and_gradient(self, p):
-        t, d = _nearest(p)
-        r2 = np.einsum("ij,ij->i", d, d)
-        inside = r2 < self.cutoff * self.cutoff
-        energies, local = np.zeros(len(p)), np.zeros(p.shape, dtype=float)
-        if inside.any():
-            energies[inside], local[inside] = self._wca(t[inside], d[inside], r2[inside])
-        return energies, local
+        energies, local = self._wca(*_nearest(p.transpose(2, 1, 0)))
+        return energies, local.transpose(2, 0, 1)
 
     # ------------------------------------------------------------ the neighbour list
     def _moved(self, positions: np.ndarray) -> float:
         """Largest displacement of a particle from the list's reference state."""
         step = positions - self._reference
-        return float(np.sqrt(np.max(np.einsum("ij,ij->i", step, step))))
+        step *= step
+        return math.sqrt(float(np.max(step[:, 0] + step[:, 1])))
 
     def near_rows(self, positions: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Indices of the compound terms that may be nonzero at any state whose particles lie
@@ -191,76 +227,81 @@ class ExcludedVolume(Term):
             else self._moved(positions)
         if self.moved is None or 2.0 * (self.moved + margin) > self._list_skin:
             self._list_skin = self.skin + 2.0 * margin
-            distance = _distances(positions[self.particles])
+            distance = np.sqrt(_nearest(positions.T[:, self._columns])[2])
             self._reference_distance = distance
             self._by_distance = np.argsort(distance, kind="stable")
             self._sorted_distance = distance[self._by_distance]
             self._near = np.flatnonzero(distance < self.cutoff + self._list_skin)
+            self._near_columns = self._columns[:, self._near]
+            # where each listed term's gradient goes in a flattened (2N, 2) array: 2 particle + axis
+            self._near_coordinates = ((2 * self._near_columns)[:, None, :] + AXES[None, :, None]).ravel()
+            self._near_line_coordinates = self._line_coordinates(self._near)
+            self._near_flat = self._near_line_coordinates[:, 0]
             self._reference = np.array(positions, dtype=float)
             self.moved = 0.0
             self.list_builds += 1
         return self._near
 
-    def _inside(self, positions):
-        """The listed compound terms (:meth:`near_rows`) inside the cut-off at ``positions``:
-        ``(rows, t, d, r2)`` (their particles, nearest point, vector and squared distance to
-        it), or None if there are none."""
-        rows = self.particles[self.near_rows(positions)]
-        if not len(rows):
+    def _listed(self, positions):
+        """``(energies, local gradients)`` (:meth:`_wca`) of the listed compound terms
+        (:meth:`near_rows`) at ``positions``, or None if none is listed or inside the cut-off."""
+        if not len(self.near_rows(positions)):
             return None
-        t, d = _nearest(positions[rows])
-        r2 = np.einsum("ij,ij->i", d, d)
-        inside = r2 < self.cutoff * self.cutoff
-        if not inside.any():
+        t, d, r2 = _nearest(positions.ravel()[self._near_flat])
+        if float(r2.min()) >= self.cutoff * self.cutoff:
             return None
-        return rows[inside], t[inside], d[inside], r2[inside]
+        return self._wca(t, d, r2)
 
     def energy_and_gradient(self, positions):
-        """Only the listed compound terms inside the cut-off; the others are zero."""
-        inside = self._inside(positions)
-        if inside is None:
+        """Only the listed compound terms; those beyond the cut-off add exact zeros."""
+        listed = self._listed(positions)
+        if listed is None:
             return 0.0, np.zeros_like(positions, dtype=float)
-        rows, t, d, r2 = inside
-        energies, local = self._wca(t, d, r2)
+        energies, local = listed
         # one bincount over the coordinates (particle 2 i + axis) gathers every term's share
-        coordinates = (2 * rows)[..., None] + AXES
-        gradient = np.bincount(coordinates.ravel(), weights=local.ravel(), minlength=positions.size)
+        gradient = np.bincount(self._near_coordinates, weights=local.ravel(), minlength=positions.size)
         return float(np.sum(energies)), gradient.reshape(positions.shape)
 
     def energy(self, positions):
-        inside = self._inside(positions)
-        return 0.0 if inside is None else float(np.sum(self._wca(*inside[1:])[0]))
+        listed = self._listed(positions)
+        return 0.0 if listed is None else float(np.sum(listed[0]))
 
     def active_rows(self, p):
         """Only the compound terms inside the cut-off (the others are zero nearby): their
         distance alone, not their energy."""
-        d = _nearest(p)[1]
-        return np.einsum("ij,ij->i", d, d) < self.cutoff * self.cutoff
+        return _nearest(p.transpose(2, 1, 0))[2] < self.cutoff * self.cutoff
 
-    def line_setup(self, p, xi, rows) -> LineTerms:
+    def _line_coordinates(self, rows: np.ndarray) -> np.ndarray:
+        """Where the coordinates of the compound terms ``rows`` lie in ``(p, xi)`` flattened
+        one after the other: ``(2, 2, 3, k)`` (component; p or xi; particle, segment start,
+        segment end; term)."""
+        flat = 2 * self._columns[:, rows] + AXES[:, None, None]   # (2, 3, k) into a flat (2N, 2)
+        return np.stack((flat, flat + 4 * self.model.N), axis=1)   # xi after p's 4 N numbers
+
+    def line_setup(self, p, xi, rows, coordinates: np.ndarray | None = None) -> LineTerms:
         """The compound terms ``rows`` along ``p + alpha xi``, set up once per line
-        (:class:`LineTerms`, module docstring)."""
-        k = len(rows)
-        both = np.concatenate((p, xi), axis=1)[self.particles[rows]]   # (k, 3 particles, x y xi_x xi_y)
+        (:class:`LineTerms`, module docstring); ``coordinates``: their
+        :meth:`_line_coordinates`, if known."""
+        if coordinates is None:
+            coordinates = self._line_coordinates(rows)
+        k = coordinates.shape[-1]
+        gathered = np.concatenate((p.ravel(), xi.ravel()))[coordinates]
         # e = q - a and u = b - a and their rates, component first: (2, [e u de du], k)
-        vectors = (both[:, 0::2] - both[:, 1:2]).reshape(k, 2, 2, 2).transpose(3, 2, 1, 0).reshape(2, 4, k)
-        x, y = vectors
-        gram = x[:, None] * x[None] + y[:, None] * y[None]   # (4, 4, k): every dot product of the four
-        quadratics = np.stack((gram[:2, :2], gram[:2, 2:] + gram[2:, :2], gram[2:, 2:]))
-        quadratics[:, 1, 0] *= 2.0   # the Gram matrix's second e.u holds 2 e.u
-        return LineTerms(quadratics, vectors, math.sqrt(quadratics[0].max()), math.sqrt(quadratics[2].max()))
+        vectors = (gathered[:, :, 0::2] - gathered[:, :, 1:2]).reshape(2, 4, k)
+        return LineTerms(vectors)
 
     def energy_on_line(self, line: LineTerms, alpha: float) -> float:
         """The WCA energy at ``alpha`` of the compound terms set up in ``line``
         (:meth:`line_setup`; module docstring)."""
-        values = line.quadratics[2] * alpha
-        values += line.quadratics[1]
+        c0, c1, c2 = line.coefficients
+        values = np.multiply(c2, alpha, out=line.values)
+        values += c1
         values *= alpha
-        values += line.quadratics[0]
-        (ee, eu), (twice_eu, uu) = values
-        t = eu / uu
+        values += c0
+        ee, eu, twice_eu, uu = line.parts
+        t = np.divide(eu, uu, out=line.nearest)
         np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
-        r2 = t * uu              # e.e - t (2 e.u - t u.u)
+        r2 = np.multiply(t, uu, out=line.squared)   # e.e - t (2 e.u - t u.u)
         r2 -= twice_eu
         r2 *= t
         r2 += ee
@@ -289,13 +330,14 @@ class ExcludedVolume(Term):
     def line_energy(self, p, xi):
         """The WCA energy in closed form along the line, on the compound terms that can be
         inside the cut-off there (module docstring)."""
-        speed = np.sqrt(np.einsum("ij,ij->i", xi, xi))
+        squares = xi * xi
+        speed = np.sqrt(squares[:, 0] + squares[:, 1])
         fastest = float(np.max(speed))
         near = self.near_rows(p)
         moved = self.moved
         room = 0.5 * self._list_skin - moved  # >= 0: near_rows has just checked it
         within = np.inf if fastest == 0.0 else room / fastest
-        listed = self.line_setup(p, xi, near) if len(near) else None
+        listed = self.line_setup(p, xi, near, self._near_line_coordinates) if len(near) else None
         far: dict = {}  # beyond the list's room: "reach" (|alpha| covered) and "terms"
 
         def beyond(alpha: float):
