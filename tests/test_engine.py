@@ -72,4 +72,4 @@ def test_energy_and_forces_is_one_force_evaluation(monkeypatch):
     monkeypatch.setattr(engine.rings.context, "getState", counting)
     positions, a2 = _states(engine.model)[1]
     engine.energy_and_forces(positions, a2)
-    assert calls == [{"getEnergy": True, "getForces": True}]
+    assert calls == [{"getEnergy": True, "getForces": True, "groups": -1}]   # no term: every group

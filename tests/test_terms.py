@@ -12,6 +12,7 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -502,3 +503,75 @@ def test_a_term_without_the_mirror_symmetry_is_refused_by_the_stability():
             stability.linear_onset(model)
     finally:
         registry.unregister("one_sided_rungs")
+
+
+# ------------------------------------------------------------------ where a term acts
+def test_acts_at_is_any_active_compound_term_and_only_there():
+    """The excluded volume acts exactly where a compound term is inside its cut-off (the
+    neighbour list's answer against every term's distance); the default contract says so
+    from active_rows, and a term that acts everywhere always acts."""
+    model = small_model({"excluded_volume": {"sigma": 0.2}})
+    term = registry.terms_of(model)[0]
+    circle = initial_positions(model)
+    assert not term.acts_at(circle) and not Term.acts_at(term, circle)
+    rng = np.random.default_rng(7)
+    seen = set()
+    states = [circle + rng.normal(scale=1e-3, size=circle.shape)] + [crowded(model, gap=g) for g in (0.2, 0.5, 0.8)]
+    for x in states:
+        expected = bool(term.active_rows(x[term.particles]).any())
+        assert term.acts_at(x) == expected == Term.acts_at(term, x)
+        seen.add(expected)
+    assert seen == {True, False}
+    toy = registry.terms_of(small_model({"quartic_rungs": {"V4": 1.0}}))[0]
+    assert toy.acts_at(circle)
+
+
+def test_a_trimmed_band_is_the_same_matrix_in_fewer_diagonals():
+    """Where the excluded volume does not act, the trimmed band of I + dt H is that of
+    Eq. (sim) alone (its width, its entries); in contact it holds the term's Hessian too;
+    both solve like the full band."""
+    model = small_model({"excluded_volume": {"sigma": 0.2}})
+    alone = RingHessian(small_model())
+    hessian = RingHessian(model)
+    assert hessian.bandwidth > alone.bandwidth
+    rng = np.random.default_rng(2)
+    a2, dt = model.a2_at(0.03), 0.05
+    for x, in_contact in ((initial_positions(model) + rng.normal(scale=1e-3, size=(2 * model.N, 2)), False),
+                          (crowded(model, gap=0.2), True)):
+        full = hessian.banded(x, a2, dt)
+        trimmed = hessian.banded(x, a2, dt, trim=True)
+        if in_contact:
+            assert trimmed.shape[0] >= alone.bandwidth + 1
+            assert np.any(full[-alone.bandwidth - 1:] != alone.banded(x, a2, dt))
+        else:
+            assert trimmed.shape[0] == alone.bandwidth + 1
+            np.testing.assert_array_equal(trimmed, alone.banded(x, a2, dt))
+        np.testing.assert_array_equal(trimmed, full[full.shape[0] - trimmed.shape[0]:])
+        assert not np.any(full[:full.shape[0] - trimmed.shape[0]])
+        rhs = rng.normal(size=full.shape[1])
+        shift = 2.0 * np.abs(full).sum()   # a diagonally dominant, positive definite shift of both
+        solve = []
+        for band in (full.copy(), trimmed.copy()):
+            band[-1] += shift
+            solve.append(scipy.linalg.cho_solve_banded((scipy.linalg.cholesky_banded(band), False), rhs))
+        np.testing.assert_allclose(solve[1], solve[0], rtol=1e-12, atol=1e-12 * np.max(np.abs(solve[0])))
+
+
+def test_the_openmm_engine_leaves_out_only_a_term_that_does_not_act(monkeypatch):
+    """Energy and forces with the term's force group left out where it does not act are
+    those of all the groups; in contact the group is evaluated."""
+    model = small_model({"excluded_volume": {"sigma": 0.2}})
+    engine = OpenMMEngine(model, platform="Reference")
+    groups = []
+    original = engine.rings._state
+    monkeypatch.setattr(engine.rings, "_state", lambda **what: groups.append(what.get("groups")) or original(**what))
+    a2 = model.a2_at(0.03)
+    for x in (initial_positions(model), crowded(model, gap=0.2)):
+        energy, forces = engine.energy_and_forces(x, a2)
+        engine.rings.set_positions(x)
+        everything = engine.rings.energy_and_forces(-1)
+        assert energy == pytest.approx(everything[0], rel=1e-14, abs=1e-14)
+        np.testing.assert_allclose(forces, everything[1], rtol=0, atol=1e-13 * np.max(np.abs(everything[1])))
+        assert engine.energy(x, a2) == pytest.approx(energy, rel=1e-14, abs=1e-14)
+    left_out, evaluated = groups[0], groups[3]
+    assert left_out != -1 and evaluated == -1

@@ -10,7 +10,10 @@ system's choice, ``protocol.engine``:
     parameter :data:`~mdwrinkle.model.openmm_system.A2_PARAMETER` of the inner
     springs, set only when a call asks for another value.  One call of
     :meth:`Engine.energy_and_forces` is one ``getState(getEnergy, getForces)``,
-    one force evaluation.
+    one force evaluation; of the force groups of the terms of ``[model.extra]``
+    only those that act at the state
+    (:meth:`~mdwrinkle.model.terms.term.Term.acts_at`: the others are exactly zero
+    there, the excluded volume away from contact).
 ``"reference"``: :class:`ReferenceEngine`
     The NumPy reference of :mod:`mdwrinkle.model.reference`, the independent
     computation that validates the OpenMM one (tests/test_engine.py).
@@ -166,6 +169,20 @@ class OpenMMEngine(Engine):
         self.rings = OpenMMRings(model, start, a2=a2, platform=platform, integrator=integrator)
         self.platform = platform
         self._steps_an_integrator = integrator is not None
+        from mdwrinkle.model.openmm_system import force_group
+        from mdwrinkle.model.terms.registry import shared_terms_of
+
+        #: each term of [model.extra] and the bit of its force group
+        self._term_groups = [(term, 1 << force_group(term.name)) for term in shared_terms_of(model)]
+
+    def _groups(self, positions: np.ndarray) -> int:
+        """The force groups to evaluate at ``positions``: all but those of the terms that do
+        not act there (module docstring)."""
+        groups = -1
+        for term, bit in self._term_groups:
+            if not term.acts_at(positions):
+                groups &= ~bit
+        return groups
 
     @contextlib.contextmanager
     def _random_stream_kept(self):
@@ -196,11 +213,11 @@ class OpenMMEngine(Engine):
     def energy_and_forces(self, positions, a2):
         with self._random_stream_kept():
             self.load(positions, a2)
-            return self.rings.energy_and_forces()
+            return self.rings.energy_and_forces(self._groups(positions))
 
     def forces(self, positions, a2):
         self.load(positions, a2)
-        return self.rings.forces()
+        return self.rings.forces(self._groups(positions))
 
     def energy_terms(self, positions, a2):
         with self._random_stream_kept():
@@ -210,7 +227,7 @@ class OpenMMEngine(Engine):
     def energy(self, positions, a2):
         with self._random_stream_kept():
             self.load(positions, a2)
-            return self.rings.energy()
+            return self.rings.energy(self._groups(positions))
 
 
 #: ``protocol.engine`` -> the class that implements it.

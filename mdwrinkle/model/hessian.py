@@ -205,11 +205,19 @@ class RingHessian:
                                     shape=(self.size, self.size))
         return h.tocsr()
 
-    def banded(self, positions: np.ndarray, a2: float, dt: float) -> np.ndarray:
-        """Upper band ``(bandwidth + 1, 4N)`` of ``I + dt H``, folded order (LAPACK storage)."""
+    def banded(self, positions: np.ndarray, a2: float, dt: float, trim: bool = False) -> np.ndarray:
+        """Upper band ``(bandwidth + 1, 4N)`` of ``I + dt H``, folded order (LAPACK storage).
+
+        With ``trim``, without its outer diagonals that are zero at ``positions`` (those of a
+        term of ``[model.extra]`` that reaches further than Eq. (sim) where it does not act):
+        the same matrix in a narrower band, whose Cholesky factor has the same entries and
+        costs ``O(N bandwidth^2)``.
+        """
         band = self._to_band @ self.term_blocks(positions, a2)
         band = (dt * band).reshape(self.bandwidth + 1, self.size)
         band[self.bandwidth] += 1.0
+        if trim:
+            return band[int(np.argmax(np.any(band != 0.0, axis=1))):]
         return band
 
 

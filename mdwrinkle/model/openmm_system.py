@@ -221,9 +221,9 @@ class OpenMMRings:
         xyz = self._state(getPositions=True).getPositions(asNumpy=True).value_in_unit(LENGTH_UNIT)
         return np.asarray(xyz)[:, :2].copy()
 
-    def forces(self) -> np.ndarray:
-        """Current ``(2N, 2)`` forces."""
-        f = self._state(getForces=True).getForces(asNumpy=True)
+    def forces(self, groups: int = -1) -> np.ndarray:
+        """Current ``(2N, 2)`` forces (of the force groups ``groups``, a bit mask: all by default)."""
+        f = self._state(getForces=True, groups=groups).getForces(asNumpy=True)
         return np.asarray(f.value_in_unit(FORCE_UNIT))[:, :2].copy()
 
     def positions_and_forces(self) -> tuple[np.ndarray, np.ndarray]:
@@ -233,10 +233,10 @@ class OpenMMRings:
         f = state.getForces(asNumpy=True).value_in_unit(FORCE_UNIT)
         return np.asarray(xyz)[:, :2].copy(), np.asarray(f)[:, :2].copy()
 
-    def energy_and_forces(self) -> tuple[float, np.ndarray]:
+    def energy_and_forces(self, groups: int = -1) -> tuple[float, np.ndarray]:
         """Total energy (paper's convention) and ``(2N, 2)`` forces from one ``getState``
-        (one force evaluation)."""
-        state = self._state(getEnergy=True, getForces=True)
+        (one force evaluation; of the force groups ``groups``: all by default)."""
+        state = self._state(getEnergy=True, getForces=True, groups=groups)
         energy = state.getPotentialEnergy().value_in_unit(ENERGY_UNIT)
         f = state.getForces(asNumpy=True).value_in_unit(FORCE_UNIT)
         return energy - self.bending_offset, np.asarray(f)[:, :2].copy()
@@ -250,9 +250,9 @@ class OpenMMRings:
         terms["bending"] -= self.bending_offset
         return terms
 
-    def energy(self) -> float:
-        """Total energy of Eq. (sim) (paper's convention)."""
-        e = self._state(getEnergy=True).getPotentialEnergy().value_in_unit(ENERGY_UNIT)
+    def energy(self, groups: int = -1) -> float:
+        """Total energy of Eq. (sim) (paper's convention; of the force groups ``groups``)."""
+        e = self._state(getEnergy=True, groups=groups).getPotentialEnergy().value_in_unit(ENERGY_UNIT)
         return e - self.bending_offset
 
     # ------------------------------------------------------------------ relaxing

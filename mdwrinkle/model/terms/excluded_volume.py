@@ -252,6 +252,12 @@ class ExcludedVolume(Term):
             return None
         return self._wca(t, d, r2)
 
+    def acts_at(self, positions):
+        """From the neighbour list: a listed compound term inside the cut-off."""
+        if not len(self.near_rows(positions)):
+            return False
+        return float(_nearest(positions.ravel()[self._near_flat])[2].min()) < self.cutoff * self.cutoff
+
     def energy_and_gradient(self, positions):
         """Only the listed compound terms; those beyond the cut-off add exact zeros."""
         listed = self._listed(positions)

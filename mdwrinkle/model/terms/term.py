@@ -157,6 +157,16 @@ class Term(ABC):
         nonzero (the others are left zero by the default :meth:`hessian_blocks`); all here."""
         return np.ones(p.shape[0], dtype=bool)
 
+    def acts_at(self, positions: np.ndarray) -> bool:
+        """Whether the term may be nonzero at ``positions`` ``(2N, 2)``.
+
+        False only where its energy, forces and Hessian are all exactly zero, so that
+        an engine may leave it out there (the OpenMM engine's force groups,
+        :meth:`mdwrinkle.model.hessian.RingHessian.banded` with ``trim``).  Default:
+        any of :meth:`active_rows`.
+        """
+        return bool(np.any(self.active_rows(positions[self.particles])))
+
     def line_energy(self, p: np.ndarray, xi: np.ndarray) -> Callable[[float], float] | None:
         """``alpha -> E(p + alpha xi)``, the term's energy along a line of paper_cg's
         line minimizations (``p``, ``xi``: ``(2N, 2)``), set up once per line.

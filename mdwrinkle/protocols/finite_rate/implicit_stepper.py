@@ -63,10 +63,10 @@ class ImplicitFiniteRateStepper(OverdampedStepper):
     def __init__(self, system: SystemParameters, start: np.ndarray):
         super().__init__(system, start)
         volume = system.model.extra.excluded_volume
-        #: With the excluded volume (a contact, whose Hessian switches on within one step)
-        #: every step refactors, and a step may move no particle by more than
-        #: CONTACT_RESOLUTION sigma (else the interval is redone with dt / 2).
-        self.jacobian_every = JACOBIAN_EVERY if volume is None else 1
+        #: Where a term acts (a contact) every step refactors (the integrator's
+        #: jacobian_every); with the excluded volume a step may move no particle by more
+        #: than CONTACT_RESOLUTION sigma (else the interval is redone with dt / 2).
+        self.jacobian_every = JACOBIAN_EVERY
         self.max_displacement = None if volume is None else CONTACT_RESOLUTION * volume.sigma
         dt = requested_time_step(system)
         self.dt_reductions: list[dict[str, float]] = []

@@ -57,6 +57,7 @@ from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.util import stop_flag
 from mdwrinkle.util.blas_threads import one_blas_thread  # LAPACK's banded Cholesky is sequential
 from mdwrinkle.config.schema import ModelParameters
+from mdwrinkle.model.terms.registry import shared_terms_of
 from mdwrinkle.model.hessian import RingHessian, hessian  # noqa: F401 (the Hessian of the steps; old path)
 
 
@@ -241,7 +242,9 @@ class LinearlyImplicitStepper:
         Refactor ``I + dt H`` every this many steps (1: every step, the
         Rosenbrock-Euler method; larger: a W-method with a lagged Hessian,
         still first order, stable as long as the stiff springs' Hessian
-        changes little in between).
+        changes little in between).  At a state where a term of
+        ``[model.extra]`` acts (:meth:`~mdwrinkle.model.terms.term.Term.acts_at`: a
+        contact, whose Hessian switches on within a step) every step refactors.
     strain_offset : float
         Strain at step 0 (default 0): ``s = strain_offset + (rate dt) step``;
         with ``rate = 0`` it holds the rings at a fixed strain (the growth-rate
@@ -297,6 +300,7 @@ class LinearlyImplicitStepper:
         self._noise = math.sqrt(2.0 * self.temperature * self.dt)
         self._rng = np.random.Generator(np.random.PCG64(self.seed))
         self._hessian = RingHessian(model)
+        self._terms = shared_terms_of(model)
         self._factor = None
         self._factor_step = -1
         self._factor_positions = None
@@ -394,7 +398,7 @@ class LinearlyImplicitStepper:
     # -------------------------------------------------------------- stepping
     def _factorize(self, x: np.ndarray, step: int) -> None:
         a2 = self.model.a2_0 * (1.0 - self._strain_at(step))
-        band = self._hessian.banded(x, a2, self.dt)
+        band = self._hessian.banded(x, a2, self.dt, trim=True)
         try:
             self._factor = scipy.linalg.cholesky_banded(band, lower=False, check_finite=False)
         except np.linalg.LinAlgError:
@@ -418,7 +422,8 @@ class LinearlyImplicitStepper:
         for _ in range(n_steps):
             stop_flag.check()  # a signal leaves between two whole steps (mdwrinkle.util.stop_flag)
             x, k = self._x, self._step
-            if self._factor is None or k - self._factor_step >= self.jacobian_every:
+            if (self._factor is None or k - self._factor_step >= self.jacobian_every
+                    or any(term.acts_at(x) for term in self._terms)):
                 self._factorize(x, k)
             rhs = self.dt * self.forces()
             rhs += self._noise * self._rng.standard_normal(shape)
