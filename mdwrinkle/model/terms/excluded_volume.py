@@ -58,6 +58,9 @@ WCA_CUTOFF = 2.0 ** (1.0 / 6.0)
 #: Neighbour list skin, in units of sigma (module docstring): a larger skin lists more
 #: terms, a smaller one is rebuilt more often; the energies do not depend on it.
 SKIN = 0.5
+#: :meth:`ExcludedVolume.largest_safe_step`: the fraction of the smallest distance that one
+#: discrete step may close (a step of half that per particle closes at most all of it).
+SAFE_FRACTION = 0.5
 #: The two coordinate offsets of a particle's row in a flattened (2N, 2) array.
 AXES = np.array([0, 1])
 #: The line energy's floor on a particle-segment distance, in units of sigma (a far
@@ -236,6 +239,15 @@ class ExcludedVolume(Term):
         distance alone, not their energy."""
         d = _nearest(p)[1]
         return np.einsum("ij,ij->i", d, d) < self.cutoff * self.cutoff
+
+    def largest_safe_step(self, positions):
+        """:data:`SAFE_FRACTION` times half the smallest particle-segment distance ``d`` of the
+        compound terms at ``positions``: a distance is 1-Lipschitz in the particle and in the
+        segment's ends, so while no particle has moved more than ``D`` it has changed by at
+        most ``2 D``; along the straight path of a step of at most ``D`` per particle every
+        distance stays above ``(1 - SAFE_FRACTION) d > 0``, and no particle passes through a
+        segment (a step may otherwise jump over the repulsion)."""
+        return 0.5 * SAFE_FRACTION * float(_distances(positions[self.particles]).min())
 
     def line_setup(self, p, xi, rows) -> LineTerms:
         """The compound terms ``rows`` along ``p + alpha xi``, set up once per line

@@ -19,7 +19,11 @@ package that needs the energy asks the term for its own face of it:
     paper_cg's line minimizations);
 :meth:`Term.circle_response`
     its force and Hessian row on the circle (:mod:`mdwrinkle.theory.stability`:
-    the circular equilibrium and the mode Hessians).
+    the circular equilibrium and the mode Hessians);
+:meth:`Term.largest_safe_step`
+    the largest per-particle displacement of one discrete step that keeps its
+    guarantee (:mod:`mdwrinkle.protocols.quasistatic.safe_step`: the quasi-static
+    minimizers' steps and guesses).
 
 To subclass
 -----------
@@ -156,6 +160,15 @@ class Term(ABC):
         """Mask ``(M,)`` of the compound terms at ``p`` ``(M, k, 2)`` whose Hessian may be
         nonzero (the others are left zero by the default :meth:`hessian_blocks`); all here."""
         return np.ones(p.shape[0], dtype=bool)
+
+    def largest_safe_step(self, positions: np.ndarray) -> float:
+        """The largest displacement of any one particle in a discrete step from ``positions``
+        ``(2N, 2)`` (a minimizer's step, a starting guess) that keeps what the term ensures
+        only under a continuous motion (the excluded volume: no particle passes through a
+        segment of the other chain, whose repulsion a jump could step over); the quasi-static
+        minimizers cap their steps by it (mdwrinkle.protocols.quasistatic.safe_step).
+        ``math.inf`` here: no limit."""
+        return math.inf
 
     def line_energy(self, p: np.ndarray, xi: np.ndarray) -> Callable[[float], float] | None:
         """``alpha -> E(p + alpha xi)``, the term's energy along a line of paper_cg's

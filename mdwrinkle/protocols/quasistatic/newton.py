@@ -22,7 +22,11 @@ until the step lowers the energy; lowered (/10) after every accepted step,
 down to :data:`MU_FLOOR` times the largest diagonal entry of ``H``, so near
 a minimum the iteration is Newton's and converges quadratically.  Each step
 is also capped at :data:`MAX_DISPLACEMENT` of the shortest rest length per
-particle (a trust region: a step never jumps through the chains).
+particle (a trust region: a step never jumps through the chains), and by the
+largest safe step of the model's terms at the current state
+(:mod:`mdwrinkle.protocols.quasistatic.safe_step`: with the excluded volume,
+a quarter of the smallest particle-segment distance, so that no step carries
+a particle through a segment of the other chain over the repulsion).
 
 An accepted step that cut the RMS force by at least :data:`LAG_CONTRACTION`
 keeps its factorization for the next iteration (a lagged, or chord, Newton
@@ -63,6 +67,7 @@ from mdwrinkle.errors import ParameterError
 from mdwrinkle.util import stop_flag
 from mdwrinkle.util.blas_threads import one_blas_thread  # LAPACK's banded Cholesky is sequential
 from mdwrinkle.model.hessian import RingHessian
+from mdwrinkle.protocols.quasistatic.safe_step import largest_safe_step, safe_terms
 from mdwrinkle.config.schema import ModelParameters
 
 
@@ -191,6 +196,7 @@ class NewtonMinimizer:
         self.max_iterations = int(max_iterations)
         self.hessian = RingHessian(model)
         self._kd = self.hessian.bandwidth
+        self._safe_terms = safe_terms(model)
 
     def _tighten(self, band: np.ndarray, factor, mu: float):
         """Halve ``mu`` while ``H + mu I`` stays positive definite (up to :data:`TIGHTEN_STEPS` times).
@@ -236,6 +242,7 @@ class NewtonMinimizer:
         evaluate = self.engine.energy_and_forces
         energy, forces = evaluate(x, a2)
         rms, fmax = _residuals(forces)
+        safe = largest_safe_step(self._safe_terms, x)  # the terms' cap on a step from x
         noise = self._energy_noise(energy)
         iterations = factorizations = hessians = 0
         mu, band, scale, saddle = None, None, 1.0, False
@@ -277,9 +284,10 @@ class NewtonMinimizer:
             step[order] = folded
             step = step.reshape(shape)
             largest = float(np.sqrt(np.max(np.einsum("ij,ij->i", step, step))))
-            capped = saddle or largest > radius
+            limit = min(radius, safe)
+            capped = saddle or largest > limit
             if capped and largest > 0:
-                step *= radius / largest  # on a saddle: out to the trust radius
+                step *= limit / largest  # on a saddle: out to the trust radius
             trial = x + step
             trial_energy, trial_forces = evaluate(trial, a2)
             trial_rms, trial_max = _residuals(trial_forces)
@@ -290,6 +298,7 @@ class NewtonMinimizer:
                 # keep the factorization while it contracts the residual fast (a lagged Newton step)
                 keep = not saddle and not capped and trial_rms <= LAG_CONTRACTION * rms
                 x, energy, forces, rms, fmax = trial, trial_energy, trial_forces, trial_rms, trial_max
+                safe = largest_safe_step(self._safe_terms, x)
                 fresh, saddle = False, False  # left the saddle (or moved on)
                 if keep:
                     lagged = True
@@ -300,7 +309,7 @@ class NewtonMinimizer:
             elif lagged:  # first refresh the Hessian
                 factor = None
             elif capped:
-                factor, radius = None, radius / 4.0
+                factor, radius = None, limit / 4.0
             else:
                 factor, mu = None, max(10.0 * mu, MU_RESTART * scale)
         return NewtonResult(positions=x, rms_force=rms, max_force=fmax, iterations=iterations,

@@ -46,6 +46,17 @@ engine (the context's parameter :data:`mdwrinkle.model.openmm_system.A2_PARAMETE
 set at every step; the context is brought to the accepted positions only
 when it is read (:attr:`QuasiStaticRelaxer.rings`).
 ``analysis/BENCHMARK.md`` has the measurements behind these choices.
+
+Discrete steps and the terms.  A term of ``[model.extra]`` that holds only
+under a continuous motion (the excluded volume) limits how far one discrete
+step may move a particle (:mod:`mdwrinkle.protocols.quasistatic.safe_step`).
+With such a term, each starting guess and the kicked start are scaled towards
+the current state to that limit (the extrapolation after a step that
+reorganized the rings would otherwise jump the chains through each other),
+Newton caps its steps by it, and the L-BFGS fallback is SciPy's L-BFGS-B on
+the engine's energies (whatever the engine) inside the box of that half-width
+about where it starts, moved on each time an iterate has gone half-way to
+its edge.  Without one every step is as before.
 """
 
 from __future__ import annotations
@@ -58,6 +69,7 @@ from mdwrinkle.model.engine import Engine, OpenMMEngine
 from mdwrinkle.errors import ParameterError, RunFailure
 from mdwrinkle.util import stop_flag
 from mdwrinkle.protocols.quasistatic.newton import NewtonMinimizer
+from mdwrinkle.protocols.quasistatic.safe_step import largest_safe_step, limit_step, safe_terms
 from mdwrinkle.model.openmm_system import OpenMMRings
 from mdwrinkle.config.schema import ModelParameters
 from mdwrinkle.theory.stability import circular_equilibrium
@@ -213,6 +225,7 @@ class QuasiStaticRelaxer:
                        else engine)
         self.engine.set_a2(float(a2))
         self._newton = NewtonMinimizer(model, engine=self.engine) if minimizer == "newton" else None
+        self._safe_terms = safe_terms(model)  # terms that cap a discrete step (safe_step)
         self.tolerance = float(tolerance)
         self.max_residual = float(max_residual)
         self.max_iterations = int(max_iterations)
@@ -297,16 +310,41 @@ class QuasiStaticRelaxer:
 
     def _lbfgs(self, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One L-BFGS call from ``start`` on the engine (module docstring); ``(positions, forces)``."""
+        if self._safe_terms:
+            return self._lbfgs_in_boxes(start)
         if isinstance(self.engine, OpenMMEngine):
             rings = self.engine.rings
             rings.set_positions(start)
             rings.minimize(self.tolerance, self.max_iterations)
             self._context_stale = True
             return rings.positions_and_forces()
+        return self._scipy_lbfgs(start, self.max_iterations or 100_000)[:2]
+
+    def _lbfgs_in_boxes(self, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """L-BFGS-B from ``start`` in boxes of the terms' safe step (module docstring): each
+        box has half-width ``largest_safe_step / sqrt(2)`` per coordinate about its centre, so
+        no point in it is farther than the safe step from the centre; a new box is centred
+        where an iterate has gone half-way to the edge.  ``(positions, forces)``."""
+        x, left = start, self.max_iterations or 100_000
+        while True:
+            half = largest_safe_step(self._safe_terms, x) / np.sqrt(2.0)
+            x, forces, iterations, at_edge = self._scipy_lbfgs(x, left, half)
+            left -= iterations
+            self._context_stale = True
+            if not at_edge or left <= 0 or residuals(forces)[0] <= self.tolerance:
+                return x, forces
+
+    def _scipy_lbfgs(self, start: np.ndarray, max_iterations: int, half: float | None = None):
+        """SciPy's L-BFGS-B from ``start`` on the engine's energies, stopped at the tolerance
+        (or where its line search fails), and, with ``half``, inside the box of that half-width
+        per coordinate about ``start``, stopped where an iterate has gone half-way to its edge.
+        ``(positions, forces, iterations, stopped at the half-way mark)``."""
         import scipy.optimize
 
         a2, shape = self.a2, start.shape
-        last = {}
+        last, seen = {}, {"iterations": 0, "at_edge": False}
+        centre = start.ravel()
+        bounds = None if half is None else scipy.optimize.Bounds(centre - half, centre + half)
 
         def energy_and_gradient(flat):
             energy, forces = self.engine.energy_and_forces(flat.reshape(shape), a2)
@@ -315,18 +353,21 @@ class QuasiStaticRelaxer:
 
         def stop_at_tolerance(intermediate_result):
             stop_flag.check()  # a signal leaves between two iterations
+            seen["iterations"] += 1
             forces = last.pop(intermediate_result.x.tobytes(), None)
             last.clear()
             if forces is not None and residuals(forces)[0] <= self.tolerance:
                 raise StopIteration
+            if half is not None and np.max(np.abs(intermediate_result.x - centre)) >= 0.5 * half:
+                seen["at_edge"] = True
+                raise StopIteration
 
-        options = {"gtol": 0.0, "ftol": 0.0, "maxiter": self.max_iterations or 100_000,
-                   "maxfun": 10**7}
-        result = scipy.optimize.minimize(energy_and_gradient, start.ravel(), jac=True,
-                                         method="L-BFGS-B", options=options,
+        options = {"gtol": 0.0, "ftol": 0.0, "maxiter": max_iterations, "maxfun": 10**7}
+        result = scipy.optimize.minimize(energy_and_gradient, centre, jac=True,
+                                         method="L-BFGS-B", options=options, bounds=bounds,
                                          callback=stop_at_tolerance)
         relaxed = result.x.reshape(shape)
-        return relaxed, self.engine.forces(relaxed, a2)
+        return relaxed, self.engine.forces(relaxed, a2), seen["iterations"], seen["at_edge"]
 
     def relax(self, a2: float, kick: np.ndarray | None = None) -> StepReport:
         """Set a2, check the guesses, minimize if neither is converged, check.
@@ -350,6 +391,11 @@ class QuasiStaticRelaxer:
         a2_before = self.a2
         self.engine.set_a2(float(a2))
         guesses = starting_guesses(self.model, self.current, self.previous, a2_before, float(a2))
+        if kick is not None:
+            guesses = [guesses[-1] + kick]  # the kicked start, minimized as it stands
+        if self._safe_terms:  # no start jumps farther than the terms allow (module docstring)
+            bound = largest_safe_step(self._safe_terms, self.current)
+            guesses = [limit_step(self.current, g, bound) for g in guesses]
         extrapolated, result = guesses[-1], None
         if kick is None:
             for guess in guesses:
@@ -358,8 +404,6 @@ class QuasiStaticRelaxer:
                     result = guess, rms, fmax, 0, 0
                     self._context_stale = True
                     break
-        else:
-            extrapolated += kick
         try:
             relaxed, rms, fmax, calls, iterations = (self._minimize(extrapolated) if result is None
                                                      else result)
