@@ -21,7 +21,7 @@ direction even on a saddle, where it points down the unstable mode) and
 until the step lowers the energy; lowered (/10) after every accepted step,
 down to :data:`MU_FLOOR` times the largest diagonal entry of ``H``, so near
 a minimum the iteration is Newton's and converges quadratically.  Each step
-is also capped at :data:`MAX_DISPLACEMENT` of the shortest rest length per
+is also capped at :data:`TRUST_MAX` of the shortest rest length per
 particle (a trust region: a step never jumps through the chains), and by the
 largest safe step of the model's terms at the current state
 (:mod:`mdwrinkle.protocols.quasistatic.safe_step`: with the excluded volume,
