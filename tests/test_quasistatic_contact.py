@@ -17,7 +17,7 @@ from mdwrinkle.detect.contact import chain_gap, contact_or_crossing
 from mdwrinkle.model.engine import ReferenceEngine
 from mdwrinkle.model.geometry import ring
 from mdwrinkle.model.terms.registry import terms_of
-from mdwrinkle.protocols.quasistatic.newton import NewtonMinimizer
+from mdwrinkle.protocols.quasistatic.newton import MAX_ITERATIONS, MAX_ITERATIONS_CAPPED, NewtonMinimizer
 from mdwrinkle.protocols.quasistatic.relaxation import QuasiStaticRelaxer
 from mdwrinkle.protocols.quasistatic.safe_step import largest_safe_step, limit_step, safe_terms
 from mdwrinkle.protocols.quasistatic.stepper import automatic_tolerance
@@ -72,6 +72,9 @@ def test_the_safe_step_is_a_quarter_of_the_smallest_distance_and_none_without_th
     y = x + 1.0
     assert limit_step(x, y, math.inf) is y
     assert largest_move(limit_step(x, y, 0.1), x) == pytest.approx(0.1)
+    # capped steps need more of them: Newton's default limit follows the term
+    assert NewtonMinimizer(MODEL).max_iterations == MAX_ITERATIONS_CAPPED > MAX_ITERATIONS
+    assert NewtonMinimizer(PLAIN).max_iterations == MAX_ITERATIONS
 
 
 def test_an_extrapolated_guess_through_the_other_chain_does_not_cross():

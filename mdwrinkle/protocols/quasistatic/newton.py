@@ -102,6 +102,12 @@ INVERSE_ITERATIONS = 30
 #: s = 0.0900) takes about 1 350; L-BFGS, the fallback past this limit, took minutes there.
 MAX_ITERATIONS = 5000
 
+#: The same with a term that caps each step (:mod:`mdwrinkle.protocols.quasistatic.safe_step`):
+#: with the excluded volume's cap a collapse into contact takes up to about 5 100 (the default
+#: system, J = 0.002, delta 2e-4, s = 0.040 and 0.042), and the L-BFGS fallback, confined to
+#: boxes of the safe step, failed there after 550 s.
+MAX_ITERATIONS_CAPPED = 20000
+
 
 
 @dataclass(frozen=True)
@@ -172,8 +178,9 @@ class NewtonMinimizer:
     Parameters
     ----------
     model : ModelParameters
-    max_iterations : int
-        Iterations per :meth:`minimize`, ``>= 1``.
+    max_iterations : int, optional
+        Iterations per :meth:`minimize`, ``>= 1``; by default :data:`MAX_ITERATIONS`, or
+        :data:`MAX_ITERATIONS_CAPPED` where a term of the model caps the steps.
     engine : mdwrinkle.model.engine.Engine, optional
         Where energies and forces come from (the run's engine); by default
         the NumPy reference.
@@ -184,7 +191,10 @@ class NewtonMinimizer:
         If ``max_iterations < 1``.
     """
 
-    def __init__(self, model: ModelParameters, max_iterations: int = MAX_ITERATIONS, engine=None):
+    def __init__(self, model: ModelParameters, max_iterations: int | None = None, engine=None):
+        self._safe_terms = safe_terms(model)
+        if max_iterations is None:
+            max_iterations = MAX_ITERATIONS_CAPPED if self._safe_terms else MAX_ITERATIONS
         if int(max_iterations) != max_iterations or max_iterations < 1:
             raise ParameterError(f"max_iterations: got {max_iterations!r}; accepted: an integer >= 1")
         if engine is None:
@@ -196,7 +206,6 @@ class NewtonMinimizer:
         self.max_iterations = int(max_iterations)
         self.hessian = RingHessian(model)
         self._kd = self.hessian.bandwidth
-        self._safe_terms = safe_terms(model)
 
     def _tighten(self, band: np.ndarray, factor, mu: float):
         """Halve ``mu`` while ``H + mu I`` stays positive definite (up to :data:`TIGHTEN_STEPS` times).
