@@ -42,8 +42,8 @@ finite rate's at 1.25-2.9 s_c).  Power laws s1 ~ J^a and s2 ~ J^b per protocol
     nice -n 10 .venv/bin/python -m analysis.fig5_paper_cg_contact --workers 2   # delta 1e-5 (hours)
 
 --quick: paper_cg at delta 1e-4 (7 J, N = 200, and the inset), quasi-static Newton at
-delta 2e-4 (J = 0.005, 0.01; at 1e-3 Newton does not converge at the jump, J = 0.005,
-s = 0.064) and the finite rate at 2e-4 (3 J).  Full: paper_cg at the issue's
+delta 2e-4 (J = 0.002, 0.005, 0.01, 0.02: :data:`QS_QUICK_J`; at 1e-3 Newton does not
+converge at the jump, J = 0.005, s = 0.064) and the finite rate at 2e-4 (3 J).  Full: paper_cg at the issue's
 delta 1e-5, ftol 1e-10 (7 J and the inset), Newton at 1e-4, the same finite rate.
 Writes OUTPUT/fig5_paper_cg_contact.txt (``--out``, default analysis/output/).
 """
@@ -81,8 +81,11 @@ STOP_FACTOR = {"paper_cg": 1.3, "quasistatic": 1.25, "finite_rate": 2.2}
 #: The J of the map (paper_cg) and of the other protocols' maps.
 MAP_J = [0.002, 0.005, 0.01, 0.02, 0.035, 0.05, 0.1]
 PROTOCOL_J = [0.005, 0.02, 0.05]
-#: Quasi-static Newton with the term costs most: --quick maps the two J of the contact verdicts.
-QS_QUICK_J = [0.005, 0.01]
+#: Quasi-static Newton with the term: --quick maps the J whose runs finish (67 s of runs on 2
+#: shared cores); at J = 0.035 Newton does not converge at s = 0.1828 (20 000 iterations, with or
+#: without the safe step), and at J = 0.05, 0.1 opposite sides of the ring meet, out of the
+#: term's window (analysis/REPORT.md, "Quasi-static Newton with the term over J").
+QS_QUICK_J = [0.002, 0.005, 0.01, 0.02]
 
 
 @dataclass(frozen=True)
