@@ -57,6 +57,9 @@ WCA_CUTOFF = 2.0 ** (1.0 / 6.0)
 #: Neighbour list skin, in units of sigma (module docstring): a larger skin lists more
 #: terms, a smaller one is rebuilt more often; the energies do not depend on it.
 SKIN = 0.5
+#: :meth:`ExcludedVolume.largest_safe_step`: the fraction of the smallest distance that one
+#: discrete step may close (a step of half that per particle closes at most all of it).
+SAFE_FRACTION = 0.5
 #: The two coordinate offsets of a particle's row in a flattened (2N, 2) array.
 AXES = np.array([0, 1])
 #: The line energy's floor on a particle-segment distance, in units of sigma (a far
@@ -152,6 +155,8 @@ class ExcludedVolume(Term):
         super().__init__(model, parameters)
         #: the particle tuples by column, (3, M): particle, segment start, segment end
         self._columns = np.ascontiguousarray(self.particles.T)
+        #: where their coordinates lie in a flattened (2N, 2) array, (2, 3, M): 2 particle + axis
+        self._flat = 2 * self._columns + AXES[:, None, None]
         self._reference: np.ndarray | None = None  # the neighbour list's reference state
         self._near = np.zeros(0, dtype=np.int64)   # its compound terms
         self._near_columns = self._columns[:, :0]
@@ -227,7 +232,7 @@ class ExcludedVolume(Term):
             else self._moved(positions)
         if self.moved is None or 2.0 * (self.moved + margin) > self._list_skin:
             self._list_skin = self.skin + 2.0 * margin
-            distance = np.sqrt(_nearest(positions.T[:, self._columns])[2])
+            distance = np.sqrt(_nearest(positions.ravel()[self._flat])[2])
             self._reference_distance = distance
             self._by_distance = np.argsort(distance, kind="stable")
             self._sorted_distance = distance[self._by_distance]
@@ -276,6 +281,15 @@ class ExcludedVolume(Term):
         """Only the compound terms inside the cut-off (the others are zero nearby): their
         distance alone, not their energy."""
         return _nearest(p.transpose(2, 1, 0))[2] < self.cutoff * self.cutoff
+
+    def largest_safe_step(self, positions):
+        """:data:`SAFE_FRACTION` times half the smallest particle-segment distance ``d`` of the
+        compound terms at ``positions``: a distance is 1-Lipschitz in the particle and in the
+        segment's ends, so while no particle has moved more than ``D`` it has changed by at
+        most ``2 D``; along the straight path of a step of at most ``D`` per particle every
+        distance stays above ``(1 - SAFE_FRACTION) d > 0``, and no particle passes through a
+        segment (a step may otherwise jump over the repulsion)."""
+        return 0.5 * SAFE_FRACTION * math.sqrt(float(_nearest(positions.ravel()[self._flat])[2].min()))
 
     def _line_coordinates(self, rows: np.ndarray) -> np.ndarray:
         """Where the coordinates of the compound terms ``rows`` lie in ``(p, xi)`` flattened

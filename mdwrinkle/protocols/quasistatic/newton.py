@@ -21,8 +21,12 @@ direction even on a saddle, where it points down the unstable mode) and
 until the step lowers the energy; lowered (/10) after every accepted step,
 down to :data:`MU_FLOOR` times the largest diagonal entry of ``H``, so near
 a minimum the iteration is Newton's and converges quadratically.  Each step
-is also capped at :data:`MAX_DISPLACEMENT` of the shortest rest length per
-particle (a trust region: a step never jumps through the chains).
+is also capped at :data:`TRUST_MAX` of the shortest rest length per
+particle (a trust region: a step never jumps through the chains), and by the
+largest safe step of the model's terms at the current state
+(:mod:`mdwrinkle.protocols.quasistatic.safe_step`: with the excluded volume,
+a quarter of the smallest particle-segment distance, so that no step carries
+a particle through a segment of the other chain over the repulsion).
 
 An accepted step that cut the RMS force by at least :data:`LAG_CONTRACTION`
 keeps its factorization for the next iteration (a lagged, or chord, Newton
@@ -63,6 +67,7 @@ from mdwrinkle.errors import ParameterError
 from mdwrinkle.util import stop_flag
 from mdwrinkle.util.blas_threads import one_blas_thread  # LAPACK's banded Cholesky is sequential
 from mdwrinkle.model.hessian import RingHessian
+from mdwrinkle.protocols.quasistatic.safe_step import largest_safe_step, safe_terms
 from mdwrinkle.config.schema import ModelParameters
 
 
@@ -96,6 +101,12 @@ INVERSE_ITERATIONS = 30
 #: A collapse from the circle into contact (the default system with the excluded volume, at
 #: s = 0.0900) takes about 1 350; L-BFGS, the fallback past this limit, took minutes there.
 MAX_ITERATIONS = 5000
+
+#: The same with a term that caps each step (:mod:`mdwrinkle.protocols.quasistatic.safe_step`):
+#: with the excluded volume's cap a collapse into contact takes up to about 5 100 (the default
+#: system, J = 0.002, delta 2e-4, s = 0.040 and 0.042), and the L-BFGS fallback, confined to
+#: boxes of the safe step, failed there after 550 s.
+MAX_ITERATIONS_CAPPED = 20000
 
 
 
@@ -167,8 +178,9 @@ class NewtonMinimizer:
     Parameters
     ----------
     model : ModelParameters
-    max_iterations : int
-        Iterations per :meth:`minimize`, ``>= 1``.
+    max_iterations : int, optional
+        Iterations per :meth:`minimize`, ``>= 1``; by default :data:`MAX_ITERATIONS`, or
+        :data:`MAX_ITERATIONS_CAPPED` where a term of the model caps the steps.
     engine : mdwrinkle.model.engine.Engine, optional
         Where energies and forces come from (the run's engine); by default
         the NumPy reference.
@@ -179,7 +191,10 @@ class NewtonMinimizer:
         If ``max_iterations < 1``.
     """
 
-    def __init__(self, model: ModelParameters, max_iterations: int = MAX_ITERATIONS, engine=None):
+    def __init__(self, model: ModelParameters, max_iterations: int | None = None, engine=None):
+        self._safe_terms = safe_terms(model)
+        if max_iterations is None:
+            max_iterations = MAX_ITERATIONS_CAPPED if self._safe_terms else MAX_ITERATIONS
         if int(max_iterations) != max_iterations or max_iterations < 1:
             raise ParameterError(f"max_iterations: got {max_iterations!r}; accepted: an integer >= 1")
         if engine is None:
@@ -236,6 +251,7 @@ class NewtonMinimizer:
         evaluate = self.engine.energy_and_forces
         energy, forces = evaluate(x, a2)
         rms, fmax = _residuals(forces)
+        safe = largest_safe_step(self._safe_terms, x)  # the terms' cap on a step from x
         noise = self._energy_noise(energy)
         iterations = factorizations = hessians = 0
         mu, band, scale, saddle = None, None, 1.0, False
@@ -277,9 +293,10 @@ class NewtonMinimizer:
             step[order] = folded
             step = step.reshape(shape)
             largest = float(np.sqrt(np.max(np.einsum("ij,ij->i", step, step))))
-            capped = saddle or largest > radius
+            limit = min(radius, safe)
+            capped = saddle or largest > limit
             if capped and largest > 0:
-                step *= radius / largest  # on a saddle: out to the trust radius
+                step *= limit / largest  # on a saddle: out to the trust radius
             trial = x + step
             trial_energy, trial_forces = evaluate(trial, a2)
             trial_rms, trial_max = _residuals(trial_forces)
@@ -290,6 +307,7 @@ class NewtonMinimizer:
                 # keep the factorization while it contracts the residual fast (a lagged Newton step)
                 keep = not saddle and not capped and trial_rms <= LAG_CONTRACTION * rms
                 x, energy, forces, rms, fmax = trial, trial_energy, trial_forces, trial_rms, trial_max
+                safe = largest_safe_step(self._safe_terms, x)
                 fresh, saddle = False, False  # left the saddle (or moved on)
                 if keep:
                     lagged = True
@@ -300,7 +318,7 @@ class NewtonMinimizer:
             elif lagged:  # first refresh the Hessian
                 factor = None
             elif capped:
-                factor, radius = None, radius / 4.0
+                factor, radius = None, limit / 4.0
             else:
                 factor, mu = None, max(10.0 * mu, MU_RESTART * scale)
         return NewtonResult(positions=x, rms_force=rms, max_force=fmax, iterations=iterations,
