@@ -214,7 +214,7 @@ class NewtonMinimizer:
         bringing it closer to ``|lambda_min|`` makes inverse iteration pick the unstable mode fast.
         Returns ``(factor, mu, factorizations)``.
         """
-        kd, tried = self._kd, 0
+        kd, tried = band.shape[0] - 1, 0
         for _ in range(TIGHTEN_STEPS):
             tried += 1
             closer = _factor(band, kd, 0.5 * mu)
@@ -261,7 +261,10 @@ class NewtonMinimizer:
             stop_flag.check()  # a signal leaves between two iterations (mdwrinkle.util.stop_flag)
             if rms <= tolerance or factor is None:
                 if not fresh:  # the Hessian at the current state
-                    band = rings.banded(x, a2, 1.0)
+                    # trimmed: without the outer diagonals that are zero here (a term that
+                    # does not act), the same matrix in a narrower band
+                    band = rings.banded(x, a2, 1.0, trim=True)
+                    kd = band.shape[0] - 1
                     band[kd] -= 1.0  # banded() gives I + dt H; keep H
                     scale = float(np.max(band[kd]))
                     mu = MU_FLOOR * scale if mu is None else max(mu, MU_FLOOR * scale)
