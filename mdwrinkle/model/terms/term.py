@@ -23,7 +23,11 @@ package that needs the energy asks the term for its own face of it:
 :meth:`Term.largest_safe_step`
     the largest per-particle displacement of one discrete step that keeps its
     guarantee (:mod:`mdwrinkle.protocols.quasistatic.safe_step`: the quasi-static
-    minimizers' steps and guesses).
+    minimizers' steps and guesses);
+:meth:`Term.acts_at`
+    whether it may be nonzero at a state (False only where it is exactly zero:
+    the OpenMM engine then leaves its force group out, the banded Hessians their
+    zero outer diagonals, and the implicit flow keeps its lagged Hessian).
 
 To subclass
 -----------
