@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from mdwrinkle.config.schema import EventParameters
 from mdwrinkle.detect.events import OnsetCriteria, chains_cross, first_generation, second_generation
 from mdwrinkle.detect.spectra import defect_measure, dominant_mode, local_mode_number, power_spectrum
 
@@ -66,6 +67,18 @@ def test_chains_cross_detects_a_particle_pushed_through():
     crossed = positions.copy()
     crossed[N + 10] *= (15.3 + 0.2) / 15.0  # inner particle 10 beyond the outer chain
     assert chains_cross(crossed) and chains_cross(crossed, window=3)
+
+
+def test_a_crossing_far_from_the_rungs_is_seen_by_the_default_all_pairs_check():
+    """A ring collapsed across: inner particle 0 pushed out beyond the opposite side of the
+    outer chain.  Its two segments cross outer segments about N / 2 indices away: the
+    windowed check misses it, the default (events.crossing_window = 0: every pair) sees it."""
+    positions = rings(0.05 * np.cos(30 * PHI))
+    far = positions.copy()
+    far[N] = positions[N // 2] * 1.03   # beyond the outer chain, on the far side
+    assert not chains_cross(positions)
+    assert chains_cross(far) and not chains_cross(far, window=3)
+    assert EventParameters().crossing_window == 0
 
 
 def test_crossing_window_agrees_with_the_full_check_on_wrinkled_rings():

@@ -391,8 +391,9 @@ class EventParameters(CheckedOnBuild):
         "is at least this fraction of the peak's; n1 of mode_gap is the band's lowest mode",
     )
     crossing_window: int = param(
-        3, integer_at_least(1),
-        "chain crossing test compares segments whose indices differ by at most this",
+        0, integer_at_least(0),
+        "chain crossing test compares segments whose indices differ by at most this; "
+        "0: every pair (a collapsed ring can meet itself across)",
     )
     detector: str = param(
         "amplitude",

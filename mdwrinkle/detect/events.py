@@ -241,10 +241,11 @@ def second_generation(outer: np.ndarray | ChainSpectrum, band_lowest_mode: int,
 
 
 def _segments_cross(p, p2, q, q2) -> np.ndarray:
-    """Proper intersection of segments p-p2 and q-q2 (arrays of shape (M, 2))."""
+    """Proper intersection of segments p-p2 and q-q2 (arrays of shape (..., 2), broadcast)."""
 
     def orient(a, b, c):
-        return np.sign((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+        return np.sign((b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1])
+                       - (b[..., 1] - a[..., 1]) * (c[..., 0] - a[..., 0]))
 
     return (orient(p, p2, q) * orient(p, p2, q2) < 0) & (orient(q, q2, p) * orient(q, q2, p2) < 0)
 
@@ -276,16 +277,25 @@ def chains_cross(positions: np.ndarray, window: int | None = None) -> bool:
     positions : (2N, 2) array
     window : int, optional
         Only segments whose indices differ by at most ``window`` are compared
-        (O(N window) work; the rungs keep a crossing local).  ``None``
-        compares all pairs (O(N^2), for tests and final checks).
+        (O(N window) work).  ``None`` compares all pairs at once (O(N^2) numbers,
+        about a millisecond at N = 200): a collapsed ring can meet itself across,
+        far from the rungs (``events.crossing_window = 0``, the default).
     """
     outer, inner = split_chains(positions)
     if _separated_by_a_circle(outer, inner):
         return False
     n = len(outer)
-    offsets = range(n) if window is None or 2 * window + 1 >= n else range(-window, window + 1)
-    p, p2 = inner, np.roll(inner, -1, axis=0)
-    for k in offsets:
+    p, p2 = inner, _next(inner)
+    if window is None or 2 * window + 1 >= n:
+        # every pair: two segments that cross have midpoints at most the sum of their
+        # half-lengths apart ((N, N) arrays), and only those pairs are tested exactly
+        q, q2 = outer, _next(outer)
+        mid_p, mid_q = 0.5 * (p + p2), 0.5 * (q + q2)
+        reach = np.sqrt(_squared_norms(p2 - p))[:, None] + np.sqrt(_squared_norms(q2 - q))[None]
+        apart = mid_p[:, None] - mid_q[None]
+        i, j = np.nonzero(_squared_norms(apart) <= 0.25 * reach * reach)
+        return bool(_segments_cross(p[i], p2[i], q[j], q2[j]).any())
+    for k in range(-window, window + 1):
         q = np.roll(outer, -k, axis=0)
         if _segments_cross(p, p2, q, np.roll(q, -1, axis=0)).any():
             return True
@@ -432,7 +442,7 @@ class EventDetector:
             return sudden_peak(self.history, step, strain, power_of, mode, c)
 
         why = (None if "breakdown" in events or self.intact.holds(positions)
-               else broken(positions, window=self.crossing_window))
+               else broken(positions, window=self.crossing_window or None))
         crossed = why is not None
         if "first_generation" not in events:
             if c.detector == "prominence":
