@@ -158,11 +158,7 @@ class ExcludedVolume(Term):
         #: where their coordinates lie in a flattened (2N, 2) array, (2, 3, M): 2 particle + axis
         self._flat = 2 * self._columns + AXES[:, None, None]
         self._reference: np.ndarray | None = None  # the neighbour list's reference state
-        self._near = np.zeros(0, dtype=np.int64)   # its compound terms
-        self._near_columns = self._columns[:, :0]
-        self._near_coordinates = np.zeros(0, dtype=np.int64)
-        self._near_line_coordinates = self._line_coordinates(self._near)
-        self._near_flat = self._near_line_coordinates[:, 0]   # (2, 3, k) into a flat (2N, 2)
+        self._list(np.zeros(0, dtype=np.int64))
         self._reference_distance = np.zeros(0)     # every compound term's distance there
         self._by_distance = np.zeros(0, dtype=np.int64)  # the terms by that distance
         self._sorted_distance = np.zeros(0)
@@ -224,6 +220,15 @@ class ExcludedVolume(Term):
         step *= step
         return math.sqrt(float(np.max(step[:, 0] + step[:, 1])))
 
+    def _list(self, near: np.ndarray) -> None:
+        """Make ``near`` the listed compound terms, with where their coordinates lie: in a
+        flattened (2N, 2) array (``(2, 3, k)``, and in the order of :meth:`_wca`'s gradients
+        for the bincount) and in the line's ``(p, xi)`` (:meth:`_line_coordinates`)."""
+        self._near = near
+        self._near_line_coordinates = self._line_coordinates(near)
+        self._near_flat = self._near_line_coordinates[:, 0]
+        self._near_coordinates = self._near_flat.transpose(1, 0, 2).ravel()
+
     def near_rows(self, positions: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Indices of the compound terms that may be nonzero at any state whose particles lie
         within ``margin`` of ``positions`` ``(2N, 2)`` (module docstring: the neighbour list,
@@ -236,32 +241,29 @@ class ExcludedVolume(Term):
             self._reference_distance = distance
             self._by_distance = np.argsort(distance, kind="stable")
             self._sorted_distance = distance[self._by_distance]
-            self._near = np.flatnonzero(distance < self.cutoff + self._list_skin)
-            self._near_columns = self._columns[:, self._near]
-            # where each listed term's gradient goes in a flattened (2N, 2) array: 2 particle + axis
-            self._near_coordinates = ((2 * self._near_columns)[:, None, :] + AXES[None, :, None]).ravel()
-            self._near_line_coordinates = self._line_coordinates(self._near)
-            self._near_flat = self._near_line_coordinates[:, 0]
+            self._list(np.flatnonzero(distance < self.cutoff + self._list_skin))
             self._reference = np.array(positions, dtype=float)
             self.moved = 0.0
             self.list_builds += 1
         return self._near
 
-    def _listed(self, positions):
-        """``(energies, local gradients)`` (:meth:`_wca`) of the listed compound terms
-        (:meth:`near_rows`) at ``positions``, or None if none is listed or inside the cut-off."""
+    def _nearest_listed(self, positions):
+        """``(t, d, r2)`` (:func:`_nearest`) of the listed compound terms (:meth:`near_rows`) at
+        ``positions``, or None if none is listed or inside the cut-off."""
         if not len(self.near_rows(positions)):
             return None
-        t, d, r2 = _nearest(positions.ravel()[self._near_flat])
-        if float(r2.min()) >= self.cutoff * self.cutoff:
-            return None
-        return self._wca(t, d, r2)
+        nearest = _nearest(positions.ravel()[self._near_flat])
+        return None if float(nearest[2].min()) >= self.cutoff * self.cutoff else nearest
+
+    def _listed(self, positions):
+        """``(energies, local gradients)`` (:meth:`_wca`) of the listed compound terms at
+        ``positions``, or None if none is listed or inside the cut-off."""
+        nearest = self._nearest_listed(positions)
+        return None if nearest is None else self._wca(*nearest)
 
     def acts_at(self, positions):
         """From the neighbour list: a listed compound term inside the cut-off."""
-        if not len(self.near_rows(positions)):
-            return False
-        return float(_nearest(positions.ravel()[self._near_flat])[2].min()) < self.cutoff * self.cutoff
+        return self._nearest_listed(positions) is not None
 
     def energy_and_gradient(self, positions):
         """Only the listed compound terms; those beyond the cut-off add exact zeros."""
@@ -295,7 +297,7 @@ class ExcludedVolume(Term):
         """Where the coordinates of the compound terms ``rows`` lie in ``(p, xi)`` flattened
         one after the other: ``(2, 2, 3, k)`` (component; p or xi; particle, segment start,
         segment end; term)."""
-        flat = 2 * self._columns[:, rows] + AXES[:, None, None]   # (2, 3, k) into a flat (2N, 2)
+        flat = self._flat[:, :, rows]   # (2, 3, k) into a flat (2N, 2)
         return np.stack((flat, flat + 4 * self.model.N), axis=1)   # xi after p's 4 N numbers
 
     def line_setup(self, p, xi, rows, coordinates: np.ndarray | None = None) -> LineTerms:
